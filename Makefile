@@ -1,0 +1,73 @@
+# ffm top-level build. `make` builds everything, `make test` runs every test, `make deps` installs
+# what a fresh Debian 12 lacks. Each part owns a fragment (<part>/<part>.mk) that adds to ALL, TESTS, BENCHES.
+SHELL := /bin/bash
+.DEFAULT_GOAL := all
+
+BUILD    := build
+BIN      := $(BUILD)/bin
+LIB      := $(BUILD)/lib
+OBJ      := $(BUILD)/obj
+GEN      := $(BUILD)/gen
+VENV     := .venv
+PY       := $(VENV)/bin/python
+DEPS_STAMP := $(BUILD)/.deps-ok
+
+CC       ?= gcc
+CXX      ?= g++
+OPT      ?= -O2
+WARN     := -Wall -Wextra -Werror
+CFLAGS   ?= $(OPT) -g
+CXXFLAGS ?= $(OPT) -g
+SAN      ?=
+# SAN=1 builds everything with ASan + UBSan into build-san/ (see `make test-san`)
+ifeq ($(SAN),1)
+  BUILD  := build-san
+  BIN    := $(BUILD)/bin
+  LIB    := $(BUILD)/lib
+  OBJ    := $(BUILD)/obj
+  GEN    := $(BUILD)/gen
+  DEPS_STAMP := build/.deps-ok
+  SANFLAGS := -fsanitize=address,undefined -fno-sanitize-recover=undefined -fno-omit-frame-pointer
+  CFLAGS   += $(SANFLAGS)
+  CXXFLAGS += $(SANFLAGS)
+  LDFLAGS  += $(SANFLAGS)
+endif
+
+ALL     :=
+TESTS   :=
+BENCHES :=
+
+# Dependencies first: every build target waits for the stamp, which `make deps` writes.
+$(DEPS_STAMP): tools/deps.sh
+	@tools/deps.sh
+	@mkdir -p $(dir $@) && touch $@
+
+.PHONY: deps
+deps:
+	@tools/deps.sh
+	@mkdir -p build && touch $(DEPS_STAMP)
+
+include lcmtypes/lcmtypes.mk
+include sim_ode/sim_ode.mk
+-include runtime/runtime.mk
+-include export/export.mk
+-include training/training.mk
+-include tests/tests.mk
+
+.PHONY: all test bench clean help
+all: $(ALL)
+
+test: $(TESTS)
+	@echo "make test: all tests passed"
+
+bench: $(BENCHES)
+
+clean:
+	rm -rf build build-san
+
+help:
+	@echo "make deps    install apt packages and the .venv (idempotent)"
+	@echo "make         build everything into build/"
+	@echo "make test    run every test (installs and builds what is missing)"
+	@echo "make bench   print benchmark ratios measured in one run"
+	@echo "make clean   remove build products"

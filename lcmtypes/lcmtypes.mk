@@ -1,0 +1,21 @@
+# LCM message definitions: the one home of the wire contract. C, C++ and Python are generated into
+# $(GEN)/lcm by lcm-gen, never committed.
+LCM_DEFS    := $(wildcard lcmtypes/*.lcm)
+LCM_GEN_DIR := $(GEN)/lcm
+LCM_STAMP   := $(LCM_GEN_DIR)/.stamp
+LCM_C_SRCS   = $(patsubst lcmtypes/%.lcm,$(LCM_GEN_DIR)/c/ffm_%.c,$(LCM_DEFS))
+LCM_CFLAGS  := -I$(LCM_GEN_DIR)/c -I$(LCM_GEN_DIR)/cpp $(shell pkg-config --cflags lcm 2>/dev/null)
+LCM_LIBS    := $(shell pkg-config --libs lcm 2>/dev/null || echo -llcm)
+
+$(LCM_STAMP): $(LCM_DEFS) lcmtypes/lcmtypes.mk | $(DEPS_STAMP)
+	@rm -rf $(LCM_GEN_DIR) && mkdir -p $(LCM_GEN_DIR)/c $(LCM_GEN_DIR)/cpp $(LCM_GEN_DIR)/python
+	lcm-gen -c --c-cpath $(LCM_GEN_DIR)/c --c-hpath $(LCM_GEN_DIR)/c $(LCM_DEFS)
+	lcm-gen -x --cpp-hpath $(LCM_GEN_DIR)/cpp $(LCM_DEFS)
+	lcm-gen -p --ppath $(LCM_GEN_DIR)/python $(LCM_DEFS)
+	@touch $@
+
+$(LCM_C_SRCS): $(LCM_STAMP)
+
+.PHONY: lcmtypes
+lcmtypes: $(LCM_STAMP)
+ALL += $(LCM_STAMP)

@@ -1,0 +1,135 @@
+/* ffsim: the free-floating simulator's plain C ABI, for Python (ctypes) and the LCM node.
+ * World frame inertial, SI units, quaternions (w, x, y, z) with w >= 0.
+ * Every call returns 0 on success or a negative FFSIM_E* code; the handle's last error text says why.
+ * A handle is not thread-safe; distinct handles may be stepped from distinct threads. */
+#ifndef FFSIM_H
+#define FFSIM_H
+
+#include <stddef.h>
+#include <stdint.h>
+
+#ifdef __cplusplus
+extern "C" {
+#endif
+
+#define FFSIM_NUM_JOINTS 6
+#define FFSIM_NUM_LINKS 7          /* base + 6 arm links */
+#define FFSIM_NUM_SELF_PAIRS 15    /* non-adjacent link pairs */
+#define FFSIM_ABI_VERSION 1
+
+enum { FFSIM_OK = 0, FFSIM_EINVAL = -1, FFSIM_EMODEL = -2, FFSIM_EINTERNAL = -3 };
+
+typedef struct ffsim ffsim;
+
+typedef struct {
+  double control_dt;        /* s, default 0.025 */
+  double max_substep;       /* s, dWorldStep size bound, (0, 1e-3]; default FFSIM_DEFAULT_SUBSTEP */
+  int32_t noise_on;         /* sensor noise (paper case 3), default 0 */
+  double noise_amplitude;   /* R ~ U[-a, a], default 0.1 */
+  int32_t noise_ee_relative;/* 1: noise on EE-relative vectors (default), 0: on inertial values */
+} ffsim_config;
+
+typedef struct {
+  double initial_joint_pos[FFSIM_NUM_JOINTS];
+  double target_pos[3];
+  double target_quat[4];
+  double target_lin_vel[3];
+  double target_ang_vel[3];
+  double obstacle_pos[3];
+  double target_radius;
+  double obstacle_radius;
+} ffsim_scenario;
+
+/* The state as a flat record of doubles; its field table (ffsim_state_field) lets bindings build the
+ * same layout without a second hand-written copy. */
+#define FFSIM_STATE_FIELDS(X) \
+  X(sim_time, 1)              \
+  X(step, 1)                  \
+  X(base_pos, 3)              \
+  X(base_quat, 4)             \
+  X(base_lin_vel, 3)          \
+  X(base_ang_vel, 3)          \
+  X(joint_pos, 6)             \
+  X(joint_vel, 6)             \
+  X(ee_pos, 3)                \
+  X(ee_quat, 4)               \
+  X(ee_lin_vel, 3)            \
+  X(ee_ang_vel, 3)            \
+  X(target_pos, 3)            \
+  X(target_quat, 4)           \
+  X(target_lin_vel, 3)        \
+  X(target_ang_vel, 3)        \
+  X(obstacle_pos, 3)          \
+  X(applied_torque, 6)
+
+#define FFSIM_DECLARE_FIELD(name, n) double name[n];
+typedef struct { FFSIM_STATE_FIELDS(FFSIM_DECLARE_FIELD) } ffsim_state;
+#undef FFSIM_DECLARE_FIELD
+
+typedef struct {
+  double self_min;                 /* m, over non-adjacent pairs; < 0 is a self-collision */
+  int32_t self_pair_a, self_pair_b;
+  double obstacle_min;             /* m, any body against the obstacle sphere */
+  int32_t obstacle_link;
+  double target_min;               /* m, any body but link 6 against the target sphere */
+  int32_t target_link;
+  double self_pairs[FFSIM_NUM_SELF_PAIRS];
+  double obstacle_per_link[FFSIM_NUM_LINKS];
+  double target_per_link[FFSIM_NUM_LINKS];
+} ffsim_clearances;
+
+typedef struct {
+  double p0[3], p1[3];             /* segment ends, world */
+  double radius;
+} ffsim_capsule;
+
+int ffsim_abi_version(void);
+double ffsim_default_substep(void);
+void ffsim_default_config(ffsim_config* out);
+void ffsim_default_scenario(ffsim_scenario* out);   /* the paper's (SPEC section 4) */
+
+/* urdf_path NULL: the model installed beside the library (sim_ode/robot/ffm_arm.urdf). On failure
+ * returns NULL and writes the reason into err (when non-NULL). */
+ffsim* ffsim_create(const char* urdf_path, const ffsim_config* config, char* err, size_t err_len);
+void ffsim_destroy(ffsim* sim);
+const char* ffsim_last_error(const ffsim* sim);
+
+int ffsim_reset(ffsim* sim, const ffsim_scenario* scenario, uint64_t seed);
+int ffsim_step(ffsim* sim, const double torque[FFSIM_NUM_JOINTS]);
+/* Reads a scenario file (key = values lines, see sim_ode/scenarios/paper.scenario) over the defaults. */
+int ffsim_load_scenario_file(const char* path, ffsim_scenario* out, char* err, size_t err_len);
+
+/* Steps n independent simulators, torques row-major n x 6, on up to n_threads threads. */
+int ffsim_step_many(ffsim* const* sims, int n, const double* torques, int n_threads);
+
+int ffsim_get_state(const ffsim* sim, ffsim_state* out);     /* truth */
+int ffsim_get_measured(const ffsim* sim, ffsim_state* out);  /* target and obstacle from the sensor model */
+int ffsim_get_clearances(const ffsim* sim, ffsim_clearances* out);
+int ffsim_get_capsule(const ffsim* sim, int link, ffsim_capsule* out);   /* link 1..6 */
+int ffsim_get_link_com(const ffsim* sim, int link, double out[3]);       /* link 0..6 */
+int ffsim_get_momentum(const ffsim* sim, double linear[3], double angular[3]);
+double ffsim_kinetic_energy(const ffsim* sim);
+int ffsim_substeps_per_step(const ffsim* sim);
+int64_t ffsim_nonfinite_torques(const ffsim* sim);
+double ffsim_effort_limit(const ffsim* sim, int joint);
+
+int ffsim_state_num_fields(void);
+int ffsim_state_field(int index, const char** name, int* offset_doubles, int* count);
+
+/* The independent reference (RK4 floating-base dynamics of the same URDF), for checks and studies:
+ * from the simulator's current scenario at rest, integrate n_steps control steps of torques (n_steps x 6,
+ * clamped like the simulator) with RK4 steps of at most rk4_dt, writing one ffsim_state per step
+ * (n_steps + 1 rows, the initial state first; target and obstacle are the truth). */
+int ffsim_reference_rollout(const ffsim* sim, const double* torques, int n_steps, double rk4_dt, ffsim_state* out);
+/* Generalized Jacobian (Eq. 9, 6x6 row-major, TCP twist [v; w] from joint rates) at the simulator's
+ * current joint angles and base attitude, computed by the reference model, and the base twist implied by
+ * zero momentum for joint rates qd. */
+int ffsim_reference_jacobian(const ffsim* sim, double out_jg[36]);
+int ffsim_reference_base_twist(const ffsim* sim, const double qd[FFSIM_NUM_JOINTS], double out_twist[6]);
+/* Joint-space inertia 6x6 at the current configuration: free-floating (generalized) and fixed-base. */
+int ffsim_reference_joint_inertia(const ffsim* sim, double out_free[36], double out_fixed[36]);
+
+#ifdef __cplusplus
+}
+#endif
+#endif

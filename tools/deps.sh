@@ -1,0 +1,40 @@
+#!/usr/bin/env bash
+# Installs what a stock Debian 12 lacks for ffm: apt packages and the project venv (.venv).
+# Idempotent: a second run checks and returns in seconds. Run as root or with sudo available.
+set -euo pipefail
+cd "$(dirname "$0")/.."
+
+APT_PACKAGES=(
+  build-essential pkg-config clang
+  libode-dev libeigen3-dev libtinyxml2-dev liburdfdom-tools
+  liblcm-dev liblcm-bin libglib2.0-dev
+  libcmocka-dev
+  python3 python3-venv python3-dev
+  iproute2 util-linux procps
+)
+PY_PACKAGES=(torch numpy lcm gymnasium matplotlib pytest tqdm)
+
+sudo_if_needed() { if [ "$(id -u)" -eq 0 ]; then "$@"; else sudo "$@"; fi; }
+
+missing=()
+for p in "${APT_PACKAGES[@]}"; do
+  dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed" || missing+=("$p")
+done
+if [ ${#missing[@]} -gt 0 ]; then
+  echo "deps: installing apt packages: ${missing[*]}"
+  sudo_if_needed env DEBIAN_FRONTEND=noninteractive apt-get update -q
+  sudo_if_needed env DEBIAN_FRONTEND=noninteractive apt-get install -y -q --no-install-recommends "${missing[@]}"
+fi
+
+# Debian's python3, never a pyenv shim: the venv must match python3-dev's headers.
+PY=/usr/bin/python3
+if [ ! -x .venv/bin/python ]; then
+  echo "deps: creating .venv"
+  "$PY" -m venv .venv
+fi
+if ! .venv/bin/python -c "import torch, numpy, lcm, gymnasium, matplotlib, pytest, tqdm" 2>/dev/null; then
+  echo "deps: installing Python packages into .venv (torch is large: a few minutes)"
+  .venv/bin/pip install -q --upgrade pip
+  .venv/bin/pip install -q "${PY_PACKAGES[@]}"
+fi
+echo "deps: ok"
