@@ -1,0 +1,206 @@
+#include "ffm_obs.h"
+
+#include <math.h>
+
+typedef struct {
+    const char *name;
+    int n;            /* components */
+    int obs_off;      /* index into the observation */
+    int state_off;    /* byte offset in ffm_state, -1 when derived */
+    int is_quat;
+    double lo, hi;    /* plausible range of each component */
+} ffm_field;
+
+static const ffm_field fields[FFM_OBS_NFIELDS] = {
+#define FFM_X(name, n, lo, hi, q) {#name, n, FFM_OBS_OFF_##name, (int)offsetof(ffm_state, name), q, lo, hi},
+    FFM_STATE_FIELDS(FFM_X)
+#undef FFM_X
+#define FFM_X(name, lo, hi) {#name, 1, FFM_OBS_OFF_##name, -1, 0, lo, hi},
+    FFM_DERIVED_FIELDS(FFM_X)
+#undef FFM_X
+};
+
+/* C99 has no _Static_assert: a negative array size stops the build when the table and FFM_OBS_DIM_PP differ. */
+typedef char ffm_obs_dim_matches_table[(FFM_OBS_DIM == FFM_OBS_DIM_PP) ? 1 : -1];
+
+/* Guard one component: non-finite -> 0, out of range -> clamped. Keeps the output finite and bounded
+ * however corrupt the input, so a float cast of 1e300 can never become Inf. */
+static double guard(double v, double lo, double hi, uint32_t *faults)
+{
+    if (!isfinite(v)) {
+        *faults |= FFM_FAULT_INPUT_NONFINITE;
+        return 0.0;
+    }
+    if (v < lo) {
+        *faults |= FFM_FAULT_INPUT_RANGE;
+        return lo;
+    }
+    if (v > hi) {
+        *faults |= FFM_FAULT_INPUT_RANGE;
+        return hi;
+    }
+    return v;
+}
+
+/* Normalize and sign-fix q in place: q and -q are the same rotation, and the network must see one of them. */
+static void quat_canonical(double q[4], uint32_t *faults)
+{
+    double norm = sqrt(q[0] * q[0] + q[1] * q[1] + q[2] * q[2] + q[3] * q[3]);
+    int i;
+    if (!(fabs(norm - 1.0) <= FFM_OBS_QUAT_NORM_TOL)) {
+        *faults |= FFM_FAULT_INPUT_QUAT;
+        if (!(norm > 1e-9)) {
+            q[0] = 1.0; q[1] = 0.0; q[2] = 0.0; q[3] = 0.0;
+            return;
+        }
+    }
+    for (i = 0; i < 4; i++) q[i] /= norm;
+    for (i = 0; i < 4 && q[i] == 0.0; i++) {}
+    if (i < 4 && q[i] < 0.0)
+        for (i = 0; i < 4; i++) q[i] = -q[i];
+    for (i = 0; i < 4; i++) q[i] += 0.0; /* -0.0 -> +0.0: same bytes for the same rotation */
+}
+
+uint32_t ffm_obs_build(float *obs, const ffm_state *state)
+{
+    double v[FFM_OBS_DIM]; /* guarded values in double: d and theta come from exactly what the network sees */
+    const double *ee_q = &v[FFM_OBS_OFF_ee_quat], *tg_q = &v[FFM_OBS_OFF_target_quat];
+    const double *ee_p = &v[FFM_OBS_OFF_ee_pos], *tg_p = &v[FFM_OBS_OFF_target_pos];
+    double dp[3], dot;
+    uint32_t faults = 0;
+    int f, k;
+
+    if (obs == NULL) return FFM_FAULT_NULL_ARG;
+    if (state == NULL) {
+        for (k = 0; k < FFM_OBS_DIM; k++) obs[k] = 0.0f;
+        return FFM_FAULT_NULL_ARG;
+    }
+    for (f = 0; f < FFM_OBS_NFIELDS; f++) {
+        const ffm_field *fl = &fields[f];
+        const double *src;
+        if (fl->state_off < 0) continue;
+        src = (const double *)(const void *)((const char *)state + fl->state_off);
+        for (k = 0; k < fl->n; k++) v[fl->obs_off + k] = guard(src[k], fl->lo, fl->hi, &faults);
+        if (fl->is_quat) quat_canonical(&v[fl->obs_off], &faults);
+    }
+    for (k = 0; k < 3; k++) dp[k] = tg_p[k] - ee_p[k];
+    v[FFM_OBS_OFF_d] = sqrt(dp[0] * dp[0] + dp[1] * dp[1] + dp[2] * dp[2]);
+    dot = fabs(ee_q[0] * tg_q[0] + ee_q[1] * tg_q[1] + ee_q[2] * tg_q[2] + ee_q[3] * tg_q[3]);
+    if (dot > 1.0) dot = 1.0; /* two unit quaternions can round to a dot an ulp above 1 */
+    v[FFM_OBS_OFF_theta] = 2.0 * acos(dot);
+    for (k = 0; k < FFM_OBS_DIM; k++) obs[k] = (float)v[k];
+    return faults;
+}
+
+uint32_t ffm_obs_check(const float *obs)
+{
+    uint32_t faults = 0;
+    int f, k;
+    if (obs == NULL) return FFM_FAULT_NULL_ARG;
+    for (f = 0; f < FFM_OBS_NFIELDS; f++) {
+        const ffm_field *fl = &fields[f];
+        double n2 = 0.0;
+        for (k = 0; k < fl->n; k++) {
+            double v = obs[fl->obs_off + k];
+            if (!isfinite(v)) faults |= FFM_FAULT_INPUT_NONFINITE;
+            else if (v < fl->lo || v > fl->hi) faults |= FFM_FAULT_INPUT_RANGE;
+            n2 += v * v;
+        }
+        if (fl->is_quat && !(fabs(sqrt(n2) - 1.0) <= FFM_OBS_QUAT_NORM_TOL)) faults |= FFM_FAULT_INPUT_QUAT;
+    }
+    return faults;
+}
+
+uint32_t ffm_obs_build_batch(float *obs, const ffm_state *states, size_t n, uint32_t *faults)
+{
+    uint32_t all = 0;
+    size_t i;
+    if (obs == NULL || states == NULL) return FFM_FAULT_NULL_ARG;
+    for (i = 0; i < n; i++) {
+        uint32_t f = ffm_obs_build(obs + i * (size_t)FFM_OBS_DIM, &states[i]);
+        if (faults != NULL) faults[i] = f;
+        all |= f;
+    }
+    return all;
+}
+
+int ffm_obs_dim(void) { return FFM_OBS_DIM; }
+int ffm_obs_layout_version(void) { return FFM_OBS_LAYOUT_VERSION; }
+int ffm_obs_field_count(void) { return FFM_OBS_NFIELDS; }
+size_t ffm_state_size(void) { return sizeof(ffm_state); }
+
+static int valid(int i) { return i >= 0 && i < FFM_OBS_NFIELDS; }
+const char *ffm_obs_field_name(int i) { return valid(i) ? fields[i].name : NULL; }
+int ffm_obs_field_offset(int i) { return valid(i) ? fields[i].obs_off : -1; }
+int ffm_obs_field_size(int i) { return valid(i) ? fields[i].n : -1; }
+int ffm_obs_field_state_offset(int i) { return valid(i) ? fields[i].state_off : -1; }
+int ffm_obs_field_is_quat(int i) { return valid(i) ? fields[i].is_quat : 0; }
+double ffm_obs_field_lo(int i) { return valid(i) ? fields[i].lo : 0.0; }
+double ffm_obs_field_hi(int i) { return valid(i) ? fields[i].hi : 0.0; }
+
+/* Canonical layout string: "ffm-obs/v1;joint_pos[6];...;theta[1];quat=wxyz,first-nonzero-positive".
+ * Written through a sink so the hash needs no buffer (no heap, bounded stack). */
+typedef struct {
+    char *out;
+    size_t cap, len;
+    uint32_t hash;
+} sink;
+
+static void put(sink *s, const char *str)
+{
+    for (; *str; str++) {
+        if (s->out != NULL && s->len + 1 < s->cap) s->out[s->len] = *str;
+        s->len++;
+        s->hash = (s->hash ^ (uint32_t)(unsigned char)*str) * 16777619u; /* FNV-1a 32 */
+    }
+}
+
+static void put_int(sink *s, int v)
+{
+    char digits[12];
+    int i = (int)sizeof digits - 1;
+    digits[i] = '\0';
+    do {
+        digits[--i] = (char)('0' + v % 10);
+        v /= 10;
+    } while (v > 0 && i > 0);
+    put(s, &digits[i]);
+}
+
+static void layout_string(sink *s)
+{
+    int f;
+    put(s, "ffm-obs/v");
+    put_int(s, FFM_OBS_LAYOUT_VERSION);
+    put(s, ";");
+    for (f = 0; f < FFM_OBS_NFIELDS; f++) {
+        put(s, fields[f].name);
+        put(s, "[");
+        put_int(s, fields[f].n);
+        put(s, "];");
+    }
+    put(s, "quat=wxyz,first-nonzero-positive");
+    if (s->out != NULL && s->cap > 0) s->out[s->len < s->cap ? s->len : s->cap - 1] = '\0';
+}
+
+size_t ffm_obs_layout_string(char *out, size_t cap)
+{
+    sink s;
+    s.out = out;
+    s.cap = cap;
+    s.len = 0;
+    s.hash = 2166136261u;
+    layout_string(&s);
+    return s.len;
+}
+
+uint32_t ffm_obs_layout_hash(void)
+{
+    sink s;
+    s.out = NULL;
+    s.cap = 0;
+    s.len = 0;
+    s.hash = 2166136261u;
+    layout_string(&s);
+    return s.hash;
+}

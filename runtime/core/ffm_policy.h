@@ -1,0 +1,48 @@
+/* The runtime: a checked policy plus the caller-owned workspace, and the one call a flight loop makes.
+ *   ffm_runtime rt;                                 (caller-owned: static, stack or a struct member)
+ *   if (ffm_runtime_init(&rt, ffm_policy_compiled()) != 0) -> refuse to fly this policy
+ *   faults = ffm_act(torque, &rt, &state);          (each tick; faults != 0 -> torque is all zero)
+ * No heap, no globals: two runtimes (two policies, two threads) never touch each other. */
+#ifndef FFM_POLICY_H
+#define FFM_POLICY_H
+
+#include <stdint.h>
+#include "ffm_faults.h"
+#include "ffm_mlp.h"
+#include "ffm_obs.h"
+
+#define FFM_ACT_DIM 6
+#define FFM_HIDDEN1 400
+#define FFM_HIDDEN2 300
+
+/* What an exported header describes (see docs/checkpoint_format.md, "header format"). */
+typedef struct {
+    ffm_mlp mlp;
+    int layout_version;        /* FFM_POLICY_LAYOUT_VERSION of the header */
+    uint32_t layout_hash;      /* FFM_POLICY_LAYOUT_HASH */
+    uint32_t crc32;            /* FFM_POLICY_CRC32: over w1 b1 w2 b2 w3 b3 obs_mean obs_std action_scale */
+    const char *source_sha256; /* provenance: sha256 of the checkpoint file it was exported from */
+} ffm_policy;
+
+typedef struct {
+    const ffm_policy *policy;
+    uint32_t policy_faults;    /* result of ffm_runtime_init; non-zero -> every ffm_act gives the safe action */
+    ffm_mlp_workspace ws;
+    float action[FFM_MLP_MAX_OUT]; /* last normalized action in [-1, 1], for telemetry */
+} ffm_runtime;
+
+/* Checks shape against the contract, layout version and hash against the core's, and the weights' CRC.
+ * Returns the fault bits (0 = fit to fly). Costs one pass over the weights: call it at start-up. */
+uint32_t ffm_policy_check(const ffm_policy *p);
+uint32_t ffm_policy_crc32(const ffm_policy *p);
+uint32_t ffm_runtime_init(ffm_runtime *rt, const ffm_policy *p);
+
+/* state -> torque[6] (Nm). Returns fault bits; on any fault torque is the safe action (all zero). */
+uint32_t ffm_act(float *torque, ffm_runtime *rt, const ffm_state *state);
+/* The same from a built observation vector obs[FFM_OBS_DIM] (ffm-act, parity tests). */
+uint32_t ffm_act_obs(float *torque, ffm_runtime *rt, const float *obs);
+
+/* The policy compiled in from an exported header (ffm_policy_compiled.c). */
+const ffm_policy *ffm_policy_compiled(void);
+
+#endif

@@ -1,0 +1,28 @@
+/* Binds one exported policy header (chosen at build time with -DFFM_POLICY_HEADER="path") to the core.
+ * The header's static const arrays live only in this translation unit. */
+#include "ffm_policy.h"
+
+#ifndef FFM_POLICY_HEADER
+#error "build with -DFFM_POLICY_HEADER=\"path/to/policy.h\" (an exported header, see docs/checkpoint_format.md)"
+#endif
+#include FFM_POLICY_HEADER
+
+#if !defined(FFM_POLICY_LAYOUT_VERSION) || FFM_POLICY_LAYOUT_VERSION != FFM_OBS_LAYOUT_VERSION
+#error "policy header observation layout version differs from the core's FFM_OBS_LAYOUT_VERSION: re-export it"
+#endif
+#if FFM_POLICY_OBS_DIM != FFM_OBS_DIM_PP || FFM_POLICY_HIDDEN1 != FFM_HIDDEN1 || \
+    FFM_POLICY_HIDDEN2 != FFM_HIDDEN2 || FFM_POLICY_ACT_DIM != FFM_ACT_DIM
+#error "policy header dimensions differ from the core's 43-400-300-6"
+#endif
+
+static const ffm_policy compiled = {
+    {FFM_POLICY_OBS_DIM, FFM_POLICY_HIDDEN1, FFM_POLICY_HIDDEN2, FFM_POLICY_ACT_DIM,
+     ffm_policy_obs_mean, ffm_policy_obs_std, ffm_policy_w1, ffm_policy_b1, ffm_policy_w2, ffm_policy_b2,
+     ffm_policy_w3, ffm_policy_b3, ffm_policy_action_scale},
+    FFM_POLICY_LAYOUT_VERSION,
+    FFM_POLICY_LAYOUT_HASH,
+    FFM_POLICY_CRC32,
+    FFM_POLICY_SOURCE_SHA256,
+};
+
+const ffm_policy *ffm_policy_compiled(void) { return &compiled; }

@@ -1,0 +1,66 @@
+# runtime/: the C99 policy core, libffm_obs.so (the observation builder's C ABI for Python), ffm-act,
+# the cmocka tests (tests/runtime), the cross build (make cross) and the bench (make bench-runtime).
+# Included by the top-level Makefile, which defines BUILD BIN LIB OBJ GEN PY CC CFLAGS WARN DEPS_STAMP.
+
+RT_DIR    := runtime/core
+RT_OBJ    := $(OBJ)/runtime
+# The core's own rule: strict C99, no extensions, warnings are errors; also what `make cross` uses.
+RT_STD    := -std=c99 -pedantic $(WARN)
+RT_CFLAGS := $(CFLAGS) $(RT_STD) -I$(RT_DIR)
+RT_CORE   := ffm_obs ffm_mlp ffm_crc32 ffm_policy
+RT_CORE_SRC := $(addprefix $(RT_DIR)/,$(addsuffix .c,$(RT_CORE)))
+RT_CORE_OBJ := $(addprefix $(RT_OBJ)/,$(addsuffix .o,$(RT_CORE)))
+RT_HDRS   := $(wildcard $(RT_DIR)/*.h)
+
+# Python loads this one: always without sanitizers (an ASan .so cannot be dlopen'ed into python),
+# at the same path whatever SAN says, which is where runtime/python/ffm_obs.py looks.
+RT_PYLIB  := build/lib/libffm_obs.so
+# The compiled-in policy: the shipped trained header once it exists, else a seeded random init made here.
+RT_SHIPPED_POLICY := runtime/policy/default_policy.h
+RT_POLICY := $(if $(wildcard $(RT_SHIPPED_POLICY)),$(RT_SHIPPED_POLICY),$(GEN)/default_policy.h)
+RT_EXPORT := export/ffm_export.py export/ffm_checkpoint.py
+RT_PYENV  := FFM_OBS_LIB=$(RT_PYLIB)
+
+ALL     += $(RT_PYLIB) $(BIN)/ffm-act
+TESTS   += test-runtime
+BENCHES += bench-runtime
+
+.PHONY: runtime test-runtime test-runtime-c test-runtime-py test-runtime-arm cross bench-runtime
+runtime: $(RT_PYLIB) $(BIN)/ffm-act
+
+$(RT_OBJ)/%.o: $(RT_DIR)/%.c $(RT_HDRS)
+	@mkdir -p $(dir $@)
+	$(CC) $(RT_CFLAGS) -fstack-usage -c $< -o $@
+
+$(RT_PYLIB): $(RT_DIR)/ffm_obs.c $(RT_HDRS)
+	@mkdir -p $(dir $@)
+	$(CC) $(OPT) -g $(RT_STD) -fPIC -shared $< -o $@ -lm
+
+# ---- policies -------------------------------------------------------------------------------------------
+$(GEN)/init_checkpoint.pt: export/make_init_checkpoint.py export/ffm_checkpoint.py $(RT_PYLIB) | $(DEPS_STAMP)
+	@mkdir -p $(dir $@)
+	$(RT_PYENV) $(PY) export/make_init_checkpoint.py --seed 0 --out $@
+
+$(GEN)/default_policy.h: $(GEN)/init_checkpoint.pt $(RT_EXPORT) $(RT_PYLIB)
+	$(PY) export/ffm_export.py $< -o $@ --obs-lib $(RT_PYLIB)
+
+# Policy binding objects: one per header; the #error checks of ffm_policy_compiled.c run here.
+$(RT_OBJ)/policy_default.o: $(RT_DIR)/ffm_policy_compiled.c $(RT_POLICY) $(RT_HDRS)
+	@mkdir -p $(dir $@)
+	$(CC) $(RT_CFLAGS) -fstack-usage -DFFM_POLICY_HEADER='"$(abspath $(RT_POLICY))"' -c $< -o $@
+
+$(RT_OBJ)/policy_parity.o: $(RT_DIR)/ffm_policy_compiled.c $(GEN)/parity_policy.h $(RT_HDRS)
+	@mkdir -p $(dir $@)
+	$(CC) $(RT_CFLAGS) -DFFM_POLICY_HEADER='"$(abspath $(GEN)/parity_policy.h)"' -c $< -o $@
+
+# ---- ffm-act --------------------------------------------------------------------------------------------
+$(RT_OBJ)/tools/%.o: runtime/tools/%.c runtime/tools/policy_file.h $(RT_HDRS)
+	@mkdir -p $(dir $@)
+	$(CC) $(CFLAGS) -std=c99 $(WARN) -D_POSIX_C_SOURCE=200809L -c $< -o $@
+
+$(BIN)/ffm-act: $(RT_OBJ)/tools/ffm_act.o $(RT_OBJ)/tools/policy_file.o $(RT_OBJ)/policy_default.o $(RT_CORE_OBJ)
+	@mkdir -p $(dir $@)
+	$(CC) $(CFLAGS) $(LDFLAGS) $^ -o $@ -lm
+
+-include tests/runtime/tests.mk
+-include runtime/bench/bench.mk
