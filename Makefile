@@ -33,6 +33,9 @@ ifeq ($(SAN),1)
   LDFLAGS  += $(SANFLAGS)
 endif
 
+# Python parts import each other from the tree, no install step.
+export PYTHONPATH := $(CURDIR)/sim_ode/python:$(CURDIR)/runtime/python:$(CURDIR)/export:$(CURDIR)
+
 ALL     :=
 TESTS   :=
 BENCHES :=

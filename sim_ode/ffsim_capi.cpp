@@ -2,6 +2,7 @@
 #include "ffsim.h"
 
 #include <dlfcn.h>
+#include <ode/ode.h>
 
 #include <cstdio>
 #include <cstdlib>
@@ -163,7 +164,10 @@ int ffsim_step_many(ffsim* const* sims, int n, const double* torques, int n_thre
   for (int i = 0; i < n; ++i) if (!sims[i]) return FFSIM_EINVAL;
   std::vector<int> rc(n, FFSIM_OK);
   auto work = [&](int first, int stride) {
+    // ODE keeps per-thread working memory; a thread must allocate it before its first dWorldStep.
+    if (first != 0) dAllocateODEDataForThread(dAllocateMaskAll);
     for (int i = first; i < n; i += stride) rc[i] = ffsim_step(sims[i], torques + 6 * i);
+    if (first != 0) dCleanupODEAllDataForThread();
   };
   const int threads = std::max(1, std::min(n_threads, n));
   if (threads == 1) {

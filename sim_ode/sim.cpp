@@ -86,7 +86,10 @@ Simulator::Simulator(const RobotModel& model, const SimConfig& config) : model_(
   reset(Scenario{}, 0);
 }
 
-Simulator::~Simulator() { destroy_world(); }
+Simulator::~Simulator() {
+  destroy_world();
+  if (threading_) dThreadingFreeImplementation(threading_);
+}
 
 void Simulator::destroy_world() {
   if (world_) dWorldDestroy(world_);  // destroys its bodies and joints too
@@ -99,6 +102,8 @@ void Simulator::build_bodies(const Joints& q0) {
   destroy_world();
   world_ = dWorldCreate();
   dWorldSetGravity(world_, 0, 0, 0);
+  if (!threading_) threading_ = dThreadingAllocateSelfThreadedImplementation();
+  dWorldSetStepThreadingImplementation(world_, dThreadingImplementationGetFunctions(threading_), threading_);
   std::vector<Frame> frames(model_.links.size());
   for (int j = 0; j < kNumJoints; ++j) {
     const Joint& jt = model_.joints[j];

@@ -13,6 +13,7 @@
 struct dxWorld;
 struct dxBody;
 struct dxJoint;
+struct dxThreadingImplementation;
 
 namespace ffm {
 
@@ -37,7 +38,7 @@ struct SensorConfig {
 
 struct SimConfig {
   double control_dt = 0.025;              // s, torques held constant over a control step
-  double max_substep = 5e-5;              // s, dWorldStep size upper bound (see docs/physics.md)
+  double max_substep = 2.5e-5;            // s, dWorldStep size bound, chosen by the convergence study (docs/physics.md)
   SensorConfig sensor;
 };
 
@@ -127,6 +128,7 @@ class Simulator {
   Scenario scenario_;
   int substeps_ = 0;
   dxWorld* world_ = nullptr;
+  dxThreadingImplementation* threading_ = nullptr;  // per simulator: ODE's default one is shared and not thread-safe
   std::vector<dxBody*> bodies_;           // one per link, at the link CoM, axes along the link frame
   std::vector<dxJoint*> hinges_;          // hinge i: body1 = child link i+1, body2 = parent link i
   Joints q0_{};

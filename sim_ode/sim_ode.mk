@@ -24,3 +24,15 @@ $(BIN)/reference-dynamics-test: $(OBJ)/sim_ode/reference_dynamics_test.o $(OBJ)/
 	$(CXX) $(LDFLAGS) $^ $(SIM_LIBS) -o $@
 
 ALL += $(SIM_LIB) $(BIN)/ffsim-rollout $(BIN)/reference-dynamics-test
+
+# Physics tests: the reference's own checks, then the simulator against physics and the reference.
+.PHONY: test-sim bench-sim
+test-sim: $(SIM_LIB) $(BIN)/ffsim-rollout $(BIN)/reference-dynamics-test | $(DEPS_STAMP)
+	$(BIN)/reference-dynamics-test sim_ode/robot/ffm_arm.urdf
+	FFSIM_LIB=$(CURDIR)/$(SIM_LIB) FFSIM_ROLLOUT=$(CURDIR)/$(BIN)/ffsim-rollout $(PY) -m pytest -q tests/sim
+
+bench-sim: $(SIM_LIB) | $(DEPS_STAMP)
+	$(PY) sim_ode/studies/bench.py
+
+TESTS += test-sim
+BENCHES += bench-sim

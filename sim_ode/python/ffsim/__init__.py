@@ -1,0 +1,278 @@
+"""Python binding of the free-floating simulator's C ABI (sim_ode/ffsim.h), over ctypes.
+
+The state record's layout is read from the library itself (ffsim_state_field), so there is no second
+hand-written copy of it here. Arrays come back as numpy views of the record.
+
+    sim = Simulator()                 # the paper's scenario, flight-default substep
+    sim.reset(seed=1)
+    sim.step([6, 0, 0, 0, 0, 0])
+    s = sim.state()                   # s.ee_pos, s.joint_pos, ... (numpy arrays)
+"""
+from __future__ import annotations
+
+import ctypes as C
+import os
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+NUM_JOINTS = 6
+NUM_LINKS = 7
+NUM_SELF_PAIRS = 15
+REPO = Path(__file__).resolve().parents[3]
+
+
+def _find_library() -> Path:
+    env = os.environ.get("FFSIM_LIB")
+    candidates = [Path(env)] if env else []
+    candidates += [REPO / "build" / "lib" / "libffsim.so", REPO / "build-san" / "lib" / "libffsim.so"]
+    for c in candidates:
+        if c.exists():
+            return c
+    raise FileNotFoundError(f"libffsim.so not found (looked in {', '.join(map(str, candidates))}); run `make` first")
+
+
+class Config(C.Structure):
+    _fields_ = [("control_dt", C.c_double), ("max_substep", C.c_double), ("noise_on", C.c_int32),
+                ("noise_amplitude", C.c_double), ("noise_ee_relative", C.c_int32)]
+
+
+class Scenario(C.Structure):
+    _fields_ = [("initial_joint_pos", C.c_double * 6), ("target_pos", C.c_double * 3), ("target_quat", C.c_double * 4),
+                ("target_lin_vel", C.c_double * 3), ("target_ang_vel", C.c_double * 3), ("obstacle_pos", C.c_double * 3),
+                ("target_radius", C.c_double), ("obstacle_radius", C.c_double)]
+
+    def set(self, **values) -> "Scenario":
+        for k, v in values.items():
+            cur = getattr(self, k)
+            if isinstance(cur, float):
+                setattr(self, k, float(v))
+            else:
+                arr = np.asarray(v, dtype=float).ravel()
+                if arr.size != len(cur):
+                    raise ValueError(f"scenario {k} needs {len(cur)} values, got {arr.size}")
+                cur[:] = arr.tolist()
+        return self
+
+
+class Clearances(C.Structure):
+    _fields_ = [("self_min", C.c_double), ("self_pair_a", C.c_int32), ("self_pair_b", C.c_int32),
+                ("obstacle_min", C.c_double), ("obstacle_link", C.c_int32),
+                ("target_min", C.c_double), ("target_link", C.c_int32),
+                ("self_pairs", C.c_double * NUM_SELF_PAIRS), ("obstacle_per_link", C.c_double * NUM_LINKS),
+                ("target_per_link", C.c_double * NUM_LINKS)]
+
+
+class Capsule(C.Structure):
+    _fields_ = [("p0", C.c_double * 3), ("p1", C.c_double * 3), ("radius", C.c_double)]
+
+
+def _load():
+    lib = C.CDLL(str(_find_library()))
+    P, D, I, I64 = C.c_void_p, C.c_double, C.c_int, C.c_int64
+    dp = C.POINTER(C.c_double)
+    sigs = {
+        "ffsim_abi_version": (I, []), "ffsim_default_substep": (D, []),
+        "ffsim_default_config": (None, [C.POINTER(Config)]), "ffsim_default_scenario": (None, [C.POINTER(Scenario)]),
+        "ffsim_load_scenario_file": (I, [C.c_char_p, C.POINTER(Scenario), C.c_char_p, C.c_size_t]),
+        "ffsim_create": (P, [C.c_char_p, C.POINTER(Config), C.c_char_p, C.c_size_t]),
+        "ffsim_destroy": (None, [P]), "ffsim_last_error": (C.c_char_p, [P]),
+        "ffsim_reset": (I, [P, C.POINTER(Scenario), C.c_uint64]), "ffsim_step": (I, [P, dp]),
+        "ffsim_step_many": (I, [C.POINTER(P), I, dp, I]),
+        "ffsim_get_state": (I, [P, dp]), "ffsim_get_measured": (I, [P, dp]),
+        "ffsim_get_clearances": (I, [P, C.POINTER(Clearances)]), "ffsim_get_capsule": (I, [P, I, C.POINTER(Capsule)]),
+        "ffsim_get_link_com": (I, [P, I, dp]), "ffsim_get_momentum": (I, [P, dp, dp]),
+        "ffsim_kinetic_energy": (D, [P]), "ffsim_substeps_per_step": (I, [P]), "ffsim_nonfinite_torques": (I64, [P]),
+        "ffsim_effort_limit": (D, [P, I]),
+        "ffsim_state_num_fields": (I, []),
+        "ffsim_state_field": (I, [I, C.POINTER(C.c_char_p), C.POINTER(I), C.POINTER(I)]),
+        "ffsim_reference_rollout": (I, [P, dp, I, D, dp]), "ffsim_reference_jacobian": (I, [P, dp]),
+        "ffsim_reference_base_twist": (I, [P, dp, dp]), "ffsim_reference_joint_inertia": (I, [P, dp, dp]),
+    }
+    for name, (res, args) in sigs.items():
+        fn = getattr(lib, name)
+        fn.restype, fn.argtypes = res, args
+    return lib
+
+
+_lib = _load()
+
+
+def _state_fields() -> list[tuple[str, int, int]]:
+    out = []
+    for i in range(_lib.ffsim_state_num_fields()):
+        name, off, cnt = C.c_char_p(), C.c_int(), C.c_int()
+        if _lib.ffsim_state_field(i, C.byref(name), C.byref(off), C.byref(cnt)) != 0:
+            raise RuntimeError(f"ffsim_state_field({i}) failed")
+        out.append((name.value.decode(), off.value, cnt.value))
+    return out
+
+
+STATE_FIELDS = _state_fields()
+STATE_SIZE = sum(c for _, _, c in STATE_FIELDS)  # doubles per state record
+
+
+class State:
+    """One state record; fields are numpy views (scalars for sim_time and step)."""
+
+    __slots__ = ("data",)
+
+    def __init__(self, data: np.ndarray):
+        self.data = data
+
+    def __getattr__(self, name):
+        for n, off, cnt in STATE_FIELDS:
+            if n == name:
+                v = self.data[off:off + cnt]
+                return float(v[0]) if cnt == 1 else v
+        raise AttributeError(name)
+
+
+def _dptr(a: np.ndarray):
+    return a.ctypes.data_as(C.POINTER(C.c_double))
+
+
+def default_substep() -> float:
+    return _lib.ffsim_default_substep()
+
+
+def default_config(**overrides) -> Config:
+    c = Config()
+    _lib.ffsim_default_config(C.byref(c))
+    for k, v in overrides.items():
+        if not hasattr(c, k):
+            raise ValueError(f"unknown simulator config field {k!r}")
+        setattr(c, k, type(getattr(c, k))(v))
+    return c
+
+
+def default_scenario(**overrides) -> Scenario:
+    s = Scenario()
+    _lib.ffsim_default_scenario(C.byref(s))
+    return s.set(**overrides)
+
+
+def load_scenario_file(path: str | os.PathLike) -> Scenario:
+    s, err = Scenario(), C.create_string_buffer(512)
+    if _lib.ffsim_load_scenario_file(str(path).encode(), C.byref(s), err, len(err)) != 0:
+        raise ValueError(err.value.decode())
+    return s
+
+
+class Simulator:
+    def __init__(self, urdf: str | None = None, config: Config | None = None, **config_overrides):
+        cfg = config if config is not None else default_config(**config_overrides)
+        err = C.create_string_buffer(1024)
+        self._h = _lib.ffsim_create(urdf.encode() if urdf else None, C.byref(cfg), err, len(err))
+        if not self._h:
+            raise ValueError(err.value.decode())
+        self._buf = np.zeros(STATE_SIZE)
+
+    def close(self):
+        if getattr(self, "_h", None):
+            _lib.ffsim_destroy(self._h)
+            self._h = None
+
+    __del__ = close
+
+    def _check(self, rc: int):
+        if rc != 0:
+            raise ValueError(_lib.ffsim_last_error(self._h).decode())
+
+    def reset(self, scenario: Scenario | None = None, seed: int = 0):
+        self._check(_lib.ffsim_reset(self._h, C.byref(scenario) if scenario is not None else None, int(seed)))
+
+    def step(self, torque):
+        u = np.ascontiguousarray(torque, dtype=float)
+        if u.shape != (NUM_JOINTS,):
+            raise ValueError(f"torque must have shape (6,), got {u.shape}")
+        self._check(_lib.ffsim_step(self._h, _dptr(u)))
+
+    def state(self) -> State:
+        out = np.zeros(STATE_SIZE)
+        self._check(_lib.ffsim_get_state(self._h, _dptr(out)))
+        return State(out)
+
+    def measured(self) -> State:
+        out = np.zeros(STATE_SIZE)
+        self._check(_lib.ffsim_get_measured(self._h, _dptr(out)))
+        return State(out)
+
+    def clearances(self) -> Clearances:
+        c = Clearances()
+        self._check(_lib.ffsim_get_clearances(self._h, C.byref(c)))
+        return c
+
+    def capsule(self, link: int) -> Capsule:
+        c = Capsule()
+        self._check(_lib.ffsim_get_capsule(self._h, link, C.byref(c)))
+        return c
+
+    def link_com(self, link: int) -> np.ndarray:
+        out = np.zeros(3)
+        self._check(_lib.ffsim_get_link_com(self._h, link, _dptr(out)))
+        return out
+
+    def momentum(self) -> tuple[np.ndarray, np.ndarray]:
+        lin, ang = np.zeros(3), np.zeros(3)
+        self._check(_lib.ffsim_get_momentum(self._h, _dptr(lin), _dptr(ang)))
+        return lin, ang
+
+    def kinetic_energy(self) -> float:
+        return _lib.ffsim_kinetic_energy(self._h)
+
+    @property
+    def substeps_per_step(self) -> int:
+        return _lib.ffsim_substeps_per_step(self._h)
+
+    @property
+    def nonfinite_torques(self) -> int:
+        return _lib.ffsim_nonfinite_torques(self._h)
+
+    def effort_limits(self) -> np.ndarray:
+        return np.array([_lib.ffsim_effort_limit(self._h, j) for j in range(NUM_JOINTS)])
+
+    def reference_rollout(self, torques: np.ndarray, rk4_dt: float = 1e-3) -> np.ndarray:
+        """RK4 reference trajectory from the scenario's initial state: (n+1, STATE_SIZE) records."""
+        u = np.ascontiguousarray(torques, dtype=float)
+        if u.ndim != 2 or u.shape[1] != NUM_JOINTS:
+            raise ValueError(f"torques must have shape (n, 6), got {u.shape}")
+        out = np.zeros((u.shape[0] + 1, STATE_SIZE))
+        self._check(_lib.ffsim_reference_rollout(self._h, _dptr(u), u.shape[0], float(rk4_dt), _dptr(out)))
+        return out
+
+    def reference_jacobian(self) -> np.ndarray:
+        out = np.zeros(36)
+        self._check(_lib.ffsim_reference_jacobian(self._h, _dptr(out)))
+        return out.reshape(6, 6)
+
+    def reference_base_twist(self, qd) -> np.ndarray:
+        q = np.ascontiguousarray(qd, dtype=float)
+        out = np.zeros(6)
+        self._check(_lib.ffsim_reference_base_twist(self._h, _dptr(q), _dptr(out)))
+        return out
+
+    def reference_joint_inertia(self) -> tuple[np.ndarray, np.ndarray]:
+        f, x = np.zeros(36), np.zeros(36)
+        self._check(_lib.ffsim_reference_joint_inertia(self._h, _dptr(f), _dptr(x)))
+        return f.reshape(6, 6), x.reshape(6, 6)
+
+
+def field_slice(name: str) -> slice:
+    """Column slice of a field in a (n, STATE_SIZE) array of records."""
+    for n, off, cnt in STATE_FIELDS:
+        if n == name:
+            return slice(off, off + cnt)
+    raise KeyError(name)
+
+
+def step_many(sims: list[Simulator], torques: np.ndarray, n_threads: int = 2):
+    """Steps independent simulators in one call (torques (n, 6)), on up to n_threads threads."""
+    u = np.ascontiguousarray(torques, dtype=float)
+    if u.shape != (len(sims), NUM_JOINTS):
+        raise ValueError(f"torques must have shape ({len(sims)}, 6), got {u.shape}")
+    handles = (C.c_void_p * len(sims))(*[s._h for s in sims])
+    rc = _lib.ffsim_step_many(handles, len(sims), _dptr(u), n_threads)
+    if rc != 0:
+        raise ValueError("ffsim_step_many: " + "; ".join(_lib.ffsim_last_error(s._h).decode() for s in sims))
