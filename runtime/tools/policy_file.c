@@ -1,5 +1,6 @@
 #include "policy_file.h"
 
+#include <errno.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
@@ -34,8 +35,10 @@ static int macro_ulong(const char *text, const char *name, unsigned long *out)
     const char *v = macro(text, name);
     char *end;
     if (v == NULL) return -1;
+    errno = 0;
     *out = strtoul(v, &end, 0);
-    return end == v ? -1 : 0;
+    /* every FFM_POLICY_* number is a 32-bit quantity: a longer one is a corrupt header, not one to truncate */
+    return (end == v || errno != 0 || *out > 0xFFFFFFFFul) ? -1 : 0;
 }
 
 /* Parse "static const float ffm_policy_NAME[...] = { v, v, ... };" into out[n]: exactly n values. */
@@ -93,7 +96,7 @@ int ffm_policy_file_load(ffm_policy_file *pf, const char *path, char *err, size_
         macro_ulong(text, "FFM_POLICY_CRC32", &crc) || macro_ulong(text, "FFM_POLICY_OBS_DIM", &n_in) ||
         macro_ulong(text, "FFM_POLICY_HIDDEN1", &h1) || macro_ulong(text, "FFM_POLICY_HIDDEN2", &h2) ||
         macro_ulong(text, "FFM_POLICY_ACT_DIM", &n_out)) {
-        snprintf(err, cap, "%s: not an exported policy header (a FFM_POLICY_* macro is missing)", path);
+        snprintf(err, cap, "%s: not an exported policy header (a FFM_POLICY_* macro is missing or not a 32-bit number)", path);
         free(text);
         return -1;
     }
