@@ -22,8 +22,8 @@ TABLE4 = {
 LENGTHS = {"link1": 0.25, "link2": 0.2, "link3": 0.75, "link4": 0.2, "link5": 0.75, "link6": 0.2}
 
 
-@pytest.mark.skipif(shutil.which("check_urdf") is None, reason="liburdfdom-tools not installed")
 def test_check_urdf_accepts_the_model():
+    assert shutil.which("check_urdf"), "check_urdf missing: `make deps` installs liburdfdom-tools"
     r = subprocess.run(["check_urdf", str(URDF)], capture_output=True, text=True)
     assert r.returncode == 0, r.stdout + r.stderr
     assert "Successfully Parsed XML" in r.stdout
