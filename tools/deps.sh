@@ -11,8 +11,9 @@ APT_PACKAGES=(
   libcmocka-dev
   python3 python3-venv python3-dev
   iproute2 util-linux procps
+  gcc-arm-none-eabi libnewlib-arm-none-eabi gcc-arm-linux-gnueabihf libc6-dev-armhf-cross qemu-user
 )
-PY_PACKAGES=(torch numpy lcm gymnasium matplotlib pytest tqdm stable-baselines3)
+PY_PACKAGES=(torch numpy lcm gymnasium matplotlib pytest tqdm stable-baselines3 onnx onnxruntime)
 
 sudo_if_needed() { if [ "$(id -u)" -eq 0 ]; then "$@"; else sudo "$@"; fi; }
 
@@ -32,7 +33,7 @@ if [ ! -x .venv/bin/python ]; then
   echo "deps: creating .venv"
   "$PY" -m venv .venv
 fi
-if ! .venv/bin/python -c "import torch, numpy, lcm, gymnasium, matplotlib, pytest, tqdm, stable_baselines3" 2>/dev/null; then
+if ! .venv/bin/python -c "import torch, numpy, lcm, gymnasium, matplotlib, pytest, tqdm, stable_baselines3, onnx, onnxruntime" 2>/dev/null; then
   echo "deps: installing Python packages into .venv (torch is large: a few minutes)"
   .venv/bin/pip install -q --upgrade pip
   .venv/bin/pip install -q "${PY_PACKAGES[@]}"

@@ -7,7 +7,7 @@ typedef struct {
     int n;            /* components */
     int obs_off;      /* index into the observation */
     int state_off;    /* byte offset in ffm_state, -1 when derived */
-    int is_quat;
+    int kind;         /* FFM_KIND_* */
     double lo, hi;    /* plausible range of each component */
 } ffm_field;
 
@@ -40,6 +40,15 @@ static double guard(double v, double lo, double hi, uint32_t *faults)
         return hi;
     }
     return v;
+}
+
+/* The joints are continuous: the observation sees the angle modulo one turn, in [-pi, pi). */
+static double wrap_angle(double a)
+{
+    const double two_pi = 2.0 * FFM_PI;
+    double w = a - two_pi * floor((a + FFM_PI) / two_pi);
+    if (w >= FFM_PI) w -= two_pi; /* rounding at the upper edge */
+    return w;
 }
 
 /* Normalize and sign-fix q in place: q and -q are the same rotation, and the network must see one of them. */
@@ -81,7 +90,9 @@ uint32_t ffm_obs_build(float *obs, const ffm_state *state)
         if (fl->state_off < 0) continue;
         src = (const double *)(const void *)((const char *)state + fl->state_off);
         for (k = 0; k < fl->n; k++) v[fl->obs_off + k] = guard(src[k], fl->lo, fl->hi, &faults);
-        if (fl->is_quat) quat_canonical(&v[fl->obs_off], &faults);
+        if (fl->kind == FFM_KIND_QUAT) quat_canonical(&v[fl->obs_off], &faults);
+        if (fl->kind == FFM_KIND_ANGLE)
+            for (k = 0; k < fl->n; k++) v[fl->obs_off + k] = wrap_angle(v[fl->obs_off + k]);
     }
     for (k = 0; k < 3; k++) dp[k] = tg_p[k] - ee_p[k];
     v[FFM_OBS_OFF_d] = sqrt(dp[0] * dp[0] + dp[1] * dp[1] + dp[2] * dp[2]);
@@ -102,11 +113,13 @@ uint32_t ffm_obs_check(const float *obs)
         double n2 = 0.0;
         for (k = 0; k < fl->n; k++) {
             double v = obs[fl->obs_off + k];
+            double lo = fl->kind == FFM_KIND_ANGLE ? -FFM_PI : fl->lo;
+            double hi = fl->kind == FFM_KIND_ANGLE ? FFM_PI : fl->hi;
             if (!isfinite(v)) faults |= FFM_FAULT_INPUT_NONFINITE;
-            else if (v < fl->lo || v > fl->hi) faults |= FFM_FAULT_INPUT_RANGE;
+            else if (v < lo || v > hi) faults |= FFM_FAULT_INPUT_RANGE;
             n2 += v * v;
         }
-        if (fl->is_quat && !(fabs(sqrt(n2) - 1.0) <= FFM_OBS_QUAT_NORM_TOL)) faults |= FFM_FAULT_INPUT_QUAT;
+        if (fl->kind == FFM_KIND_QUAT && !(fabs(sqrt(n2) - 1.0) <= FFM_OBS_QUAT_NORM_TOL)) faults |= FFM_FAULT_INPUT_QUAT;
     }
     return faults;
 }
@@ -134,11 +147,12 @@ const char *ffm_obs_field_name(int i) { return valid(i) ? fields[i].name : NULL;
 int ffm_obs_field_offset(int i) { return valid(i) ? fields[i].obs_off : -1; }
 int ffm_obs_field_size(int i) { return valid(i) ? fields[i].n : -1; }
 int ffm_obs_field_state_offset(int i) { return valid(i) ? fields[i].state_off : -1; }
-int ffm_obs_field_is_quat(int i) { return valid(i) ? fields[i].is_quat : 0; }
+int ffm_obs_field_kind(int i) { return valid(i) ? fields[i].kind : -1; }
+int ffm_obs_field_is_quat(int i) { return valid(i) ? fields[i].kind == FFM_KIND_QUAT : 0; }
 double ffm_obs_field_lo(int i) { return valid(i) ? fields[i].lo : 0.0; }
 double ffm_obs_field_hi(int i) { return valid(i) ? fields[i].hi : 0.0; }
 
-/* Canonical layout string: "ffm-obs/v1;joint_pos[6];...;theta[1];quat=wxyz,first-nonzero-positive".
+/* Canonical layout string: "ffm-obs/v2;joint_pos[6]wrapped;joint_vel[6];...;theta[1];quat=wxyz,first-nonzero-positive".
  * Written through a sink so the hash needs no buffer (no heap, bounded stack). */
 typedef struct {
     char *out;
@@ -177,7 +191,7 @@ static void layout_string(sink *s)
         put(s, fields[f].name);
         put(s, "[");
         put_int(s, fields[f].n);
-        put(s, "];");
+        put(s, fields[f].kind == FFM_KIND_ANGLE ? "]wrapped;" : "];");
     }
     put(s, "quat=wxyz,first-nonzero-positive");
     if (s->out != NULL && s->cap > 0) s->out[s->len < s->cap ? s->len : s->cap - 1] = '\0';

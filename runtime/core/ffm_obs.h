@@ -61,6 +61,7 @@ int ffm_obs_field_offset(int i);         /* index into the observation, -1 when 
 int ffm_obs_field_size(int i);           /* number of components */
 int ffm_obs_field_state_offset(int i);   /* byte offset in ffm_state, -1 for derived fields */
 int ffm_obs_field_is_quat(int i);
+int ffm_obs_field_kind(int i);  /* FFM_KIND_PLAIN, FFM_KIND_QUAT or FFM_KIND_ANGLE (observed wrapped into [-pi, pi)) */
 double ffm_obs_field_lo(int i);
 double ffm_obs_field_hi(int i);
 size_t ffm_state_size(void);

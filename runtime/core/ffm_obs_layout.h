@@ -5,11 +5,13 @@
  * to Python (names, sizes, offsets). Change a row -> bump FFM_OBS_LAYOUT_VERSION; the hash changes by itself
  * and every exported header / checkpoint made for the old layout is refused.
  *
- * State fields, in observation order: X(name, count, lo, hi, is_quat)
+ * State fields, in observation order: X(name, count, lo, hi, kind)
+ *   kind: FFM_KIND_PLAIN, FFM_KIND_QUAT (normalized, sign-fixed) or FFM_KIND_ANGLE (wrapped into [-pi, pi)).
  *   inertial frame, SI units, quaternions (w, x, y, z). lo/hi are the plausible range of every component:
  *   outside it the measurement is taken as corrupt (fault flag, safe action). Why these numbers:
- *   - joint_pos: the joints are continuous (URDF) and the builder does not wrap them; two turns either way
- *     is far more than a 10 s episode at <= 10 rad/s can wind up from a near-zero start.
+ *   - joint_pos: the joints are continuous (URDF): the light wrist winds up tens of radians in an episode
+ *     under moderate torques (measured: 32 rad at 10 % of its bound), so the builder wraps each angle into
+ *     [-pi, pi) (the configuration is periodic) and only an input beyond 1000 rad is taken as corrupt.
  *   - joint_vel, *_ang_vel: 20 rad/s is twice the URDF velocity limit.
  *   - positions: 10 m from the inertial origin; the arm reaches < 3 m and the base drifts centimetres.
  *   - linear velocities: 10 m/s, an order of magnitude above what 6 Nm can give a 1.9 t system's arm tip.
@@ -19,22 +21,26 @@
 #ifndef FFM_OBS_LAYOUT_H
 #define FFM_OBS_LAYOUT_H
 
-#define FFM_OBS_LAYOUT_VERSION 1
+#define FFM_OBS_LAYOUT_VERSION 2
 
 #define FFM_PI 3.14159265358979323846
 
+#define FFM_KIND_PLAIN 0
+#define FFM_KIND_QUAT 1
+#define FFM_KIND_ANGLE 2
+
 #define FFM_STATE_FIELDS(X) \
-    X(joint_pos,      6, -4.0 * FFM_PI, 4.0 * FFM_PI, 0) \
-    X(joint_vel,      6, -20.0, 20.0, 0) \
-    X(ee_pos,         3, -10.0, 10.0, 0) \
-    X(ee_quat,        4,  -1.5,  1.5, 1) \
-    X(ee_lin_vel,     3, -10.0, 10.0, 0) \
-    X(ee_ang_vel,     3, -20.0, 20.0, 0) \
-    X(target_pos,     3, -10.0, 10.0, 0) \
-    X(target_quat,    4,  -1.5,  1.5, 1) \
-    X(target_lin_vel, 3, -10.0, 10.0, 0) \
-    X(target_ang_vel, 3, -20.0, 20.0, 0) \
-    X(obstacle_pos,   3, -10.0, 10.0, 0)
+    X(joint_pos,      6, -1000.0, 1000.0, FFM_KIND_ANGLE) \
+    X(joint_vel,      6, -20.0, 20.0, FFM_KIND_PLAIN) \
+    X(ee_pos,         3, -10.0, 10.0, FFM_KIND_PLAIN) \
+    X(ee_quat,        4,  -1.5,  1.5, FFM_KIND_QUAT) \
+    X(ee_lin_vel,     3, -10.0, 10.0, FFM_KIND_PLAIN) \
+    X(ee_ang_vel,     3, -20.0, 20.0, FFM_KIND_PLAIN) \
+    X(target_pos,     3, -10.0, 10.0, FFM_KIND_PLAIN) \
+    X(target_quat,    4,  -1.5,  1.5, FFM_KIND_QUAT) \
+    X(target_lin_vel, 3, -10.0, 10.0, FFM_KIND_PLAIN) \
+    X(target_ang_vel, 3, -20.0, 20.0, FFM_KIND_PLAIN) \
+    X(obstacle_pos,   3, -10.0, 10.0, FFM_KIND_PLAIN)
 
 /* Derived fields, appended after the state fields: X(name, lo, hi)
  *   d     = |target_pos - ee_pos| (m); at most the diagonal of the position box.

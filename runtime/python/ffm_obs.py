@@ -27,6 +27,7 @@ def _load(path=None):
         "ffm_obs_field_count": (c_int, []), "ffm_obs_field_name": (ctypes.c_char_p, [c_int]),
         "ffm_obs_field_offset": (c_int, [c_int]), "ffm_obs_field_size": (c_int, [c_int]),
         "ffm_obs_field_state_offset": (c_int, [c_int]), "ffm_obs_field_is_quat": (c_int, [c_int]),
+        "ffm_obs_field_kind": (c_int, [c_int]),
         "ffm_obs_field_lo": (c_dbl, [c_int]), "ffm_obs_field_hi": (c_dbl, [c_int]),
         "ffm_state_size": (c_size, []), "ffm_obs_layout_string": (c_size, [ctypes.c_char_p, c_size]),
         "ffm_obs_build": (c_u32, [ctypes.c_void_p, ctypes.c_void_p]),
@@ -67,6 +68,8 @@ class ObsLayout:
             "itemsize": L.ffm_state_size(),
         })
         self.field_names = [f[0] for f in self.fields]
+        # "plain", "quat" or "angle" (an angle field is observed wrapped into [-pi, pi), whatever lo/hi allow)
+        self.kinds = {f[0]: ("plain", "quat", "angle")[L.ffm_obs_field_kind(i)] for i, f in enumerate(self.fields)}
         self.slices = {f[0]: slice(f[1], f[1] + f[2]) for f in self.fields}
 
     def new_states(self, n=1):

@@ -87,6 +87,8 @@ def random_obs(lay, rng, n):
             q = unit_quats(rng, n)
             q *= np.where(q[:, :1] < 0, -1, 1)
             o[:, off:off + size] = q
+        elif lay.kinds[name] == "angle":
+            o[:, off:off + size] = rng.uniform(-np.pi, np.pi, (n, size))
         else:
             o[:, off:off + size] = rng.uniform(lo, hi, (n, size))
     return o.astype(np.float32)

@@ -107,7 +107,7 @@ static void test_obs_layout_table(void **unused)
     n = ffm_obs_layout_string(buf, sizeof buf);
     assert_true(n < sizeof buf);
     assert_int_equal(strlen(buf), n);
-    assert_non_null(strstr(buf, "ffm-obs/v1;joint_pos[6];joint_vel[6];"));
+    assert_non_null(strstr(buf, "ffm-obs/v2;joint_pos[6]wrapped;joint_vel[6];"));
     /* truncated output stays terminated and reports the needed length */
     assert_int_equal(ffm_obs_layout_string(buf, 8), n);
     assert_int_equal(strlen(buf), 7);

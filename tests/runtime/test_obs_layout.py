@@ -49,7 +49,7 @@ def test_layout_from_library(lay):
     assert lay.state_dtype.itemsize == 41 * 8
     # the hash is FNV-1a of the canonical string the library prints
     assert ffm_obs.fnv1a32(lay.canonical.encode()) == lay.hash
-    assert lay.canonical.startswith(f"ffm-obs/v{lay.version};joint_pos[6];")
+    assert lay.canonical.startswith(f"ffm-obs/v{lay.version};joint_pos[6]wrapped;joint_vel[6];")
 
 
 def test_hash_changes_with_layout(lay):

@@ -23,8 +23,13 @@ $(GEN)/parity_checkpoint.pt: export/make_init_checkpoint.py export/ffm_checkpoin
 $(GEN)/parity_policy.h: $(GEN)/parity_checkpoint.pt $(RT_EXPORT) $(RT_PYLIB)
 	$(PY) export/ffm_export.py $< -o $@ --obs-lib $(RT_PYLIB)
 
-$(GEN)/parity_cases.bin: $(RTT_DIR)/make_parity_cases.py $(GEN)/parity_checkpoint.pt $(RT_PYLIB)
-	$(RT_PYENV) $(PY) $(RTT_DIR)/make_parity_cases.py --ckpt $(GEN)/parity_checkpoint.pt --out $@
+# States recorded from the simulator (noisy episodes), so parity also covers what a flight sees.
+$(GEN)/recorded_states.npy: $(RTT_DIR)/record_sim_states.py $(SIM_LIB) $(RT_PYLIB)
+	@mkdir -p $(dir $@)
+	$(RT_PYENV) FFSIM_LIB=$(CURDIR)/$(SIM_LIB) $(PY) $(RTT_DIR)/record_sim_states.py --out $@
+
+$(GEN)/parity_cases.bin: $(RTT_DIR)/make_parity_cases.py $(GEN)/parity_checkpoint.pt $(RT_PYLIB) $(GEN)/recorded_states.npy
+	$(RT_PYENV) $(PY) $(RTT_DIR)/make_parity_cases.py --ckpt $(GEN)/parity_checkpoint.pt --out $@ --recorded $(GEN)/recorded_states.npy
 
 RTT_PARITY_SRC := $(RTT_DIR)/parity_common.c $(RT_CORE_SRC) $(RT_DIR)/ffm_policy_compiled.c
 RTT_PARITY_DEF := -DFFM_POLICY_HEADER='"$(abspath $(GEN)/parity_policy.h)"'
@@ -108,7 +113,7 @@ cross: $(RT_POLICY)
 	@echo "cross: a linked image (core + newlib-nano libm + a main that runs one tick):"
 	@$(ARM_NONE_SIZE) $(BUILD)/cross/ffm_m7.elf
 
-test-runtime-py: $(RT_PYLIB) | $(DEPS_STAMP)
+test-runtime-py: $(RT_PYLIB) $(BIN)/ffm-act $(GEN)/default_policy.h $(RT_POLICY) | $(DEPS_STAMP)
 	$(RT_PYENV) $(PY) -m pytest -q $(RTT_DIR)
 
 test-runtime: test-runtime-core test-runtime-parity test-runtime-noalloc test-runtime-strict test-runtime-layout \
