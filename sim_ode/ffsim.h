@@ -27,6 +27,8 @@ typedef struct {
   int32_t noise_on;         /* sensor noise (paper case 3), default 0 */
   double noise_amplitude;   /* R ~ U[-a, a], default 0.1 */
   int32_t noise_ee_relative;/* 1: noise on EE-relative vectors (default), 0: on inertial values */
+  double capture_d0;        /* m, capture region for the episode result, default 0.2 (paper d0) */
+  double capture_theta0_deg;/* deg, default 30 (paper theta0) */
 } ffsim_config;
 
 typedef struct {
@@ -78,6 +80,25 @@ typedef struct {
   double target_per_link[FFSIM_NUM_LINKS];
 } ffsim_clearances;
 
+/* The episode's result, accumulated from the truth at reset and after every step (episode_metrics.hpp). */
+typedef struct {
+  int64_t steps;
+  double min_distance_m;
+  double min_orientation_error_deg;
+  double time_to_capture_s;         /* first time in the capture region; -1 when never */
+  int64_t ticks_after_entry;
+  int64_t ticks_in_region_after_entry;
+  double capture_hold_fraction;     /* share of the steps from first entry on spent in the region */
+  double min_obstacle_clearance_m;
+  double min_target_clearance_m;
+  double min_self_clearance_m;
+  int64_t self_collisions;          /* steps with a non-adjacent pair clearance < 0 */
+  int64_t obstacle_collisions;      /* steps with obstacle clearance < 0 */
+  double peak_joint_speed_sq;       /* max of sum(qdot^2), rad^2/s^2 */
+  double final_distance_m;
+  double final_orientation_error_deg;
+} ffsim_episode_result;
+
 typedef struct {
   double p0[3], p1[3];             /* segment ends, world */
   double radius;
@@ -105,6 +126,7 @@ int ffsim_step_many(ffsim* const* sims, int n, const double* torques, int n_thre
 int ffsim_get_state(const ffsim* sim, ffsim_state* out);     /* truth */
 int ffsim_get_measured(const ffsim* sim, ffsim_state* out);  /* target and obstacle from the sensor model */
 int ffsim_get_clearances(const ffsim* sim, ffsim_clearances* out);
+int ffsim_get_episode_result(const ffsim* sim, ffsim_episode_result* out);
 int ffsim_get_capsule(const ffsim* sim, int link, ffsim_capsule* out);   /* link 1..6 */
 int ffsim_get_link_com(const ffsim* sim, int link, double out[3]);       /* link 0..6 */
 int ffsim_get_momentum(const ffsim* sim, double linear[3], double angular[3]);
@@ -112,6 +134,9 @@ double ffsim_kinetic_energy(const ffsim* sim);
 int ffsim_substeps_per_step(const ffsim* sim);
 int64_t ffsim_nonfinite_torques(const ffsim* sim);
 double ffsim_effort_limit(const ffsim* sim, int joint);
+
+/* sizeof of each ABI struct, so a binding can refuse a layout it does not match. */
+size_t ffsim_sizeof(const char* struct_name);   /* "config", "scenario", "state", "clearances", "episode_result", "capsule"; 0 if unknown */
 
 int ffsim_state_num_fields(void);
 int ffsim_state_field(int index, const char** name, int* offset_doubles, int* count);

@@ -103,6 +103,9 @@ void ffsim_default_config(ffsim_config* out) {
   out->noise_on = d.sensor.noise_on;
   out->noise_amplitude = d.sensor.noise_amplitude;
   out->noise_ee_relative = d.sensor.ee_relative;
+  const ffm::CaptureRegion region;
+  out->capture_d0 = region.d0;
+  out->capture_theta0_deg = region.theta0_deg;
 }
 
 void ffsim_default_scenario(ffsim_scenario* out) {
@@ -117,7 +120,12 @@ ffsim* ffsim_create(const char* urdf_path, const ffsim_config* config, char* err
     const std::string path = urdf_path ? urdf_path : default_urdf_path();
     auto sim = std::make_unique<ffsim>();
     sim->model = ffm::load_urdf(path);
+    if (!(c.capture_d0 > 0.0) || !(c.capture_theta0_deg > 0.0) || !(c.capture_theta0_deg <= 180.0)) {
+      throw std::invalid_argument("config capture_d0 must be > 0 and capture_theta0_deg in (0, 180]");
+    }
     sim->sim = std::make_unique<ffm::Simulator>(sim->model, ffsim_to_config(c));
+    sim->metrics = ffm::EpisodeMetrics(ffm::CaptureRegion{c.capture_d0, c.capture_theta0_deg});
+    sim->metrics.observe(*sim->sim);
     return sim.release();
   } catch (const std::exception& e) {
     write_err(err, err_len, e.what());
@@ -134,6 +142,8 @@ int ffsim_reset(ffsim* sim, const ffsim_scenario* scenario, uint64_t seed) {
     ffsim_default_scenario(&s);
     if (scenario) s = *scenario;
     sim->sim->reset(ffsim_to_scenario(s), seed);
+    sim->metrics.reset();
+    sim->metrics.observe(*sim->sim);
   });
 }
 
@@ -156,6 +166,7 @@ int ffsim_step(ffsim* sim, const double torque[FFSIM_NUM_JOINTS]) {
     Joints u;
     for (int j = 0; j < FFSIM_NUM_JOINTS; ++j) u[j] = torque[j];
     sim->sim->step(u);
+    sim->metrics.observe(*sim->sim);
   });
 }
 
@@ -234,6 +245,39 @@ int ffsim_get_clearances(const ffsim* sim, ffsim_clearances* out) {
     out->target_per_link[i] = c.target_per_link[i];
   }
   return FFSIM_OK;
+}
+
+int ffsim_get_episode_result(const ffsim* sim, ffsim_episode_result* out) {
+  if (!sim || !out) return FFSIM_EINVAL;
+  const ffm::EpisodeResult& r = sim->metrics.result();
+  out->steps = r.steps;
+  out->min_distance_m = r.min_distance_m;
+  out->min_orientation_error_deg = r.min_orientation_error_deg;
+  out->time_to_capture_s = r.time_to_capture_s;
+  out->ticks_after_entry = r.ticks_after_entry;
+  out->ticks_in_region_after_entry = r.ticks_in_region_after_entry;
+  out->capture_hold_fraction = r.capture_hold_fraction;
+  out->min_obstacle_clearance_m = r.min_obstacle_clearance_m;
+  out->min_target_clearance_m = r.min_target_clearance_m;
+  out->min_self_clearance_m = r.min_self_clearance_m;
+  out->self_collisions = r.self_collisions;
+  out->obstacle_collisions = r.obstacle_collisions;
+  out->peak_joint_speed_sq = r.peak_joint_speed_sq;
+  out->final_distance_m = r.final_distance_m;
+  out->final_orientation_error_deg = r.final_orientation_error_deg;
+  return FFSIM_OK;
+}
+
+size_t ffsim_sizeof(const char* name) {
+  if (!name) return 0;
+  const std::string n = name;
+  if (n == "config") return sizeof(ffsim_config);
+  if (n == "scenario") return sizeof(ffsim_scenario);
+  if (n == "state") return sizeof(ffsim_state);
+  if (n == "clearances") return sizeof(ffsim_clearances);
+  if (n == "episode_result") return sizeof(ffsim_episode_result);
+  if (n == "capsule") return sizeof(ffsim_capsule);
+  return 0;
 }
 
 int ffsim_get_capsule(const ffsim* sim, int link, ffsim_capsule* out) {

@@ -3,6 +3,7 @@
 #include <memory>
 #include <string>
 
+#include "episode_metrics.hpp"
 #include "ffsim.h"
 #include "robot_model.hpp"
 #include "sim.hpp"
@@ -10,6 +11,7 @@
 struct ffsim {
   ffm::RobotModel model;
   std::unique_ptr<ffm::Simulator> sim;
+  ffm::EpisodeMetrics metrics;
   std::string error;
 };
 

@@ -201,3 +201,29 @@ def test_step_many_matches_sequential_stepping():
             s.step(row)
     for a, b in zip(sims, solo):
         np.testing.assert_array_equal(a.state().data, b.state().data)
+
+
+def test_episode_result_tracks_capture_and_hold():
+    # a target sitting on the EE's start pose: captured at t = 0, then pushed out of the region by torque
+    sim = ffsim.Simulator(max_substep=1e-3)
+    sim.reset(ffsim.default_scenario(target_pos=[0, 0, 2.675], target_quat=[1, 0, 0, 0]))
+    for _ in range(10):
+        sim.step(np.zeros(6))
+    r = sim.episode_result()
+    assert r.time_to_capture_s == 0.0 and r.capture_hold_fraction == 1.0 and r.min_distance_m < 1e-12
+    for _ in range(30):
+        sim.step(BOUNDS * np.array([0, 1, 0, 1, 1, 1]))
+    r = sim.episode_result()
+    assert r.final_distance_m > 0.2, r.final_distance_m
+    assert r.ticks_after_entry == 41 and 0 < r.capture_hold_fraction < 1
+    assert r.capture_hold_fraction == r.ticks_in_region_after_entry / 41
+    assert r.peak_joint_speed_sq > 0 and r.steps == 40
+
+
+def test_episode_result_never_captured_reports_none():
+    sim = ffsim.Simulator(max_substep=1e-3)
+    sim.reset()
+    sim.step(np.zeros(6))
+    d = sim.episode_result().as_dict()
+    assert d["time_to_capture_s"] is None and d["capture_hold_fraction"] == 0.0
+    assert abs(d["min_distance_m"] - np.linalg.norm([0.8, 0, 1.6 - 2.675])) < 1e-12

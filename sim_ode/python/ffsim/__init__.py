@@ -35,7 +35,8 @@ def _find_library() -> Path:
 
 class Config(C.Structure):
     _fields_ = [("control_dt", C.c_double), ("max_substep", C.c_double), ("noise_on", C.c_int32),
-                ("noise_amplitude", C.c_double), ("noise_ee_relative", C.c_int32)]
+                ("noise_amplitude", C.c_double), ("noise_ee_relative", C.c_int32),
+                ("capture_d0", C.c_double), ("capture_theta0_deg", C.c_double)]
 
 
 class Scenario(C.Structure):
@@ -64,6 +65,21 @@ class Clearances(C.Structure):
                 ("target_per_link", C.c_double * NUM_LINKS)]
 
 
+class EpisodeResult(C.Structure):
+    _fields_ = [("steps", C.c_int64), ("min_distance_m", C.c_double), ("min_orientation_error_deg", C.c_double),
+                ("time_to_capture_s", C.c_double), ("ticks_after_entry", C.c_int64),
+                ("ticks_in_region_after_entry", C.c_int64), ("capture_hold_fraction", C.c_double),
+                ("min_obstacle_clearance_m", C.c_double), ("min_target_clearance_m", C.c_double),
+                ("min_self_clearance_m", C.c_double), ("self_collisions", C.c_int64),
+                ("obstacle_collisions", C.c_int64), ("peak_joint_speed_sq", C.c_double),
+                ("final_distance_m", C.c_double), ("final_orientation_error_deg", C.c_double)]
+
+    def as_dict(self) -> dict:
+        d = {name: getattr(self, name) for name, _ in self._fields_}
+        d["time_to_capture_s"] = None if d["time_to_capture_s"] < 0 else d["time_to_capture_s"]
+        return d
+
+
 class Capsule(C.Structure):
     _fields_ = [("p0", C.c_double * 3), ("p1", C.c_double * 3), ("radius", C.c_double)]
 
@@ -81,7 +97,8 @@ def _load():
         "ffsim_reset": (I, [P, C.POINTER(Scenario), C.c_uint64]), "ffsim_step": (I, [P, dp]),
         "ffsim_step_many": (I, [C.POINTER(P), I, dp, I]),
         "ffsim_get_state": (I, [P, dp]), "ffsim_get_measured": (I, [P, dp]),
-        "ffsim_get_clearances": (I, [P, C.POINTER(Clearances)]), "ffsim_get_capsule": (I, [P, I, C.POINTER(Capsule)]),
+        "ffsim_get_clearances": (I, [P, C.POINTER(Clearances)]),
+        "ffsim_get_episode_result": (I, [P, C.POINTER(EpisodeResult)]), "ffsim_sizeof": (C.c_size_t, [C.c_char_p]), "ffsim_get_capsule": (I, [P, I, C.POINTER(Capsule)]),
         "ffsim_get_link_com": (I, [P, I, dp]), "ffsim_get_momentum": (I, [P, dp, dp]),
         "ffsim_kinetic_energy": (D, [P]), "ffsim_substeps_per_step": (I, [P]), "ffsim_nonfinite_torques": (I64, [P]),
         "ffsim_effort_limit": (D, [P, I]),
@@ -97,6 +114,13 @@ def _load():
 
 
 _lib = _load()
+
+# The structs above mirror ffsim.h by hand; refuse to run if the library disagrees on any size.
+for _name, _cls in {"config": Config, "scenario": Scenario, "clearances": Clearances,
+                    "episode_result": EpisodeResult, "capsule": Capsule}.items():
+    if _lib.ffsim_sizeof(_name.encode()) != C.sizeof(_cls):
+        raise ImportError(f"ffsim binding out of date: struct {_name} is {C.sizeof(_cls)} bytes here, "
+                          f"{_lib.ffsim_sizeof(_name.encode())} in the library")
 
 
 def _state_fields() -> list[tuple[str, int, int]]:
@@ -203,6 +227,12 @@ class Simulator:
         c = Clearances()
         self._check(_lib.ffsim_get_clearances(self._h, C.byref(c)))
         return c
+
+    def episode_result(self) -> EpisodeResult:
+        """The episode's metrics so far (from the truth, since the last reset)."""
+        r = EpisodeResult()
+        self._check(_lib.ffsim_get_episode_result(self._h, C.byref(r)))
+        return r
 
     def capsule(self, link: int) -> Capsule:
         c = Capsule()
