@@ -4,8 +4,8 @@ LCM_DEFS    := $(wildcard lcmtypes/*.lcm)
 LCM_GEN_DIR := $(GEN)/lcm
 LCM_STAMP   := $(LCM_GEN_DIR)/.stamp
 LCM_C_SRCS   = $(patsubst lcmtypes/%.lcm,$(LCM_GEN_DIR)/c/ffm_%.c,$(LCM_DEFS))
-LCM_CFLAGS  := -I$(LCM_GEN_DIR)/c -I$(LCM_GEN_DIR)/cpp $(shell pkg-config --cflags lcm 2>/dev/null)
-LCM_LIBS    := $(shell pkg-config --libs lcm 2>/dev/null || echo -llcm)
+LCM_CFLAGS   = -I$(LCM_GEN_DIR)/c -I$(LCM_GEN_DIR)/cpp $(shell pkg-config --cflags lcm 2>/dev/null)
+LCM_LIBS     = $(shell pkg-config --libs lcm 2>/dev/null || echo -llcm)
 
 $(LCM_STAMP): $(LCM_DEFS) lcmtypes/lcmtypes.mk | $(DEPS_STAMP)
 	@rm -rf $(LCM_GEN_DIR) && mkdir -p $(LCM_GEN_DIR)/c $(LCM_GEN_DIR)/cpp $(LCM_GEN_DIR)/python

@@ -1,6 +1,7 @@
+# Flags query pkg-config with '=' (expanded in the recipe, after `make deps` has installed it), never ':='.
 # The free-floating simulator: libffsim.so (C ABI), ffsim-rollout, the reference-dynamics self-test.
-SIM_CXXFLAGS := -std=c++17 $(CXXFLAGS) $(WARN) -fPIC $(shell pkg-config --cflags eigen3 ode tinyxml2 2>/dev/null)
-SIM_LIBS     := $(shell pkg-config --libs ode tinyxml2 2>/dev/null || echo -lode -ltinyxml2) -ldl -pthread
+SIM_CXXFLAGS  = -std=c++17 $(CXXFLAGS) $(WARN) -fPIC $(shell pkg-config --cflags eigen3 ode tinyxml2 2>/dev/null)
+SIM_LIBS      = $(shell pkg-config --libs ode tinyxml2 2>/dev/null || echo -lode -ltinyxml2) -ldl -pthread
 SIM_CORE     := robot_model sim scenario_file episode_metrics reference_dynamics ffsim_capi ffsim_capi_reference
 SIM_OBJS     := $(patsubst %,$(OBJ)/sim_ode/%.o,$(SIM_CORE))
 SIM_HDRS     := $(wildcard sim_ode/*.hpp sim_ode/*.h)

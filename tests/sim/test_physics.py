@@ -211,13 +211,18 @@ def test_episode_result_tracks_capture_and_hold():
         sim.step(np.zeros(6))
     r = sim.episode_result()
     assert r.time_to_capture_s == 0.0 and r.capture_hold_fraction == 1.0 and r.min_distance_m < 1e-12
-    for _ in range(30):
-        sim.step(BOUNDS * np.array([0, 1, 0, 1, 1, 1]))
+    outside = 0
+    for _ in range(120):  # shoulder pitch at its bound swings the EE out of the region
+        sim.step(BOUNDS * np.array([0, 1, 0, 0, 0, 0]))
+        s = sim.state()
+        d = np.linalg.norm(np.array(s.target_pos) - s.ee_pos)
+        th = np.degrees(2 * np.arccos(min(1.0, abs(np.dot(s.target_quat, s.ee_quat)))))
+        outside += not (d < 0.2 and th < 30)
     r = sim.episode_result()
-    assert r.final_distance_m > 0.2, r.final_distance_m
-    assert r.ticks_after_entry == 41 and 0 < r.capture_hold_fraction < 1
-    assert r.capture_hold_fraction == r.ticks_in_region_after_entry / 41
-    assert r.peak_joint_speed_sq > 0 and r.steps == 40
+    assert outside > 0
+    assert r.ticks_after_entry == 131 and r.ticks_in_region_after_entry == 131 - outside
+    assert r.capture_hold_fraction == (131 - outside) / 131
+    assert r.peak_joint_speed_sq > 0 and r.steps == 130
 
 
 def test_episode_result_never_captured_reports_none():
