@@ -53,12 +53,19 @@ deps:
 include lcmtypes/lcmtypes.mk
 include sim_ode/sim_ode.mk
 -include runtime/runtime.mk
+-include runtime/flight/flight.mk
 -include export/export.mk
 -include training/training.mk
 -include tests/tests.mk
 
-.PHONY: all test bench clean help
+.PHONY: all test bench clean help run
 all: $(ALL)
+
+# The README's first command: one flight of the paper's scenario with the shipped policy, over LCM in a
+# private network namespace. MODE=realtime|lockstep NOISE=0|1 SEED=N POLICY=file.h|file.pt RUN_DIR=dir
+run: all
+	@MODE=$(or $(MODE),realtime) NOISE=$(or $(NOISE),0) SEED=$(or $(SEED),0) POLICY=$(POLICY) RUN_DIR=$(RUN_DIR) \
+	  BIN=$(BIN) PY=$(PY) tools/flight_run.sh
 
 test: $(TESTS)
 	@echo "make test: all tests passed"
@@ -71,6 +78,7 @@ clean:
 help:
 	@echo "make deps    install apt packages and the .venv (idempotent)"
 	@echo "make         build everything into build/"
+	@echo "make run     fly one episode over LCM (MODE=realtime|lockstep NOISE=0|1 POLICY=... RUN_DIR=...)"
 	@echo "make test    run every test (installs and builds what is missing)"
 	@echo "make bench   print benchmark ratios measured in one run"
 	@echo "make clean   remove build products"

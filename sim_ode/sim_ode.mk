@@ -37,3 +37,14 @@ bench-sim: $(SIM_LIB) | $(DEPS_STAMP)
 
 TESTS += test-sim
 BENCHES += bench-sim
+
+# The simulator's LCM node (the only part of sim_ode/ that knows the message types).
+$(OBJ)/sim_ode/ffsim_node.o: sim_ode/ffsim_node.cpp sim_ode/ffsim.h $(LCM_STAMP) | $(DEPS_STAMP)
+	@mkdir -p $(dir $@)
+	$(CXX) $(SIM_CXXFLAGS) $(LCM_CFLAGS) -c $< -o $@
+
+$(BIN)/ffsim-node: $(OBJ)/sim_ode/ffsim_node.o $(SIM_LIB)
+	@mkdir -p $(dir $@)
+	$(CXX) $(LDFLAGS) $< -L$(LIB) -lffsim $(LCM_LIBS) $(SIM_RPATH) -o $@
+
+ALL += $(BIN)/ffsim-node

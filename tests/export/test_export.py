@@ -97,8 +97,8 @@ def test_header_contents_match_checkpoint(ckpt, tmp_path):
     ("obs42", "obs_dim/act_dim 42/6 differ from the runtime's 43/6"),
     ("hidden", "hidden_sizes [256, 256] differ from the runtime's [400, 300]"),
     ("inconsistent", "actor.l2.weight has shape (300, 399), expected (300, 400)"),
-    ("layout", "observation layout mismatch: checkpoint has version 1 hash 0x12345678"),
-    ("version", "checkpoint has version 2"),
+    ("layout", "observation layout mismatch: checkpoint has version {version} hash 0x12345678"),
+    ("version", "checkpoint has version {other}"),
 ])
 def test_wrong_checkpoint_refused_and_output_kept(tmp_path, lay, case, needle):
     if case == "obs42":
@@ -108,7 +108,7 @@ def test_wrong_checkpoint_refused_and_output_kept(tmp_path, lay, case, needle):
     elif case == "layout":
         ck = make_ckpt(lay, hash=0x12345678)
     elif case == "version":
-        ck = make_ckpt(lay, version=2)
+        ck = make_ckpt(lay, version=lay.version + 1)
     else:
         ck = make_ckpt(lay)
         ck["actor"]["l2.weight"] = torch.zeros(300, 399)
@@ -118,6 +118,7 @@ def test_wrong_checkpoint_refused_and_output_kept(tmp_path, lay, case, needle):
     out.write_text("previous good header\n")
     r = export(p, "-o", out)
     assert r.returncode == 1, r.stdout + r.stderr
+    needle = needle.format(version=lay.version, other=lay.version + 1)
     assert needle in r.stderr, r.stderr
     assert out.read_text() == "previous good header\n"
     assert sorted(x.name for x in tmp_path.iterdir()) == ["bad.pt", "existing.h"]  # no temp file left

@@ -1,0 +1,1 @@
+"""Reading ffm flight logs (LCM event logs): decoding, per-run metrics, summaries."""

@@ -1,0 +1,52 @@
+#!/usr/bin/env bash
+# One flight of the paper's scenario over LCM, in a private network namespace: lcm-logger, the simulator
+# node and the flight runtime, then the result table. Used by `make run`.
+#   MODE=realtime|lockstep NOISE=0|1 SEED=N POLICY=path/to/header.h|checkpoint.pt RUN_DIR=dir tools/flight_run.sh
+# Leaves flight.lcmlog, summary.json and the processes' output in RUN_DIR; exits 1 when the episode fails
+# (collision or no capture), 2 when the flight could not run.
+set -euo pipefail
+cd "$(dirname "$0")/.."
+MODE=${MODE:-realtime}
+NOISE=${NOISE:-0}
+SEED=${SEED:-0}
+POLICY=${POLICY:-}
+RUN_DIR=${RUN_DIR:-runs/flight-$(date +%Y%m%d-%H%M%S)-$MODE}
+BIN=${BIN:-build/bin}
+PY=${PY:-.venv/bin/python}
+URL="udpm://239.255.76.67:7667?ttl=0"
+
+case "$MODE" in realtime|lockstep) ;; *) echo "flight_run: MODE must be realtime or lockstep, got '$MODE'" >&2; exit 2;; esac
+case "$NOISE" in 0|1) ;; *) echo "flight_run: NOISE must be 0 or 1, got '$NOISE'" >&2; exit 2;; esac
+mkdir -p "$RUN_DIR"
+[ -e "$RUN_DIR/flight.lcmlog" ] && { echo "flight_run: $RUN_DIR/flight.lcmlog exists; choose another RUN_DIR" >&2; exit 2; }
+
+FLIGHT=$BIN/ffm-flight
+if [ -n "$POLICY" ]; then
+  [ -f "$POLICY" ] || { echo "flight_run: POLICY=$POLICY: no such file" >&2; exit 2; }
+  header=$POLICY
+  case "$POLICY" in
+    *.pt) header=$RUN_DIR/policy.h
+          "$PY" export/ffm_export.py "$POLICY" -o "$header" >&2 ;;
+    *.h) ;;
+    *) echo "flight_run: POLICY must be an exported header (.h) or a checkpoint (.pt), got '$POLICY'" >&2; exit 2;;
+  esac
+  FLIGHT=$(make -s flight-policy POLICY_HEADER="$header" | tail -1)
+fi
+
+echo "flight: $MODE, noise $NOISE, seed $SEED, runtime $FLIGHT -> $RUN_DIR" >&2
+tools/netns_run.sh bash -c '
+  set -u
+  url=$1; dir=$2; bin=$3; flight=$4; mode=$5; noise=$6; seed=$7
+  lcm-logger --lcm-url="$url" -f "$dir/flight.lcmlog" >"$dir/logger.out" 2>&1 & logger=$!
+  "$flight" --mode "$mode" --episodes 1 --lcm-url "$url" 2>"$dir/runtime.out" & runtime=$!
+  sleep 0.5   # the logger and the runtime subscribe before the first state
+  "$bin/ffsim-node" --mode "$mode" --episodes 1 --noise "$noise" --seed "$seed" --lcm-url "$url" 2>"$dir/node.out"
+  node_rc=$?
+  for _ in $(seq 50); do kill -0 $runtime 2>/dev/null || break; sleep 0.1; done
+  kill -TERM $runtime 2>/dev/null; wait $runtime
+  sleep 0.3; kill -INT $logger; wait $logger
+  exit $node_rc' flight "$URL" "$RUN_DIR" "$BIN" "$FLIGHT" "$MODE" "$NOISE" "$SEED" || { echo "flight_run: the flight did not complete; see $RUN_DIR/*.out" >&2; exit 2; }
+
+tail -n 14 "$RUN_DIR/runtime.out" >&2
+echo >&2
+PYTHONPATH=. "$PY" -m logtools.summary "$RUN_DIR/flight.lcmlog" --json "$RUN_DIR/summary.json"
