@@ -1,0 +1,23 @@
+import sys
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[2]
+for p in (ROOT / "sim_ode" / "python", ROOT / "runtime" / "python", ROOT / "export", ROOT):
+    if str(p) not in sys.path:
+        sys.path.insert(0, str(p))
+
+CONFIGS = ROOT / "training" / "configs"
+
+
+@pytest.fixture(scope="session")
+def case1():
+    from training import config
+    return config.load(CONFIGS / "case1.toml")
+
+
+@pytest.fixture(autouse=True)
+def _one_torch_thread():
+    import torch
+    torch.set_num_threads(1)  # the tests share 2 cores with everything else

@@ -1,0 +1,116 @@
+"""Each term of Eq. 20-28, on constructed states, equals its formula."""
+import math
+
+import numpy as np
+import pytest
+
+from training.reward import RewardConfig, pose_error, reward_terms
+
+PAPER = RewardConfig(K_d=0.1, K_theta=0.001, d0=0.2, theta0_deg=30, r1=1, r2=2, p_l=1.0, self_safety_distance=0.02,
+                     p_Ob=0.5, d_Ob=0.3, p_j=0.005)
+FAR = dict(self_clearance=0.5, target_clearance=0.5, obstacle_com_distance=1.0, obstacle_clearance=1.0, qdot_sq_sum=0.0)
+
+
+def quat_about_y(deg):
+    h = math.radians(deg) / 2
+    return np.array([math.cos(h), 0, math.sin(h), 0])
+
+
+def test_pose_error_distance_and_quaternion_angle():
+    d, th = pose_error([0.8, 0, 1.6], quat_about_y(90), [0.8, 0.3, 2.0], quat_about_y(30))
+    assert d == pytest.approx(0.5)
+    assert math.degrees(th) == pytest.approx(60.0)
+    # q and -q are the same orientation (the |.| of Eq. 24)
+    _, th2 = pose_error([0, 0, 0], quat_about_y(90), [0, 0, 0], -quat_about_y(30))
+    assert math.degrees(th2) == pytest.approx(60.0)
+    # Eq. 23-24 literally: 2 acos(Re(q_T * conj(q_e))), via a Hamilton product
+    qt, qe = np.array([0.7, 0.1, 0.7, 0.1]), np.array([0.9, 0.3, -0.2, 0.2])
+    qt, qe = qt / np.linalg.norm(qt), qe / np.linalg.norm(qe)
+    w = qt[0] * qe[0] + qt[1:] @ qe[1:]  # Re(q_T conj(q_e))
+    assert pose_error([0, 0, 0], qt, [0, 0, 0], qe)[1] == pytest.approx(2 * math.acos(abs(w)))
+
+
+def test_guidance_terms():
+    t = reward_terms(PAPER, d=1.3, theta_deg=80.0, **FAR)
+    assert t["distance"] == pytest.approx(-0.1 * 1.3)
+    assert t["orientation"] == pytest.approx(-0.001 * 80.0)
+    assert t["r_d"] == 0 and t["r_theta"] == 0 and t["p_l"] == 0 and t["p_Ob"] == 0 and t["p_j"] == 0
+    assert t["reward"] == pytest.approx(-0.13 - 0.08)
+    assert not t["in_capture"]
+
+
+def test_capture_bonuses():
+    t = reward_terms(PAPER, d=0.15, theta_deg=40.0, **FAR)  # inside d0 only
+    assert t["r_d"] == 1.0 and t["r_theta"] == 0.0 and not t["in_capture"]
+    t = reward_terms(PAPER, d=0.15, theta_deg=10.0, **FAR)  # both
+    assert t["r_d"] == 1.0 and t["r_theta"] == 2.0 and t["in_capture"]
+    assert t["reward"] == pytest.approx(-0.015 - 0.01 + 3.0)
+    t = reward_terms(PAPER, d=0.25, theta_deg=10.0, **FAR)  # theta alone pays nothing (Eq. 25)
+    assert t["r_d"] == 0.0 and t["r_theta"] == 0.0
+    t = reward_terms(PAPER, d=0.2, theta_deg=10.0, **FAR)  # strict inequality at the threshold
+    assert t["r_d"] == 0.0
+
+
+def test_self_collision_penalty():
+    base = dict(FAR)
+    assert reward_terms(PAPER, 1.0, 0.0, **{**base, "self_clearance": 0.019})["p_l"] == -1.0
+    assert reward_terms(PAPER, 1.0, 0.0, **{**base, "self_clearance": 0.021})["p_l"] == 0.0
+    # links against the target count too, once
+    t = reward_terms(PAPER, 1.0, 0.0, **{**base, "self_clearance": -0.1, "target_clearance": -0.1})
+    assert t["p_l"] == -1.0
+    assert reward_terms(PAPER, 1.0, 0.0, **{**base, "target_clearance": 0.01})["p_l"] == -1.0
+    off = RewardConfig(**{**PAPER.__dict__, "p_l_includes_target": False})
+    assert reward_terms(off, 1.0, 0.0, **{**base, "target_clearance": 0.01})["p_l"] == 0.0
+
+
+def test_obstacle_penalty_com_and_capsule():
+    t = reward_terms(PAPER, 1.0, 0.0, **{**FAR, "obstacle_com_distance": 0.29, "obstacle_clearance": 0.5})
+    assert t["p_Ob"] == -0.5
+    t = reward_terms(PAPER, 1.0, 0.0, **{**FAR, "obstacle_com_distance": 0.31, "obstacle_clearance": 0.01})
+    assert t["p_Ob"] == 0.0  # the paper's rule looks at link centres only
+    cap = RewardConfig(**{**PAPER.__dict__, "obstacle_distance": "capsule"})
+    assert reward_terms(cap, 1.0, 0.0, **{**FAR, "obstacle_com_distance": 0.31, "obstacle_clearance": 0.01})["p_Ob"] == -0.5
+
+
+def test_velocity_penalty_and_sum():
+    t = reward_terms(PAPER, 0.1, 5.0, **{**FAR, "qdot_sq_sum": 160.0, "self_clearance": 0.0,
+                                          "obstacle_com_distance": 0.1})
+    assert t["p_j"] == pytest.approx(-0.005 * 160.0)
+    want = -0.1 * 0.1 - 0.001 * 5.0 + 1.0 + 2.0 - 1.0 - 0.5 - 0.8
+    assert t["reward"] == pytest.approx(want)
+
+
+def test_batched_terms_match_scalar():
+    rng = np.random.default_rng(0)
+    n = 50
+    args = dict(d=rng.uniform(0, 0.5, n), theta_deg=rng.uniform(0, 60, n), self_clearance=rng.uniform(-0.05, 0.1, n),
+                target_clearance=rng.uniform(-0.05, 0.1, n), obstacle_com_distance=rng.uniform(0.1, 0.6, n),
+                obstacle_clearance=rng.uniform(-0.1, 0.5, n), qdot_sq_sum=rng.uniform(0, 100, n))
+    batch = reward_terms(PAPER, **args)["reward"]
+    for i in range(n):
+        assert batch[i] == pytest.approx(float(reward_terms(PAPER, **{k: v[i] for k, v in args.items()})["reward"]))
+
+
+def test_reward_in_env_uses_truth_and_obs_uses_sensor_model(case1):
+    """With noise on, the observation's target differs from the truth, the reward's d is the true one."""
+    import dataclasses
+    from training.env import FFMBatchEnv
+    import ffsim
+    env_cfg = dataclasses.replace(case1.env, noise_on=True, max_substep=1e-3)
+    env = FFMBatchEnv(env_cfg, case1.reward, n=1)
+    env.reset([3])
+    obs, reward, _, info = env.step(np.zeros((1, 6)))
+    truth = env.sims[0].state()
+    d_true = np.linalg.norm(truth.target_pos - truth.ee_pos)
+    assert info["d"][0] == pytest.approx(d_true)
+    sl = env.lay.slices
+    assert not np.allclose(obs[0, sl["target_pos"]], truth.target_pos, atol=1e-4)  # noisy observation
+    assert np.allclose(obs[0, sl["target_pos"]], env.sims[0].measured().target_pos, atol=1e-6)
+    th_deg = math.degrees(pose_error(truth.target_pos, truth.target_quat, truth.ee_pos, truth.ee_quat)[1])
+    coms = [env.sims[0].link_com(k) for k in range(1, 7)]
+    ob = min(np.linalg.norm(c - truth.obstacle_pos) for c in coms)
+    cl = env.sims[0].clearances()
+    want = reward_terms(case1.reward, d_true, th_deg, cl.self_min, cl.target_min, ob, cl.obstacle_min,
+                        float(np.sum(truth.joint_vel ** 2)))["reward"]
+    assert reward[0] == pytest.approx(float(want))
+    assert ffsim.default_substep() < env_cfg.max_substep

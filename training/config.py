@@ -1,0 +1,229 @@
+"""Strict configuration: one TOML file per case, mapped onto documented dataclasses.
+
+A config file has the sections [run], [env], [random_scenario], [reward] and [agent]. Every key must be
+a field of the section's dataclass and have its type (an int is accepted where a float is expected; a
+bool is never accepted as a number); anything else is refused with a ConfigError that names the file, the
+section and the key. Missing keys take the dataclass defaults, so a config only says what it changes;
+the shipped case configs nevertheless spell out every reward coefficient.
+"""
+from __future__ import annotations
+
+import dataclasses
+import json
+import tomllib
+import typing
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from training.reward import RewardConfig
+
+
+class ConfigError(ValueError):
+    """A config that does not match the schema; the message names the key."""
+
+
+@dataclass
+class RunConfig:
+    """What to run and for how long."""
+    algo: str = "ddpg"
+    """"ddpg" (paper-faithful, training/ddpg.py) or "td3" (training/td3.py)."""
+    seed: int = 0
+    """Seeds torch, numpy, the exploration noise, the scenarios and the sensor noise."""
+    total_steps: int = 400_000
+    """Environment steps (summed over the parallel environments) to train for."""
+    n_envs: int = 4
+    """Simulators stepped together by ffsim.step_many; episodes stay in lockstep (no early termination)."""
+    sim_threads: int = 2
+    """Threads ffsim.step_many may use (this machine has 2 cores)."""
+    torch_threads: int = 1
+    """torch.set_num_threads: on 2 shared cores one thread is fastest (docs/training.md, measured)."""
+    checkpoint_every_episodes: int = 20
+    """Write the checkpoint and the resume file after every this many episodes (per environment: one
+    "round" of n_envs episodes counts n_envs)."""
+    eval_every_episodes: int = 40
+    """Greedy (noise-free actor) evaluation episode at the flight-default substep every this many
+    episodes; 0 disables. Its rows go to eval.csv."""
+    eval_noise_on: bool = False
+    """Sensor noise in those periodic greedy evaluations (the case's own noise setting if the case
+    trains with noise is usually what you want: set it to true for case 3)."""
+
+
+@dataclass
+class EnvConfig:
+    """The environment: simulator settings and scenario choice."""
+    max_substep: float = 5e-4
+    """ODE substep bound (s) used for TRAINING. Evaluation always runs at ffsim.default_substep()
+    (0.025 ms); docs/physics.md lists the error of each substep, docs/training.md what it costs here."""
+    noise_on: bool = False
+    """The simulator's sensor model (paper case 3): multiplicative noise on target/obstacle observations."""
+    noise_amplitude: float = 0.1
+    """R ~ U[-a, a] in Signal_out = Signal_in (1 + R); the paper's SNR 10/1 is 0.1."""
+    noise_ee_relative: bool = True
+    """Noise on EE-relative vectors (shrinks as the EE closes in, like an EE camera); false: inertial."""
+    episode_steps: int = 400
+    """Control steps per episode (0.025 s each: 10 s)."""
+    scenario: str = "paper"
+    """"paper" (Table 5, the simulator's default), "file" (scenario_file) or "random" ([random_scenario])."""
+    scenario_file: str = ""
+    """A sim_ode scenario file (key = values), used when scenario = "file"."""
+
+
+@dataclass
+class RandomScenarioConfig:
+    """Randomized scenarios: the target pose is the EE pose of a sampled collision-free joint
+    configuration near the paper's solution (so it is reachable by construction), and the obstacle is
+    placed like the paper's (beyond and below the target) with jitter, away from the arm."""
+    goal_joint_centre: list[float] = field(default_factory=lambda: [0.0, -0.24, 0.0, 0.98, 0.96, -0.13])
+    """Joint angles (rad) of the paper target's IK solution (docs/physics.md, reachability)."""
+    goal_joint_spread: list[float] = field(default_factory=lambda: [0.6, 0.25, 0.25, 0.3, 0.3, 0.3])
+    """Half-width (rad) of the uniform box around goal_joint_centre the goal configuration is drawn from."""
+    obstacle_offset: list[float] = field(default_factory=lambda: [0.7, 0.0, -0.6])
+    """Obstacle centre relative to the target, in the frame yawed by the goal's joint-1 angle (paper: 0.7, 0, -0.6)."""
+    obstacle_jitter: float = 0.2
+    """Half-width (m) of the uniform jitter added to each obstacle offset component."""
+    min_target_distance: float = 0.5
+    """Minimum distance (m) from the initial EE to the target (no trivial scenarios)."""
+    min_obstacle_clearance: float = 0.15
+    """Minimum geometric clearance (m) of the obstacle from the arm at the start and at the goal."""
+    min_self_clearance: float = 0.02
+    """Minimum self clearance (m) of the goal configuration."""
+
+
+@dataclass
+class Config:
+    run: RunConfig = field(default_factory=RunConfig)
+    env: EnvConfig = field(default_factory=EnvConfig)
+    random_scenario: RandomScenarioConfig = field(default_factory=RandomScenarioConfig)
+    reward: RewardConfig = field(default_factory=RewardConfig)
+    agent: typing.Any = None
+    """DDPGConfig or TD3Config, by run.algo."""
+    source: str = ""
+
+    def to_dict(self) -> dict:
+        d = {f.name: dataclasses.asdict(getattr(self, f.name)) for f in dataclasses.fields(self)
+             if f.name not in ("source",)}
+        d["source"] = self.source
+        return json.loads(json.dumps(d))
+
+
+def agent_class(algo: str):
+    if algo == "ddpg":
+        from training.ddpg import DDPGConfig
+        return DDPGConfig
+    if algo == "td3":
+        from training.td3 import TD3Config
+        return TD3Config
+    raise ConfigError(f"[run] algo = {algo!r}: must be \"ddpg\" or \"td3\"")
+
+
+def _type_ok(value, tp) -> bool:
+    origin = typing.get_origin(tp)
+    if origin is list:
+        (inner,) = typing.get_args(tp)
+        return isinstance(value, list) and all(_type_ok(v, inner) for v in value)
+    if tp is float:
+        return isinstance(value, (int, float)) and not isinstance(value, bool)
+    if tp is int:
+        return isinstance(value, int) and not isinstance(value, bool)
+    if tp is bool:
+        return isinstance(value, bool)
+    if tp is str:
+        return isinstance(value, str)
+    raise TypeError(f"unsupported config field type {tp}")
+
+
+def _type_name(tp) -> str:
+    origin = typing.get_origin(tp)
+    if origin is list:
+        return f"list of {_type_name(typing.get_args(tp)[0])}"
+    return tp.__name__
+
+
+def build_section(cls, values: dict, where: str):
+    """values (a dict from TOML) -> cls instance; refuses unknown keys and wrong types, naming them."""
+    if not isinstance(values, dict):
+        raise ConfigError(f"{where}: must be a table, got {type(values).__name__}")
+    hints = typing.get_type_hints(cls)
+    known = {f.name for f in dataclasses.fields(cls)}
+    unknown = sorted(set(values) - known)
+    if unknown:
+        raise ConfigError(f"{where}: unknown key(s) {', '.join(map(repr, unknown))}; "
+                          f"allowed: {', '.join(sorted(known))}")
+    kwargs = {}
+    for k, v in values.items():
+        tp = hints[k]
+        if not _type_ok(v, tp):
+            raise ConfigError(f"{where}.{k} = {v!r}: expected {_type_name(tp)}, got {type(v).__name__}")
+        kwargs[k] = float(v) if tp is float else ([float(x) for x in v] if tp == list[float] else v)
+    obj = cls(**kwargs)
+    check = getattr(obj, "check", None)
+    if check is not None:
+        try:
+            check()
+        except ValueError as e:
+            raise ConfigError(f"{where}: {e}") from None
+    return obj
+
+
+SECTIONS = {"run": RunConfig, "env": EnvConfig, "random_scenario": RandomScenarioConfig, "reward": RewardConfig}
+
+
+def from_dict(raw: dict, source: str = "<dict>") -> Config:
+    unknown = sorted(set(raw) - set(SECTIONS) - {"agent"})
+    if unknown:
+        raise ConfigError(f"{source}: unknown section(s) {', '.join(map(repr, unknown))}; "
+                          f"allowed: {', '.join(sorted(list(SECTIONS) + ['agent']))}")
+    parts = {name: build_section(cls, raw.get(name, {}), f"{source} [{name}]") for name, cls in SECTIONS.items()}
+    run = parts["run"]
+    if run.algo not in ("ddpg", "td3"):
+        raise ConfigError(f"{source} [run].algo = {run.algo!r}: must be \"ddpg\" or \"td3\"")
+    if run.n_envs < 1 or run.total_steps < 1 or run.checkpoint_every_episodes < 1:
+        raise ConfigError(f"{source} [run]: n_envs, total_steps and checkpoint_every_episodes must be >= 1")
+    env = parts["env"]
+    if env.scenario not in ("paper", "file", "random"):
+        raise ConfigError(f"{source} [env].scenario = {env.scenario!r}: must be \"paper\", \"file\" or \"random\"")
+    if env.scenario == "file" and not env.scenario_file:
+        raise ConfigError(f"{source} [env].scenario_file: needed when scenario = \"file\"")
+    if not 0 < env.max_substep <= 1e-3:
+        raise ConfigError(f"{source} [env].max_substep = {env.max_substep}: must be in (0, 1e-3] s")
+    if env.episode_steps < 1:
+        raise ConfigError(f"{source} [env].episode_steps must be >= 1")
+    rs = parts["random_scenario"]
+    for k in ("goal_joint_centre", "goal_joint_spread"):
+        if len(getattr(rs, k)) != 6:
+            raise ConfigError(f"{source} [random_scenario].{k}: needs 6 values, got {len(getattr(rs, k))}")
+    if len(rs.obstacle_offset) != 3:
+        raise ConfigError(f"{source} [random_scenario].obstacle_offset: needs 3 values")
+    agent = build_section(agent_class(run.algo), raw.get("agent", {}), f"{source} [agent]")
+    return Config(run=run, env=env, random_scenario=rs, reward=parts["reward"], agent=agent, source=source)
+
+
+def load(path: str | Path, overrides: list[str] | None = None) -> Config:
+    """Read a TOML config; overrides are "section.key=value" strings (value parsed as TOML)."""
+    path = Path(path)
+    try:
+        raw = tomllib.loads(path.read_text())
+    except FileNotFoundError:
+        raise ConfigError(f"config file {path} not found") from None
+    except tomllib.TOMLDecodeError as e:
+        raise ConfigError(f"{path}: not valid TOML ({e})") from None
+    for o in overrides or []:
+        if "=" not in o or "." not in o.split("=", 1)[0]:
+            raise ConfigError(f"override {o!r}: expected section.key=value")
+        key, value = o.split("=", 1)
+        section, name = key.strip().split(".", 1)
+        try:
+            parsed = tomllib.loads(f"v = {value.strip()}")["v"]
+        except tomllib.TOMLDecodeError:
+            parsed = value.strip()  # bare strings: --set run.algo=td3
+        raw.setdefault(section, {})
+        if not isinstance(raw[section], dict):
+            raise ConfigError(f"override {o!r}: {section} is not a section")
+        raw[section][name] = parsed
+    return from_dict(raw, str(path))
+
+
+def from_checkpoint_dict(d: dict) -> Config:
+    """Rebuild a Config from the dict a checkpoint carries (to_dict output)."""
+    raw = {k: v for k, v in d.items() if k != "source"}
+    return from_dict(raw, d.get("source", "<checkpoint>"))

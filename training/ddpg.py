@@ -1,0 +1,277 @@
+"""DDPG, faithful to the paper's Table 3 and Table 5, readable top to bottom.
+
+    actor  mu(s):   43 -> 400 -> 300 -> 6, ReLU, tanh output   (ffm_checkpoint.Actor: what the C runtime flies)
+    critic Q(s, a): 43 + 6 -> 400 -> 300 -> 1, ReLU
+    y = r + gamma (1 - done) Q'(s', mu'(s'))          critic: minimize (Q(s, a) - y)^2 over a batch of 128
+    actor: maximize Q(s, mu(s))                        targets: theta' <- tau theta + (1 - tau) theta'
+
+Table 5: learning rate 1e-3 (both networks), replay 50,000, gamma 0.99, batch 128. The paper does not
+give tau or the exploration noise; both are documented below (DDPGConfig) and in docs/training.md.
+
+Observation normalization lives in the actor (obs_mean, obs_std buffers, saved in the checkpoint and
+applied by the runtime), fixed once from the warm-up data and never changed afterwards, so the networks
+never see their input distribution move under them. The critic holds the same constants.
+"""
+from __future__ import annotations
+
+import copy
+from dataclasses import dataclass, field
+
+import numpy as np
+import torch
+from torch import nn
+
+import ffm_checkpoint
+
+
+@dataclass
+class DDPGConfig:
+    """Hyperparameters ([agent] section of a config). Paper values where the paper has one."""
+    hidden_sizes: list[int] = field(default_factory=lambda: [400, 300])
+    """Hidden layers of actor and critic (paper 4.2: 400, 300). The runtime is built for 400-300."""
+    actor_lr: float = 1e-3
+    """Adam learning rate of the actor (Table 5: 0.001)."""
+    critic_lr: float = 1e-3
+    """Adam learning rate of the critic (Table 5: 0.001)."""
+    buffer_size: int = 50_000
+    """Replay buffer capacity in transitions (Table 5: 50,000); the oldest are overwritten."""
+    gamma: float = 0.99
+    """Discount factor (Table 5)."""
+    batch_size: int = 128
+    """Mini-batch size (Table 5)."""
+    tau: float = 0.005
+    """Soft target update factor (paper: "tau << 1", no value; 0.005 as in TD3/CleanRL: the 1e-3 of
+    Lillicrap et al. makes the targets lag 1000 updates, too slow for a budget of 10^5 steps)."""
+    exploration: str = "ou"
+    """"ou": Ornstein-Uhlenbeck noise added to the actor's action (Lillicrap et al.; MATLAB's DDPG agent
+    default, which the paper used): temporally correlated, so a torque push lasts long enough to move the
+    heavy links. "gaussian": independent N(0, sigma) per step."""
+    exploration_sigma: float = 0.3
+    """Noise scale in normalized action units (1 = full torque bound). OU: per-step innovation sigma;
+    its stationary std is sigma / sqrt(2 theta - theta^2) (0.3 -> 0.57 with theta 0.15)."""
+    exploration_sigma_final: float = 0.1
+    """Sigma decays linearly from exploration_sigma to this over exploration_decay_steps."""
+    exploration_decay_steps: int = 200_000
+    """Environment steps over which sigma decays (0: no decay)."""
+    ou_theta: float = 0.15
+    """OU mean attraction per step (0.15: MATLAB's and Lillicrap's value; correlation time ~7 steps)."""
+    learning_starts: int = 4_000
+    """Environment steps collected with the (untrained) actor + noise before the first update; the
+    observation normalization is fixed from them."""
+    updates_per_step: float = 1.0
+    """Gradient updates per environment step (paper/Table 3: one per step). < 1 trades sample efficiency
+    for wall time (docs/training.md measures it)."""
+    timeout_is_terminal: bool = False
+    """Table 3 sets y = r at the episode's last step. The episode end is a time limit, not a terminal
+    state of the task (time is not in the observation), so by default the last step bootstraps like any
+    other; true reproduces Table 3 literally."""
+    obs_std_floor: float = 0.05
+    """Lower bound of the normalization std per component: a component constant over the warm-up (the
+    fixed target without noise) gets std = floor instead of 0."""
+    init_final_layer: float = 3e-3
+    """Final layers start uniform in +-this (Lillicrap et al.), so the untrained actor's torques are ~0."""
+
+    def check(self):
+        if len(self.hidden_sizes) != 2:
+            raise ValueError(f"hidden_sizes needs 2 values, got {self.hidden_sizes}")
+        if self.exploration not in ("ou", "gaussian"):
+            raise ValueError(f"exploration = {self.exploration!r}: must be \"ou\" or \"gaussian\"")
+        if self.batch_size < 1 or self.buffer_size < self.batch_size:
+            raise ValueError("need 1 <= batch_size <= buffer_size")
+        if not 0 < self.tau <= 1 or not 0 <= self.gamma <= 1:
+            raise ValueError("need 0 < tau <= 1 and 0 <= gamma <= 1")
+        if self.updates_per_step <= 0:
+            raise ValueError("updates_per_step must be > 0")
+
+
+class Critic(nn.Module):
+    """Q(s, a): normalized observation and action in, one value out."""
+
+    def __init__(self, obs_dim, act_dim, hidden):
+        super().__init__()
+        self.l1 = nn.Linear(obs_dim + act_dim, hidden[0])
+        self.l2 = nn.Linear(hidden[0], hidden[1])
+        self.l3 = nn.Linear(hidden[1], 1)
+        self.register_buffer("obs_mean", torch.zeros(obs_dim))
+        self.register_buffer("obs_std", torch.ones(obs_dim))
+
+    def forward(self, obs, act):
+        x = torch.cat([(obs - self.obs_mean) / self.obs_std, act], dim=1)
+        return self.l3(torch.relu(self.l2(torch.relu(self.l1(x))))).squeeze(1)
+
+
+def init_final_layer(layer: nn.Linear, bound: float):
+    nn.init.uniform_(layer.weight, -bound, bound)
+    nn.init.uniform_(layer.bias, -bound, bound)
+
+
+class ExplorationNoise:
+    """OU or Gaussian noise for n parallel environments, seeded, with a linearly decaying sigma."""
+
+    def __init__(self, cfg: DDPGConfig, n: int, act_dim: int, seed: int):
+        self.cfg, self.n, self.act_dim = cfg, n, act_dim
+        self.rng = np.random.default_rng(seed)
+        self.x = np.zeros((n, act_dim))
+
+    def sigma(self, step: int) -> float:
+        c = self.cfg
+        if c.exploration_decay_steps <= 0:
+            return c.exploration_sigma
+        frac = min(1.0, step / c.exploration_decay_steps)
+        return c.exploration_sigma + frac * (c.exploration_sigma_final - c.exploration_sigma)
+
+    def reset(self):
+        self.x[:] = 0.0  # each episode starts from rest: no carried-over push
+
+    def sample(self, step: int) -> np.ndarray:
+        sigma = self.sigma(step)
+        eps = self.rng.standard_normal((self.n, self.act_dim))
+        if self.cfg.exploration == "gaussian":
+            return sigma * eps
+        self.x += self.cfg.ou_theta * (0.0 - self.x) + sigma * eps
+        return self.x.copy()
+
+    def state_dict(self):
+        return {"rng": self.rng.bit_generator.state, "x": self.x.copy()}
+
+    def load_state_dict(self, s):
+        self.rng.bit_generator.state = s["rng"]
+        self.x[:] = s["x"]
+
+
+class ReplayBuffer:
+    """Ring buffer of (s, a, r, s', done) in numpy (float32); uniform sampling with its own seeded RNG."""
+
+    def __init__(self, capacity, obs_dim, act_dim, seed):
+        self.capacity, self.size, self.pos = capacity, 0, 0
+        self.obs = np.zeros((capacity, obs_dim), np.float32)
+        self.next_obs = np.zeros((capacity, obs_dim), np.float32)
+        self.act = np.zeros((capacity, act_dim), np.float32)
+        self.rew = np.zeros(capacity, np.float32)
+        self.done = np.zeros(capacity, np.float32)
+        self.rng = np.random.default_rng(seed)
+
+    def add(self, obs, act, rew, next_obs, done):
+        """Add a batch of n transitions (arrays with a leading n)."""
+        for i in range(len(rew)):
+            p = self.pos
+            self.obs[p], self.act[p], self.rew[p], self.next_obs[p], self.done[p] = obs[i], act[i], rew[i], next_obs[i], done[i]
+            self.pos = (p + 1) % self.capacity
+            self.size = min(self.size + 1, self.capacity)
+
+    def sample(self, batch_size):
+        idx = self.rng.integers(0, self.size, batch_size)
+        return (torch.from_numpy(self.obs[idx]), torch.from_numpy(self.act[idx]), torch.from_numpy(self.rew[idx]),
+                torch.from_numpy(self.next_obs[idx]), torch.from_numpy(self.done[idx]))
+
+    def state_dict(self):
+        n = self.size
+        return {"size": n, "pos": self.pos, "rng": self.rng.bit_generator.state, "obs": self.obs[:n].copy(),
+                "next_obs": self.next_obs[:n].copy(), "act": self.act[:n].copy(), "rew": self.rew[:n].copy(),
+                "done": self.done[:n].copy()}
+
+    def load_state_dict(self, s):
+        n = s["size"]
+        if s["obs"].shape[1] != self.obs.shape[1] or n > self.capacity:
+            raise ValueError(f"replay buffer in the resume file has shape {s['obs'].shape}, this run needs "
+                             f"capacity {self.capacity} x {self.obs.shape[1]}")
+        self.size, self.pos = n, s["pos"]
+        self.rng.bit_generator.state = s["rng"]
+        for k in ("obs", "next_obs", "act", "rew", "done"):
+            getattr(self, k)[:n] = s[k]
+
+
+class DDPG:
+    """The agent: networks, optimizers and the update of Table 3."""
+
+    def __init__(self, obs_dim: int, act_dim: int, cfg: DDPGConfig):
+        self.cfg = cfg
+        hidden = tuple(cfg.hidden_sizes)
+        self.actor = ffm_checkpoint.Actor(obs_dim, hidden, act_dim)
+        self.critic = Critic(obs_dim, act_dim, hidden)
+        init_final_layer(self.actor.l3, cfg.init_final_layer)
+        init_final_layer(self.critic.l3, cfg.init_final_layer)
+        self.actor_target = copy.deepcopy(self.actor)
+        self.critic_target = copy.deepcopy(self.critic)
+        self.actor_opt = adam(self.actor.parameters(), cfg.actor_lr)
+        self.critic_opt = adam(self.critic.parameters(), cfg.critic_lr)
+        self.updates = 0
+
+    def networks(self) -> dict:
+        return {"actor": self.actor, "critic": self.critic, "actor_target": self.actor_target,
+                "critic_target": self.critic_target}
+
+    def set_normalization(self, mean: np.ndarray, std: np.ndarray):
+        m, s = torch.as_tensor(mean, dtype=torch.float32), torch.as_tensor(std, dtype=torch.float32)
+        for net in self.networks().values():
+            net.obs_mean.copy_(m)
+            net.obs_std.copy_(s)
+
+    @torch.no_grad()
+    def act(self, obs: np.ndarray) -> np.ndarray:
+        """Greedy actions (n, 6) in [-1, 1] for observations (n, 43)."""
+        return self.actor(torch.from_numpy(np.asarray(obs, np.float32))).numpy()
+
+    def update(self, batch) -> dict:
+        obs, act, rew, next_obs, done = batch
+        c = self.cfg
+        # Critic: one TD step towards y = r + gamma Q'(s', mu'(s')) (Eq. 18-19; target networks for stable y).
+        with torch.no_grad():
+            y = rew + c.gamma * (1.0 - done) * self.critic_target(next_obs, self.actor_target(next_obs))
+        critic_loss = ((self.critic(obs, act) - y) ** 2).mean()
+        self.critic_opt.zero_grad(set_to_none=True)
+        critic_loss.backward()
+        self.critic_opt.step()
+        # Actor: ascend Q(s, mu(s)) (Eq. 14). The critic is frozen for this backward: its weight
+        # gradients would be thrown away anyway, and not computing them saves ~6 % of the update.
+        with frozen(self.critic):
+            actor_loss = -self.critic(obs, self.actor(obs)).mean()
+            self.actor_opt.zero_grad(set_to_none=True)
+            actor_loss.backward()
+        self.actor_opt.step()
+        soft_update(self.actor_target, self.actor, c.tau)
+        soft_update(self.critic_target, self.critic, c.tau)
+        self.updates += 1
+        return {"critic_loss": critic_loss.item(), "actor_loss": actor_loss.item()}
+
+    def state_dict(self) -> dict:
+        out = {k: v.state_dict() for k, v in self.networks().items()}
+        out.update(actor_opt=self.actor_opt.state_dict(), critic_opt=self.critic_opt.state_dict(), updates=self.updates)
+        return out
+
+    def load_state_dict(self, s: dict):
+        for k, net in self.networks().items():
+            net.load_state_dict(s[k])
+        self.actor_opt.load_state_dict(s["actor_opt"])
+        self.critic_opt.load_state_dict(s["critic_opt"])
+        self.updates = s["updates"]
+
+
+def adam(params, lr):
+    """Adam; the fused CPU kernel where this torch has it (measured ~9 % faster per update here)."""
+    params = list(params)
+    try:
+        return torch.optim.Adam(params, lr=lr, fused=True)
+    except (RuntimeError, TypeError):
+        return torch.optim.Adam(params, lr=lr)
+
+
+class frozen:
+    """Context: the module's parameters do not require grad inside."""
+
+    def __init__(self, *modules):
+        self.params = [p for m in modules for p in m.parameters()]
+
+    def __enter__(self):
+        for p in self.params:
+            p.requires_grad_(False)
+
+    def __exit__(self, *exc):
+        for p in self.params:
+            p.requires_grad_(True)
+
+
+@torch.no_grad()
+def soft_update(target: nn.Module, source: nn.Module, tau: float):
+    """theta' <- tau theta + (1 - tau) theta' (parameters only; the normalization buffers are fixed)."""
+    torch._foreach_lerp_(list(target.parameters()), list(source.parameters()), tau)

@@ -1,0 +1,103 @@
+"""The paper's reward, Eq. 20-28 (SPEC section 6), computed from the simulator's TRUTH.
+
+    R = -K_d d - K_theta theta + r_d + r_theta - p_l - p_Ob - p_j sum(qdot^2)
+
+d = |p_T - p_e| (m, Eq. 21); theta = 2 acos(|Re(q_T conj(q_e))|) (Eq. 23-24), in DEGREES inside the
+reward (K_theta = 0.001 per degree, as the paper's coefficients only make sense that way: 90 deg costs
+0.09 per step, as much as 0.9 m of distance). Re(q_T conj(q_e)) = <q_T, q_e>, and |.| makes q and -q the
+same orientation.
+
+Values the paper leaves open (documented in docs/training.md):
+- p_l (self-collision penalty) = 1.0 per step, the size of r_d, so a colliding pose never pays in the
+  capture region; its distance r0 = self_safety_distance = 0.02 m of GEOMETRIC clearance (capsules, from
+  ffsim clearances), not link-centre distance: the arm's links are 0.2-0.75 m long and adjacent-but-one
+  links 1-3 and 3-5 are only 0.08 m apart at the straight start, so a centre-distance rule would either
+  never fire or fire at the start. The paper's p_l also covers links against the target: with
+  p_l_includes_target, a body other than link 6 (the gripper) closer than target_safety_distance to the
+  target sphere's surface costs p_l too (once per step, not twice).
+- p_Ob: the paper measures from link centres of mass (obstacle_distance = "com", ffsim link_com of links
+  1-6) against d_Ob = 0.3 m; "capsule" uses the geometric clearance to the sphere instead. Either way,
+  the safety metric evaluation reports is the geometric clearance.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+
+@dataclass
+class RewardConfig:
+    """Every coefficient of Eq. 20-28. Defaults are the paper's case 1 (p_j = 0)."""
+    K_d: float = 0.1
+    """Weight of the position error d (per metre, per step)."""
+    K_theta: float = 0.001
+    """Weight of the orientation error theta (per DEGREE, per step)."""
+    d0: float = 0.2
+    """Capture region: position threshold (m)."""
+    theta0_deg: float = 30.0
+    """Capture region: orientation threshold (deg)."""
+    r1: float = 1.0
+    """r_d: bonus when d < d0."""
+    r2: float = 2.0
+    """r_theta: bonus when theta < theta0 AND d < d0."""
+    p_l: float = 1.0
+    """Self-collision penalty (paper: "large", value not given)."""
+    self_safety_distance: float = 0.02
+    """r0 of Eq. 26 as geometric clearance (m) between non-adjacent links (base included)."""
+    p_l_includes_target: bool = True
+    """Also apply p_l when a body other than link 6 comes within target_safety_distance of the target."""
+    target_safety_distance: float = 0.02
+    """Clearance (m) from the target sphere below which a non-gripper body counts as colliding."""
+    p_Ob: float = 0.5
+    """Obstacle penalty."""
+    d_Ob: float = 0.3
+    """Obstacle safety range (m)."""
+    obstacle_distance: str = "com"
+    """"com": centre-of-mass distance of links 1-6 to the obstacle centre (paper); "capsule": geometric
+    clearance of any body to the obstacle sphere."""
+    p_j: float = 0.0
+    """Joint-velocity penalty weight on sum(qdot^2) (rad^2/s^2); paper: 0.005 in cases 2 and 3."""
+
+    def check(self):
+        if self.obstacle_distance not in ("com", "capsule"):
+            raise ValueError(f"obstacle_distance = {self.obstacle_distance!r}: must be \"com\" or \"capsule\"")
+        for k in ("K_d", "K_theta", "d0", "theta0_deg", "p_l", "p_Ob", "d_Ob", "p_j"):
+            if getattr(self, k) < 0:
+                raise ValueError(f"{k} = {getattr(self, k)} must be >= 0")
+
+
+def pose_error(p_target, q_target, p_ee, q_ee):
+    """(d in m, theta in rad), batched over leading axes; quaternions (w, x, y, z)."""
+    d = np.linalg.norm(np.asarray(p_target) - np.asarray(p_ee), axis=-1)
+    qt, qe = np.asarray(q_target, dtype=float), np.asarray(q_ee, dtype=float)
+    dot = np.abs(np.sum(qt * qe, axis=-1)) / (np.linalg.norm(qt, axis=-1) * np.linalg.norm(qe, axis=-1))
+    theta = 2.0 * np.arccos(np.clip(dot, 0.0, 1.0))
+    return d, theta
+
+
+def reward_terms(cfg: RewardConfig, d, theta_deg, self_clearance, target_clearance, obstacle_com_distance,
+                 obstacle_clearance, qdot_sq_sum) -> dict:
+    """Every term of Eq. 28 (as the amount ADDED to the reward, signs included) and their sum "reward".
+    Arguments are numpy arrays (or scalars) of equal shape; obstacle_com_distance is the minimum over links
+    1-6 of |com_i - p_Ob|, obstacle_clearance the geometric one."""
+    d, theta_deg = np.asarray(d, float), np.asarray(theta_deg, float)
+    in_d = d < cfg.d0
+    in_capture = in_d & (theta_deg < cfg.theta0_deg)
+    self_close = np.asarray(self_clearance) < cfg.self_safety_distance
+    if cfg.p_l_includes_target:
+        self_close = self_close | (np.asarray(target_clearance) < cfg.target_safety_distance)
+    obstacle_measure = obstacle_com_distance if cfg.obstacle_distance == "com" else obstacle_clearance
+    obstacle_close = np.asarray(obstacle_measure) < cfg.d_Ob
+    terms = {
+        "distance": -cfg.K_d * d,
+        "orientation": -cfg.K_theta * theta_deg,
+        "r_d": np.where(in_d, cfg.r1, 0.0),
+        "r_theta": np.where(in_capture, cfg.r2, 0.0),
+        "p_l": np.where(self_close, -cfg.p_l, 0.0),
+        "p_Ob": np.where(obstacle_close, -cfg.p_Ob, 0.0),
+        "p_j": -cfg.p_j * np.asarray(qdot_sq_sum, float),
+    }
+    terms["reward"] = sum(terms.values())
+    terms["in_capture"] = in_capture
+    return terms

@@ -1,0 +1,304 @@
+"""Train a policy: `python -m training.train --config training/configs/case1.toml --out runs/case1-seed0`.
+
+Writes into --out:
+  metrics.csv      one row per training episode (return, min d, min theta, time in capture region,
+                   collisions, wall time, ...)
+  eval.csv         one row per periodic greedy evaluation (flight-default substep)
+  curve.png        episode return + moving average (paper Fig. 4) and min d
+  checkpoint.pt    latest actor in the ffm checkpoint format (export/ffm_checkpoint.py): exportable
+  best.pt          the greedy-evaluated best actor so far (captured-and-held first, then min d)
+  resume.pt        critic, targets, optimizers, replay buffer, noise and RNG states: `--resume`
+  config.json      the resolved config;  summary.json  totals and the first captured-and-held evaluation
+Checkpoint and resume file are written together, atomically, every [run] checkpoint_every_episodes, so an
+interruption loses at most that interval: `--resume` restarts at the last one and truncates the CSVs to it.
+"""
+from __future__ import annotations
+
+import argparse
+import csv
+import io
+import json
+import os
+import random
+import sys
+import tempfile
+import time
+import tomllib
+from pathlib import Path
+
+import numpy as np
+import torch
+from tqdm import tqdm
+
+import ffm_checkpoint
+import ffsim
+from training import config as config_mod
+from training.ddpg import DDPG, ExplorationNoise, ReplayBuffer
+from training.env import FFMBatchEnv, captured_and_held
+from training.plots import training_curve
+
+METRIC_FIELDS = ["episode", "global_step", "wall_s", "return", "min_d", "min_theta_deg", "time_in_capture_s",
+                 "time_to_capture_s", "capture_fraction_after_entry", "collision_steps", "self_collision_steps",
+                 "obstacle_collision_steps", "penalty_steps", "min_obstacle_clearance", "peak_qdot_sq",
+                 "exploration_sigma", "critic_loss", "actor_loss"]
+EVAL_FIELDS = ["episode", "global_step", "wall_s", "return", "min_d", "min_theta_deg", "time_in_capture_s",
+               "time_to_capture_s", "capture_fraction_after_entry", "captured_and_held", "collision_steps",
+               "min_obstacle_clearance", "peak_qdot_sq"]
+
+
+def episode_seed(run_seed: int, episode: int) -> int:
+    """Seed of training episode `episode` (sensor noise, random scenario): independent of n_envs and of
+    resuming, so a resumed run replays the same episodes."""
+    return int(np.random.SeedSequence([run_seed, episode]).generate_state(1, np.uint64)[0] >> 1)
+
+
+def make_agent(cfg, obs_dim):
+    if cfg.run.algo == "td3":
+        from training.td3 import TD3
+        return TD3(obs_dim, 6, cfg.agent)
+    return DDPG(obs_dim, 6, cfg.agent)
+
+
+def atomic_torch_save(obj, path: Path):
+    buf = io.BytesIO()
+    torch.save(obj, buf)
+    fd, tmp = tempfile.mkstemp(prefix="." + path.name + ".", suffix=".tmp", dir=path.parent)
+    try:
+        with os.fdopen(fd, "wb") as f:
+            f.write(buf.getvalue())
+            f.flush()
+            os.fsync(f.fileno())
+        os.replace(tmp, path)
+    finally:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+
+
+def atomic_write_text(path: Path, text: str):
+    tmp = path.with_name("." + path.name + ".tmp")
+    tmp.write_text(text)
+    os.replace(tmp, path)
+
+
+def read_csv(path: Path) -> list[dict]:
+    if not path.exists():
+        return []
+    with open(path, newline="") as f:
+        return list(csv.DictReader(f))
+
+
+def write_csv(path: Path, fields, rows):
+    buf = io.StringIO()
+    w = csv.DictWriter(buf, fieldnames=fields, extrasaction="ignore")
+    w.writeheader()
+    w.writerows(rows)
+    atomic_write_text(path, buf.getvalue())
+
+
+def save_checkpoint(path: Path, agent, cfg, lay, episode, global_step, extra=None):
+    ck = ffm_checkpoint.make(
+        agent.actor.mlp_state_dict(), agent.actor.obs_mean, agent.actor.obs_std, lay.version, lay.hash,
+        config=cfg.to_dict(),
+        provenance={"source": f"training/train.py {cfg.run.algo} episode {episode} step {global_step}",
+                    "episodes": episode, "env_steps": global_step, **(extra or {})},
+        training_state={"episode": episode, "global_step": global_step, "algo": cfg.run.algo})
+    ffm_checkpoint.save(path, ck)
+
+
+def greedy_episode(agent, env: FFMBatchEnv, seeds) -> list[dict]:
+    """One noise-free episode per simulator of env; returns their summaries."""
+    obs = env.reset(seeds)
+    done = False
+    while not done:
+        obs, _, done, _ = env.step(agent.act(obs))
+    return [env.episode_summary(i) for i in range(env.n)]
+
+
+def better(a: dict | None, b: dict) -> bool:
+    """Is evaluation b better than a? Captured-and-held first, then time in capture, then min d."""
+    if a is None:
+        return True
+    key = lambda r: (bool(r["captured_and_held"]), float(r["time_in_capture_s"]), -float(r["min_d"]))  # noqa: E731
+    return key(b) > key(a)
+
+
+def parse_args(argv=None):
+    p = argparse.ArgumentParser(prog="python -m training.train", description=__doc__,
+                                formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("--config", help="TOML config (training/configs/case1.toml ...); with --resume the run's own "
+                   "config.json is used and this is ignored")
+    p.add_argument("--out", required=True, help="run directory (created); runs/ is git-ignored")
+    p.add_argument("--resume", action="store_true", help="continue the run in --out from its last checkpoint")
+    p.add_argument("--set", action="append", default=[], metavar="SECTION.KEY=VALUE",
+                   help="override a config value, e.g. --set run.total_steps=20000 --set env.max_substep=2e-4")
+    p.add_argument("--total-steps", type=int, help="shortcut for --set run.total_steps=N (also extends a resumed run)")
+    p.add_argument("--seed", type=int, help="shortcut for --set run.seed=N")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar (log lines per checkpoint instead)")
+    p.add_argument("--stop-after-episodes", type=int, help=argparse.SUPPRESS)  # tests: simulate an interruption
+    return p.parse_args(argv)
+
+
+def main(argv=None):
+    args = parse_args(argv)
+    out = Path(args.out)
+    resume_path = out / "resume.pt"
+    overrides = list(args.set)
+    if args.total_steps is not None:
+        overrides.append(f"run.total_steps={args.total_steps}")
+    if args.seed is not None:
+        overrides.append(f"run.seed={args.seed}")
+
+    resume = None
+    if args.resume:
+        if not resume_path.exists():
+            sys.exit(f"--resume: {resume_path} not found (no checkpoint was written yet?)")
+        resume = torch.load(resume_path, map_location="cpu", weights_only=False)
+        raw = resume["config"]
+        cfg = config_mod.from_checkpoint_dict(raw)
+        if overrides:
+            tmp = {k: dict(v) if isinstance(v, dict) else v for k, v in raw.items() if k != "source"}
+            for o in overrides:
+                key, value = o.split("=", 1)
+                sec, name = key.split(".", 1)
+                try:
+                    tmp[sec][name] = tomllib.loads(f"v = {value}")["v"]
+                except tomllib.TOMLDecodeError:
+                    tmp[sec][name] = value
+            cfg = config_mod.from_dict(tmp, raw.get("source", "<resume>"))
+    else:
+        if not args.config:
+            sys.exit("--config is required (unless --resume)")
+        try:
+            cfg = config_mod.load(args.config, overrides)
+        except config_mod.ConfigError as e:
+            sys.exit(f"config error: {e}")
+        if resume_path.exists():
+            sys.exit(f"{out} already holds a run (resume.pt): use --resume, or another --out")
+    run, acfg = cfg.run, cfg.agent
+    out.mkdir(parents=True, exist_ok=True)
+    atomic_write_text(out / "config.json", json.dumps(cfg.to_dict(), indent=2, sort_keys=True))
+
+    # Threads: measured in docs/training.md; on 2 shared cores more torch threads only add contention.
+    torch.set_num_threads(run.torch_threads)
+    torch.manual_seed(run.seed)
+    np.random.seed(run.seed)
+    random.seed(run.seed)
+
+    env = FFMBatchEnv(cfg.env, cfg.reward, cfg.random_scenario, n=run.n_envs, sim_threads=run.sim_threads)
+    flight_substep = ffsim.default_substep()
+    eval_env = FFMBatchEnv(cfg.env, cfg.reward, cfg.random_scenario, n=1, max_substep=flight_substep,
+                           noise_on=run.eval_noise_on, sim_threads=1) if run.eval_every_episodes > 0 else None
+    lay = env.lay
+    agent = make_agent(cfg, lay.dim)
+    buffer = ReplayBuffer(acfg.buffer_size, lay.dim, 6, seed=run.seed + 1)
+    noise = ExplorationNoise(acfg, run.n_envs, 6, seed=run.seed + 2)
+
+    episode, global_step, wall_before, update_debt, normalized = 0, 0, 0.0, 0.0, False
+    best_eval, first_success = None, None
+    metrics_rows, eval_rows = read_csv(out / "metrics.csv"), read_csv(out / "eval.csv")
+    if resume is not None:
+        agent.load_state_dict(resume["agent"])
+        buffer.load_state_dict(resume["buffer"])
+        noise.load_state_dict(resume["noise"])
+        torch.set_rng_state(resume["torch_rng"])
+        np.random.set_state(resume["numpy_rng"])
+        random.setstate(resume["python_rng"])
+        episode, global_step, wall_before = resume["episode"], resume["global_step"], resume["wall_s"]
+        update_debt, normalized = resume["update_debt"], resume["normalized"]
+        best_eval, first_success = resume["best_eval"], resume["first_success"]
+        # Rows written after the checkpoint belong to the lost interval: drop them (they are replayed).
+        metrics_rows = [r for r in metrics_rows if int(r["episode"]) < episode]
+        eval_rows = [r for r in eval_rows if int(r["episode"]) <= episode]
+    else:
+        metrics_rows, eval_rows = [], []
+
+    t_start = time.perf_counter()
+    wall = lambda: wall_before + time.perf_counter() - t_start  # noqa: E731
+    last_losses = {"critic_loss": float("nan"), "actor_loss": float("nan")}
+    bar = tqdm(total=run.total_steps, initial=min(global_step, run.total_steps), unit="step", dynamic_ncols=True,
+               disable=args.no_progress, mininterval=1.0, desc=f"{run.algo} {Path(cfg.source).stem}")
+
+    def checkpoint():
+        save_checkpoint(out / "checkpoint.pt", agent, cfg, lay, episode, global_step)
+        # The resume file is written after the checkpoint: if the process dies between the two, the older
+        # resume file is still consistent with itself (it just loses one more interval).
+        atomic_torch_save({
+            "agent": agent.state_dict(), "buffer": buffer.state_dict(), "noise": noise.state_dict(),
+            "torch_rng": torch.get_rng_state(), "numpy_rng": np.random.get_state(), "python_rng": random.getstate(),
+            "episode": episode, "global_step": global_step, "wall_s": wall(), "update_debt": update_debt,
+            "normalized": normalized, "best_eval": best_eval, "first_success": first_success,
+            "config": cfg.to_dict()}, resume_path)
+        write_csv(out / "metrics.csv", METRIC_FIELDS, metrics_rows)
+        write_csv(out / "eval.csv", EVAL_FIELDS, eval_rows)
+        if metrics_rows:
+            training_curve(metrics_rows, out / "curve.png", d0=cfg.reward.d0, eval_rows=eval_rows,
+                           title=f"{Path(cfg.source).stem}: {run.algo}, seed {run.seed}, {global_step} steps")
+        summary = {"episodes": episode, "env_steps": global_step, "wall_s": round(wall(), 1),
+                   "updates": agent.updates, "best_eval": best_eval, "first_captured_and_held": first_success,
+                   "best_min_d_training": min((float(r["min_d"]) for r in metrics_rows), default=None),
+                   "train_substep_s": cfg.env.max_substep, "eval_substep_s": flight_substep}
+        atomic_write_text(out / "summary.json", json.dumps(summary, indent=2))
+
+    stop_at = args.stop_after_episodes
+    while global_step < run.total_steps:
+        seeds = [episode_seed(run.seed, episode + i) for i in range(run.n_envs)]
+        obs = env.reset(seeds)
+        noise.reset()
+        done = False
+        while not done:
+            sigma_now = noise.sigma(global_step)
+            action = np.clip(agent.act(obs) + noise.sample(global_step), -1.0, 1.0).astype(np.float32)
+            next_obs, reward, done, _info = env.step(action)
+            terminal = np.full(run.n_envs, float(done and acfg.timeout_is_terminal), np.float32)
+            buffer.add(obs, action, reward, next_obs, terminal)
+            obs = next_obs
+            global_step += run.n_envs
+            bar.update(run.n_envs)
+            if global_step >= acfg.learning_starts:
+                if not normalized:
+                    # Fix the normalization once, from everything collected so far (the warm-up).
+                    data = buffer.obs[:buffer.size]
+                    agent.set_normalization(data.mean(0), np.maximum(data.std(0), acfg.obs_std_floor))
+                    normalized = True
+                update_debt += run.n_envs * acfg.updates_per_step
+                while update_debt >= 1.0:
+                    last_losses = agent.update(buffer.sample(acfg.batch_size))
+                    update_debt -= 1.0
+        for i in range(run.n_envs):
+            s = env.episode_summary(i)
+            metrics_rows.append({"episode": episode + i, "global_step": global_step, "wall_s": round(wall(), 2),
+                                 **{k: s[k] for k in METRIC_FIELDS if k in s},
+                                 "exploration_sigma": round(sigma_now, 4), **last_losses})
+        prev_episode, episode = episode, episode + run.n_envs
+        last = metrics_rows[-run.n_envs:]
+        postfix = {"ep": episode, "ret": f"{np.mean([r['return'] for r in last]):.0f}",
+                   "min_d": f"{min(r['min_d'] for r in last):.3f}",
+                   "t_cap": f"{max(r['time_in_capture_s'] for r in last):.1f}s"}
+        if eval_env is not None and episode // run.eval_every_episodes > prev_episode // run.eval_every_episodes:
+            ev = greedy_episode(agent, eval_env, [episode_seed(run.seed + 10_000, episode)])[0]
+            ev_row = {"episode": episode, "global_step": global_step, "wall_s": round(wall(), 2),
+                      **{k: ev[k] for k in EVAL_FIELDS if k in ev}, "captured_and_held": captured_and_held(ev)}
+            eval_rows.append(ev_row)
+            if better(best_eval, ev_row):
+                best_eval = ev_row
+                save_checkpoint(out / "best.pt", agent, cfg, lay, episode, global_step,
+                                extra={"eval_min_d": f"{ev['min_d']:.4f}"})
+            if ev_row["captured_and_held"] and first_success is None:
+                first_success = ev_row
+            postfix["eval_d"] = f"{ev['min_d']:.3f}"
+            postfix["held"] = "yes" if ev_row["captured_and_held"] else "no"
+        bar.set_postfix(postfix)
+        if episode // run.checkpoint_every_episodes > prev_episode // run.checkpoint_every_episodes \
+                or global_step >= run.total_steps:
+            checkpoint()
+            if args.no_progress:
+                print(f"[{wall():8.1f}s] episode {episode} step {global_step}: " +
+                      ", ".join(f"{k} {v}" for k, v in postfix.items()), flush=True)
+        if stop_at is not None and episode >= stop_at:
+            break
+    bar.close()
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,26 @@
+# training/: the Gymnasium environment, the paper's reward, DDPG/TD3, evaluation (docs/training.md).
+#   make train CASE=1|2|3 [OUT=runs/case1-seed0] [ARGS="--seed 1 --set run.total_steps=100000"] [RESUME=1]
+#   make evaluate CKPT=runs/case1-seed0/best.pt [CASE=1] [NOISE=on|off] [SEEDS=5] [ARGS=...]
+#   make test-training, make bench-train
+TRAIN_LIBS := $(LIB)/libffsim.so $(LIB)/libffm_obs.so
+TRAIN_ENV  := FFSIM_LIB=$(CURDIR)/$(LIB)/libffsim.so FFM_OBS_LIB=$(CURDIR)/$(LIB)/libffm_obs.so
+CASE ?= 1
+OUT  ?= runs/case$(CASE)-seed0
+
+.PHONY: train evaluate test-training bench-train
+TESTS   += test-training
+BENCHES += bench-train
+
+train: $(TRAIN_LIBS) | $(DEPS_STAMP)
+	@[ -f training/configs/case$(CASE).toml ] || { echo "make train: CASE=$(CASE): no training/configs/case$(CASE).toml (use CASE=1, 2 or 3)"; exit 2; }
+	$(TRAIN_ENV) $(PY) -m training.train --config training/configs/case$(CASE).toml --out $(OUT) $(if $(RESUME),--resume) $(ARGS)
+
+evaluate: $(TRAIN_LIBS) | $(DEPS_STAMP)
+	@[ -n "$(CKPT)" ] || { echo "usage: make evaluate CKPT=runs/case1-seed0/best.pt [CASE=1] [NOISE=on|off] [SEEDS=5] [ARGS=...]"; exit 2; }
+	$(TRAIN_ENV) $(PY) -m training.evaluate $(CKPT) $(if $(filter command line,$(origin CASE)),--config training/configs/case$(CASE).toml) $(if $(NOISE),--noise $(NOISE)) $(if $(SEEDS),--seeds $(SEEDS)) $(ARGS)
+
+test-training: $(TRAIN_LIBS) | $(DEPS_STAMP)
+	$(TRAIN_ENV) $(PY) -m pytest -q tests/training
+
+bench-train: $(TRAIN_LIBS) | $(DEPS_STAMP)
+	$(TRAIN_ENV) $(PY) -m training.bench
