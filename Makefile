@@ -57,6 +57,7 @@ include sim_ode/sim_ode.mk
 -include export/export.mk
 -include training/training.mk
 -include tests/tests.mk
+-include tests/e2e/e2e.mk
 
 .PHONY: all test bench clean help run
 all: $(ALL)

@@ -192,6 +192,7 @@ static void publish_event(flight *f, const flight_transition *t, uint32_t faults
     ev.reason = t->reason;
     ev.fault_flags = (int32_t)faults;
     ev.state_seq = seq;
+    ev.ticks_since_fresh = f->sup.ticks_since_fresh;
     ev.text = text;
     ffm_runtime_event_t_publish(f->lcm, "FFM_RUNTIME_EVENT", &ev);
     if (!f->opt.quiet) fprintf(stderr, "ffm-flight: %s\n", text);

@@ -35,3 +35,13 @@ flight-policy: $(FL_CORE_OBJS) $(FL_LCM_OBJS) $(RT_OBJ)/flight/ffm_flight.o
 	@echo $(FL_CUSTOM_DIR)/ffm-flight
 
 ALL += $(BIN)/ffm-flight
+
+$(BIN)/tests/test_flight_supervisor: tests/flight/test_supervisor.c $(RT_OBJ)/flight/flight_supervisor.o $(FL_DIR)/flight_supervisor.h
+	@mkdir -p $(dir $@)
+	$(CC) $(CFLAGS) -std=c99 $(WARN) -I$(FL_DIR) $< $(RT_OBJ)/flight/flight_supervisor.o $(LDFLAGS) -lcmocka -o $@
+
+.PHONY: test-flight
+test-flight: $(BIN)/tests/test_flight_supervisor
+	$<
+
+TESTS += test-flight

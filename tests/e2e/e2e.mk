@@ -1,0 +1,12 @@
+# End-to-end tests of the flight loop over LCM, each inside a private network namespace.
+E2E_DIR := tests/e2e
+
+$(BIN)/tests/inproc_rollout: $(E2E_DIR)/inproc_rollout.c $(RT_CORE_OBJ) $(RT_OBJ)/policy_default.o $(SIM_LIB)
+	@mkdir -p $(dir $@)
+	$(CC) $(CFLAGS) -std=c99 $(WARN) -I$(RT_DIR) -Isim_ode $< $(RT_CORE_OBJ) $(RT_OBJ)/policy_default.o -L$(LIB) -lffsim -Wl,-rpath,'$$ORIGIN/../../lib' -lm -o $@
+
+.PHONY: test-e2e
+test-e2e: $(BIN)/ffsim-node $(BIN)/ffm-flight $(BIN)/tests/inproc_rollout $(LCM_STAMP) | $(DEPS_STAMP)
+	FFM_BIN=$(CURDIR)/$(BIN) tools/netns_run.sh $(PY) -m pytest -q $(E2E_DIR)
+
+TESTS += test-e2e
