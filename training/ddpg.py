@@ -46,12 +46,12 @@ class DDPGConfig:
     """"ou": Ornstein-Uhlenbeck noise added to the actor's action (Lillicrap et al.; MATLAB's DDPG agent
     default, which the paper used): temporally correlated, so a torque push lasts long enough to move the
     heavy links. "gaussian": independent N(0, sigma) per step."""
-    exploration_sigma: float = 0.3
+    exploration_sigma: float = 0.2
     """Noise scale in normalized action units (1 = full torque bound). OU: per-step innovation sigma;
-    its stationary std is sigma / sqrt(2 theta - theta^2) (0.3 -> 0.57 with theta 0.15)."""
-    exploration_sigma_final: float = 0.1
+    its stationary std is sigma / sqrt(2 theta - theta^2) (0.2 -> 0.38 with theta 0.15)."""
+    exploration_sigma_final: float = 0.05
     """Sigma decays linearly from exploration_sigma to this over exploration_decay_steps."""
-    exploration_decay_steps: int = 200_000
+    exploration_decay_steps: int = 300_000
     """Environment steps over which sigma decays (0: no decay)."""
     ou_theta: float = 0.15
     """OU mean attraction per step (0.15: MATLAB's and Lillicrap's value; correlation time ~7 steps)."""
@@ -65,7 +65,7 @@ class DDPGConfig:
     """Table 3 sets y = r at the episode's last step. The episode end is a time limit, not a terminal
     state of the task (time is not in the observation), so by default the last step bootstraps like any
     other; true reproduces Table 3 literally."""
-    obs_std_floor: float = 0.05
+    obs_std_floor: float = 0.1
     """Lower bound of the normalization std per component: a component constant over the warm-up (the
     fixed target without noise) gets std = floor instead of 0."""
     init_final_layer: float = 3e-3

@@ -291,9 +291,9 @@ def main(argv=None):
         if episode // run.checkpoint_every_episodes > prev_episode // run.checkpoint_every_episodes \
                 or global_step >= run.total_steps:
             checkpoint()
-            if args.no_progress:
-                print(f"[{wall():8.1f}s] episode {episode} step {global_step}: " +
-                      ", ".join(f"{k} {v}" for k, v in postfix.items()), flush=True)
+            line = f"[{wall():8.1f}s] checkpoint: episode {episode} step {global_step}: " + \
+                ", ".join(f"{k} {v}" for k, v in postfix.items())
+            print(line, flush=True) if args.no_progress else tqdm.write(line)
         if stop_at is not None and episode >= stop_at:
             break
     bar.close()
