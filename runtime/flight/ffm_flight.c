@@ -213,8 +213,11 @@ static void publish_health(flight *f)
     h.safe_mode_ticks = c->safe_mode_ticks;
     h.safe_mode_entries = c->safe_mode_entries;
     h.core_faults = c->core_faults;
-    h.compute_time_max_us = c->compute_max_us;
-    h.compute_time_p99_us = flight_counters_percentile_us(c, 0.99);
+    h.compute_time_max_us = c->compute.max_us;
+    h.compute_time_p99_us = flight_histogram_percentile_us(&c->compute, 0.99);
+    h.tick_jitter_p50_us = flight_histogram_percentile_us(&c->jitter, 0.50);
+    h.tick_jitter_p99_us = flight_histogram_percentile_us(&c->jitter, 0.99);
+    h.tick_jitter_max_us = c->jitter.max_us;
     h.tick_period_last_us = f->last_period_us;
     h.policy_hash = (int64_t)f->rt.policy->crc32;
     ffm_runtime_health_t_publish(f->lcm, "FFM_HEALTH", &h);
@@ -231,7 +234,10 @@ static void run_tick(flight *f)
     flight_transition t;
     int64_t now = mono_ns();
     int k;
-    if (f->last_tick_ns) f->last_period_us = (double)(now - f->last_tick_ns) / 1000.0;
+    if (f->last_tick_ns) {
+        f->last_period_us = (double)(now - f->last_tick_ns) / 1000.0;
+        if (f->opt.realtime) flight_histogram_add(&f->sup.c.jitter, fabs(f->last_period_us - 1e6 / f->opt.rate_hz));
+    }
     f->last_tick_ns = now;
     if (fresh) {
         ffm_state s;
@@ -239,7 +245,7 @@ static void run_tick(flight *f)
         state_to_core(&s, &f->newest);
         faults = ffm_act(torque, &f->rt, &s);
         if (!isfinite(f->newest.sim_time)) faults |= FFM_FAULT_INPUT_NONFINITE;
-        flight_counters_add_compute(&f->sup.c, (double)(mono_ns() - t0) / 1000.0);
+        flight_histogram_add(&f->sup.c.compute, (double)(mono_ns() - t0) / 1000.0);
         f->have_fresh = 0;
     }
     t = flight_supervisor_tick(&f->sup, fresh, faults);
@@ -358,6 +364,7 @@ static void print_summary(const flight *f)
             "  ticks                 %lld\n"
             "  cycle slips           %lld\n"
             "  compute time          max %.1f us, p99 %.0f us\n"
+            "  tick period deviation p50 %.0f us, p99 %.0f us, max %.0f us\n"
             "  states received       %lld (accepted %lld, duplicates %lld, restarts %lld)\n"
             "  rejected states       %lld (of which undecodable %lld)\n"
             "  sequence gaps         %lld\n"
@@ -368,7 +375,8 @@ static void print_summary(const flight *f)
             "  episodes ended        %lld\n",
             f->opt.realtime ? "real time" : "lockstep", (unsigned long)f->rt.policy->crc32,
             f->rt.policy->mlp.n_in, f->rt.policy->mlp.n_h1, f->rt.policy->mlp.n_h2, f->rt.policy->mlp.n_out,
-            (long long)c->ticks, (long long)c->cycle_slips, c->compute_max_us, flight_counters_percentile_us(c, 0.99),
+            (long long)c->ticks, (long long)c->cycle_slips, c->compute.max_us, flight_histogram_percentile_us(&c->compute, 0.99),
+            flight_histogram_percentile_us(&c->jitter, 0.5), flight_histogram_percentile_us(&c->jitter, 0.99), c->jitter.max_us,
             (long long)c->states_received, (long long)c->states_accepted, (long long)c->duplicate_states,
             (long long)c->stream_restarts, (long long)c->rejected_states, (long long)f->decode_failures,
             (long long)c->sequence_gaps, (long long)c->stale_ticks, (long long)c->core_faults,

@@ -72,28 +72,28 @@ flight_transition flight_supervisor_tick(flight_supervisor *s, int fresh, uint32
     return t;
 }
 
-void flight_counters_add_compute(flight_counters *c, double us)
+void flight_histogram_add(flight_histogram *h, double us)
 {
     int bin;
     if (!(us >= 0.0)) us = 0.0;
-    if (us > c->compute_max_us) c->compute_max_us = us;
+    if (us > h->max_us) h->max_us = us;
     bin = us >= (double)FLIGHT_HIST_BINS ? FLIGHT_HIST_BINS : (int)us;
-    c->hist[bin]++;
-    c->hist_count++;
+    h->bins[bin]++;
+    h->count++;
 }
 
-double flight_counters_percentile_us(const flight_counters *c, double p)
+double flight_histogram_percentile_us(const flight_histogram *h, double p)
 {
     int64_t need, seen = 0;
     int b;
-    if (c->hist_count == 0) return 0.0;
+    if (h->count == 0) return 0.0;
     if (p < 0.0) p = 0.0;
     if (p > 1.0) p = 1.0;
-    need = (int64_t)(p * (double)c->hist_count + 0.999999);
+    need = (int64_t)(p * (double)h->count + 0.999999);
     if (need < 1) need = 1;
     for (b = 0; b <= FLIGHT_HIST_BINS; b++) {
-        seen += c->hist[b];
-        if (seen >= need) return b == FLIGHT_HIST_BINS ? c->compute_max_us : (double)(b + 1); /* bin's upper edge */
+        seen += h->bins[b];
+        if (seen >= need) return b == FLIGHT_HIST_BINS ? h->max_us : (double)(b + 1);
     }
-    return c->compute_max_us;
+    return h->max_us;
 }

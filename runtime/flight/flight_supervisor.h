@@ -22,8 +22,14 @@ typedef enum {
     FLIGHT_STATE_OUT_OF_ORDER    /* older than the newest accepted: rejected */
 } flight_state_class;
 
-/* Compute-time histogram: 1 us bins up to FLIGHT_HIST_BINS us, one overflow bin. */
+/* Histogram of durations: 1 us bins up to FLIGHT_HIST_BINS us, one overflow bin. */
 #define FLIGHT_HIST_BINS 5000
+
+typedef struct {
+    double max_us;
+    int64_t count;
+    uint32_t bins[FLIGHT_HIST_BINS + 1];
+} flight_histogram;
 
 typedef struct {
     int64_t ticks;              /* rate-group ticks (real time) or states handled (lockstep) */
@@ -38,9 +44,8 @@ typedef struct {
     int64_t safe_mode_entries;
     int64_t core_faults;        /* ticks whose state the core refused */
     int64_t sequence_gaps;      /* states skipped forward (lost or not yet seen) */
-    double compute_max_us;
-    uint32_t hist[FLIGHT_HIST_BINS + 1];
-    int64_t hist_count;
+    flight_histogram compute;   /* core time per tick (observation, guards, forward pass) */
+    flight_histogram jitter;    /* |tick period - nominal period|, real time only */
 } flight_counters;
 
 typedef struct {
@@ -69,7 +74,7 @@ flight_state_class flight_supervisor_offer(flight_supervisor *s, int32_t episode
  * command of this tick was computed in (safe -> the command is zero torque). */
 flight_transition flight_supervisor_tick(flight_supervisor *s, int fresh, uint32_t core_faults);
 
-void flight_counters_add_compute(flight_counters *c, double us);
-double flight_counters_percentile_us(const flight_counters *c, double p);   /* p in [0, 1] */
+void flight_histogram_add(flight_histogram *h, double us);
+double flight_histogram_percentile_us(const flight_histogram *h, double p);   /* p in [0, 1]; a bin's upper edge */
 
 #endif

@@ -110,16 +110,17 @@ static void compute_time_percentiles(void **unused)
     flight_supervisor s = sup(2);
     int i;
     (void)unused;
-    assert_true(flight_counters_percentile_us(&s.c, 0.99) == 0.0);
-    for (i = 0; i < 98; i++) flight_counters_add_compute(&s.c, 10.2);
-    flight_counters_add_compute(&s.c, 50.0);
-    flight_counters_add_compute(&s.c, 9000.0);   /* beyond the histogram: the overflow bin */
-    assert_true(flight_counters_percentile_us(&s.c, 0.5) == 11.0);
-    assert_true(flight_counters_percentile_us(&s.c, 0.99) == 51.0);
-    assert_true(flight_counters_percentile_us(&s.c, 1.0) == 9000.0);
-    assert_true(s.c.compute_max_us == 9000.0);
-    flight_counters_add_compute(&s.c, -1.0);      /* a clock step backwards counts as 0, not as garbage */
-    assert_int_equal(s.c.hist[0], 1);
+    flight_histogram *h = &s.c.compute;
+    assert_true(flight_histogram_percentile_us(h, 0.99) == 0.0);
+    for (i = 0; i < 98; i++) flight_histogram_add(h, 10.2);
+    flight_histogram_add(h, 50.0);
+    flight_histogram_add(h, 9000.0);   /* beyond the histogram: the overflow bin */
+    assert_true(flight_histogram_percentile_us(h, 0.5) == 11.0);
+    assert_true(flight_histogram_percentile_us(h, 0.99) == 51.0);
+    assert_true(flight_histogram_percentile_us(h, 1.0) == 9000.0);
+    assert_true(h->max_us == 9000.0);
+    flight_histogram_add(h, -1.0);      /* a clock step backwards counts as 0, not as garbage */
+    assert_int_equal(h->bins[0], 1);
 }
 
 int main(void)
