@@ -84,7 +84,9 @@ def main(argv=None):
         ("4 envs (step_many), torch 1 thread, UTD 1", 4, train_sub, 1, 1.0),
         (f"4 envs, torch 1 thread, UTD {cfg.agent.updates_per_step:g} (config)", 4, train_sub, 1,
          cfg.agent.updates_per_step),
+        ("4 envs, torch 1 thread, UTD 0.25", 4, train_sub, 1, 0.25),
         ("4 envs, no updates (collection only)", 4, train_sub, 1, 1e-9),
+        ("4 envs, no updates, flight substep", 4, flight_sub, 1, 1e-9),
     ]
     print(f"training step breakdown, ms per environment step (config {a.config}, training substep "
           f"{train_sub * 1e3:g} ms, flight substep {flight_sub * 1e3:g} ms, {a.steps} steps each)")

@@ -115,6 +115,9 @@ def main(argv=None):
     p.add_argument("--out", help="directory for eval.json, plots and traces (default: next to the checkpoint)")
     p.add_argument("--plots", type=int, default=3, help="how many episodes to plot (default 3)")
     p.add_argument("--threads", type=int, default=2, help="simulator threads (default 2)")
+    p.add_argument("--compare-train-substep", action="store_true",
+                   help="also run the same seeds at the training substep and report the difference (what the "
+                        "coarse training substep costs); the main results stay at the flight default")
     a = p.parse_args(argv)
 
     torch.set_num_threads(1)
@@ -149,6 +152,14 @@ def main(argv=None):
     report = {"checkpoint": str(a.checkpoint), "provenance": ck["provenance"], "config_source": cfg.source,
               "noise_on": noise_on, "substep_s": sub, "trained_substep_s": cfg.env.max_substep,
               "scenario": cfg.env.scenario, "seeds": seeds, "aggregate": agg, "episodes": summaries}
+    if a.compare_train_substep:
+        coarse, _, _ = run_episodes(actor, cfg, seeds, noise_on, max_substep=cfg.env.max_substep, threads=a.threads)
+        agg_c = aggregate(coarse)
+        diff = {k: {"flight": agg[k]["mean"], "train_substep": agg_c[k]["mean"]}
+                for k in ("return", "min_d", "min_theta_deg", "time_to_capture_s", "time_in_capture_s")}
+        diff["success_rate"] = {"flight": agg["success_rate"], "train_substep": agg_c["success_rate"]}
+        diff["max_abs_min_d_difference_m"] = float(max(abs(x["min_d"] - y["min_d"]) for x, y in zip(summaries, coarse)))
+        report["train_substep_comparison"] = {"episodes": coarse, "mean": diff}
     (out / "eval.json").write_text(json.dumps(_json_safe(report), indent=2))
     for s, tr in list(zip(summaries, traces))[:a.plots]:
         episode_figure(tr, out / f"episode_{s['seed']}.png", d0=cfg.reward.d0, theta0_deg=cfg.reward.theta0_deg,
@@ -161,6 +172,12 @@ def main(argv=None):
     print(f"success (captured and held) {agg['success_rate']:.0%}, entered {agg['entered_rate']:.0%}, "
           f"mean min d {agg['min_d']['mean']:.3f} m, mean min theta {agg['min_theta_deg']['mean']:.2f} deg, "
           f"self-collision-free {agg['self_collision_free_rate']:.0%}")
+    if a.compare_train_substep:
+        d = report["train_substep_comparison"]["mean"]
+        print(f"at the training substep {cfg.env.max_substep * 1e3:g} ms instead: mean min d "
+              f"{d['min_d']['train_substep']:.3f} m (flight {d['min_d']['flight']:.3f}), success "
+              f"{d['success_rate']['train_substep']:.0%} (flight {d['success_rate']['flight']:.0%}), largest "
+              f"per-episode min d difference {d['max_abs_min_d_difference_m'] * 1e3:.1f} mm")
     print(f"wrote {out}/eval.json and plots")
     return 0
 

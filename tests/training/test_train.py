@@ -70,7 +70,7 @@ def test_exported_actor_equals_the_trained_one(short_run):
 
 def test_evaluate_cli(short_run, tmp_path, capsys):
     rc = evaluate.main([str(short_run / "checkpoint.pt"), "--seeds", "2", "--out", str(tmp_path), "--plots", "1",
-                        "--noise", "on"])
+                        "--noise", "on", "--compare-train-substep"])
     assert rc == 0
     printed = capsys.readouterr().out
     assert "substep 0.025 ms" in printed and "min d" in printed
@@ -80,6 +80,9 @@ def test_evaluate_cli(short_run, tmp_path, capsys):
               "min_obstacle_clearance", "self_collision_steps"):
         assert k in rep["episodes"][0] and k in rep["aggregate"]
     assert (tmp_path / "episode_0.png").exists() and (tmp_path / "trace_0.npz").exists()
+    cmp = rep["train_substep_comparison"]
+    assert len(cmp["episodes"]) == 2 and "max_abs_min_d_difference_m" in cmp["mean"]
+    assert "at the training substep 1 ms" in printed
 
 
 def test_wrong_shape_checkpoint_is_refused(short_run, tmp_path, capsys):
