@@ -62,6 +62,11 @@ class EnvConfig:
     """Noise on EE-relative vectors (shrinks as the EE closes in, like an EE camera); false: inertial."""
     episode_steps: int = 400
     """Control steps per episode (0.025 s each: 10 s)."""
+    safe_action_on_fault: bool = True
+    """Do what the flight runtime does: when the observation builder flags a fault (a component outside
+    its plausible range, e.g. a joint faster than 20 rad/s or wound up past 2 turns), the torque of that
+    step is zero (ffm_runtime's safe action), whatever the policy asked. The executed action is what is
+    stored in the replay buffer. false: the policy's action is applied on the clamped observation."""
     scenario: str = "paper"
     """"paper" (Table 5, the simulator's default), "file" (scenario_file) or "random" ([random_scenario])."""
     scenario_file: str = ""

@@ -124,7 +124,7 @@ class FFMBatchEnv:
 
     def _observe(self) -> np.ndarray:
         self._flat[:, self._dst] = self.measured[:, self._src]
-        obs, _faults = self.lay.build_batch(self._states)
+        obs, self.faults = self.lay.build_batch(self._states)
         return obs
 
     def _safety(self):
@@ -156,7 +156,7 @@ class FFMBatchEnv:
             "obstacle_collision_steps": np.zeros(self.n, int), "penalty_steps": np.zeros(self.n, int),
             "min_obstacle_clearance": np.full(self.n, np.inf), "min_self_clearance": np.full(self.n, np.inf),
             "peak_qdot_sq": np.zeros(self.n), "return": np.zeros(self.n),
-            "in_capture_at_end": np.zeros(self.n, bool),
+            "in_capture_at_end": np.zeros(self.n, bool), "safe_action_steps": np.zeros(self.n, int),
         }
         return self._observe()
 
@@ -168,8 +168,10 @@ class FFMBatchEnv:
     def step(self, actions):
         tm = self.timers
         t0 = time.perf_counter() if tm is not None else 0.0
-        a = np.asarray(actions, dtype=np.float64).reshape(self.n, 6)
-        torque = np.clip(a, -1.0, 1.0) * self.torque_bounds
+        a = np.clip(np.asarray(actions, dtype=np.float64).reshape(self.n, 6), -1.0, 1.0)
+        safe = (self.faults != 0) if self.cfg.safe_action_on_fault else np.zeros(self.n, bool)
+        a[safe] = 0.0  # the runtime's safe action on an observation fault (ffm_faults.h)
+        torque = a * self.torque_bounds
         ffsim.step_many(self.sims, torque, self.sim_threads)
         self.t += 1
         if tm is not None:
@@ -189,11 +191,13 @@ class FFMBatchEnv:
         qdot_sq = np.sum(self.truth[:, ffsim.field_slice("joint_vel")] ** 2, axis=1)
         terms = reward_terms(self.reward_cfg, d, theta_deg, self_c, targ_c, obst_com, obst_c, qdot_sq)
         self._update_stats(terms, d, theta_deg, self_c, targ_c, obst_c, qdot_sq)
+        self.stats["safe_action_steps"] += safe
         if tm is not None:
             tm["reward_and_stats"] = tm.get("reward_and_stats", 0.0) + time.perf_counter() - t2
         info = {"d": d, "theta_deg": theta_deg, "self_clearance": self_c, "target_clearance": targ_c,
                 "obstacle_clearance": obst_c, "obstacle_com_distance": obst_com, "qdot_sq": qdot_sq,
-                "torque": torque, **{k: v for k, v in terms.items() if k != "reward"}}
+                "torque": torque, "executed_action": a.astype(np.float32), "safe_action": safe,
+                "obs_faults": self.faults.copy(), **{k: v for k, v in terms.items() if k != "reward"}}
         return obs, terms["reward"], self.t >= self.cfg.episode_steps, info
 
     def _update_stats(self, terms, d, theta_deg, self_c, targ_c, obst_c, qdot_sq):
@@ -233,6 +237,7 @@ class FFMBatchEnv:
             "min_obstacle_clearance": float(st["min_obstacle_clearance"][i]),
             "min_self_clearance": float(st["min_self_clearance"][i]),
             "peak_qdot_sq": float(st["peak_qdot_sq"][i]), "steps": int(self.t),
+            "safe_action_steps": int(st["safe_action_steps"][i]),
         }
 
 
@@ -245,7 +250,8 @@ def captured_and_held(summary: dict, min_fraction: float = 0.9) -> bool:
 
 class FFMEnv(gym.Env):
     """gymnasium.Env over one simulator: obs float32 (43,) as the runtime builds it, action float32 (6,) in
-    [-1, 1] (scaled by the torque bounds 6, 6, 6, 3, 3, 3 Nm). terminated is always False; truncated after
+    [-1, 1] (scaled by the torque bounds 6, 6, 6, 3, 3, 3 Nm; replaced by zero torque, as the runtime
+    does, while the observation has a fault bit: info["safe_action"], info["executed_action"]). terminated is always False; truncated after
     episode_steps. info carries d, theta_deg, clearances and each reward term; at truncation also
     info["episode_summary"]."""
 

@@ -10,7 +10,9 @@ and DIR/trace_<seed>.npz (the time series).
 Metrics per episode: min d, min theta, time to capture (first step with d < d0 and theta < theta0),
 fraction of the time after first entry spent in the capture region, in capture at the end,
 captured-and-held (entered, >= 90 % of the time after entry inside, inside at the end), peak sum(qdot^2),
-min geometric obstacle clearance, self-collision steps (geometric clearance < 0), penalty steps.
+min geometric obstacle clearance, self-collision steps (geometric clearance < 0), penalty steps, and
+safe-action steps (observation out of the runtime's plausible range: the runtime would command zero torque,
+and so does the environment).
 """
 from __future__ import annotations
 
@@ -32,8 +34,9 @@ from training.plots import episode_figure
 TABLE = [("seed", "{:>6}"), ("return", "{:>8.1f}"), ("min_d", "{:>7.3f}"), ("min_theta_deg", "{:>9.2f}"),
          ("time_to_capture_s", "{:>8.2f}"), ("capture_fraction_after_entry", "{:>6.2f}"),
          ("captured_and_held", "{:>5}"), ("peak_qdot_sq", "{:>9.1f}"), ("min_obstacle_clearance", "{:>8.3f}"),
-         ("self_collision_steps", "{:>6}")]
-HEAD = ["seed", "return", "min d", "min th deg", "t cap s", "frac", "held", "peak qd^2", "obst clr", "selfcol"]
+         ("self_collision_steps", "{:>6}"), ("safe_action_steps", "{:>6}")]
+HEAD = ["seed", "return", "min d", "min th deg", "t cap s", "frac", "held", "peak qd^2", "obst clr", "selfcol",
+        "safe"]
 
 
 def run_episodes(actor, cfg, seeds, noise_on, max_substep=None, threads=2):
@@ -71,7 +74,8 @@ def aggregate(summaries):
         return {"mean": float(f.mean()) if f.size else None, "min": float(f.min()) if f.size else None,
                 "max": float(f.max()) if f.size else None, "n_finite": int(f.size)}
     keys = ["return", "min_d", "min_theta_deg", "time_to_capture_s", "capture_fraction_after_entry",
-            "time_in_capture_s", "peak_qdot_sq", "min_obstacle_clearance", "self_collision_steps", "collision_steps"]
+            "time_in_capture_s", "peak_qdot_sq", "min_obstacle_clearance", "self_collision_steps", "collision_steps",
+            "safe_action_steps"]
     out = {k: stat(k) for k in keys}
     out["episodes"] = len(summaries)
     out["success_rate"] = float(np.mean([s["captured_and_held"] for s in summaries]))

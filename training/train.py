@@ -40,10 +40,10 @@ from training.plots import training_curve
 METRIC_FIELDS = ["episode", "global_step", "wall_s", "return", "min_d", "min_theta_deg", "time_in_capture_s",
                  "time_to_capture_s", "capture_fraction_after_entry", "collision_steps", "self_collision_steps",
                  "obstacle_collision_steps", "penalty_steps", "min_obstacle_clearance", "peak_qdot_sq",
-                 "exploration_sigma", "critic_loss", "actor_loss"]
+                 "safe_action_steps", "exploration_sigma", "critic_loss", "actor_loss"]
 EVAL_FIELDS = ["episode", "global_step", "wall_s", "return", "min_d", "min_theta_deg", "time_in_capture_s",
                "time_to_capture_s", "capture_fraction_after_entry", "captured_and_held", "collision_steps",
-               "min_obstacle_clearance", "peak_qdot_sq"]
+               "min_obstacle_clearance", "peak_qdot_sq", "safe_action_steps"]
 
 
 def episode_seed(run_seed: int, episode: int) -> int:
@@ -248,9 +248,10 @@ def main(argv=None):
         while not done:
             sigma_now = noise.sigma(global_step)
             action = np.clip(agent.act(obs) + noise.sample(global_step), -1.0, 1.0).astype(np.float32)
-            next_obs, reward, done, _info = env.step(action)
+            next_obs, reward, done, info = env.step(action)
             terminal = np.full(run.n_envs, float(done and acfg.timeout_is_terminal), np.float32)
-            buffer.add(obs, action, reward, next_obs, terminal)
+            # The executed action: zero where the runtime's safe action replaced the policy's.
+            buffer.add(obs, info["executed_action"], reward, next_obs, terminal)
             obs = next_obs
             global_step += run.n_envs
             bar.update(run.n_envs)

@@ -83,3 +83,25 @@ def test_random_scenarios_are_reachable_and_clear(case1):
         assert c.obstacle_min >= case1.random_scenario.min_obstacle_clearance - 1e-9
         q = np.array(env.scenarios[i].target_quat[:])
         assert np.linalg.norm(q) == pytest.approx(1.0, abs=1e-6)
+
+
+def test_safe_action_on_observation_fault_like_the_runtime(case1):
+    """Spin the wrist past the layout's 20 rad/s: the builder flags a range fault and the environment then
+    applies zero torque, as ffm_runtime does in flight; the executed action says so."""
+    env = FFMBatchEnv(coarse(case1).env, case1.reward, n=1)
+    env.reset([0])
+    push = np.array([[0, 0, 0, 0, 0, 1.0]])
+    for _ in range(200):
+        _, _, _, info = env.step(push)
+        if info["obs_faults"][0]:
+            break
+    assert info["obs_faults"][0] != 0 and abs(env.sims[0].state().joint_vel[5]) > 20
+    _, _, _, info = env.step(push)
+    assert info["safe_action"][0] and np.all(info["executed_action"][0] == 0)
+    assert np.all(env.sims[0].state().applied_torque == 0)
+    assert env.stats["safe_action_steps"][0] >= 1
+    off = FFMBatchEnv(dataclasses.replace(coarse(case1).env, safe_action_on_fault=False), case1.reward, n=1)
+    off.reset([0])
+    for _ in range(200):
+        _, _, _, info = off.step(push)
+    assert not info["safe_action"][0] and off.sims[0].state().applied_torque[5] == 3.0
