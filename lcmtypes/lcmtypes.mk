@@ -19,3 +19,9 @@ $(LCM_C_SRCS): $(LCM_STAMP)
 .PHONY: lcmtypes
 lcmtypes: $(LCM_STAMP)
 ALL += $(LCM_STAMP)
+
+.PHONY: test-lcmtypes
+test-lcmtypes: | $(DEPS_STAMP)
+	$(PY) -m pytest -q tests/lcmtypes
+
+TESTS += test-lcmtypes

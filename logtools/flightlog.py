@@ -2,14 +2,22 @@
 
 The message types come from lcmtypes/ (generated into build/gen/lcm/python by `make`); the channel names
 are the flight loop's. A log that is truncated, has a corrupt record or unknown channels is read as far
-as it can be, with warnings that say where.
+as it can be, with warnings that say where (byte offsets into the file):
+- a record whose payload does not decode (bad fingerprint, short payload) is skipped;
+- a record whose header is damaged is skipped up to the next record's sync word;
+- a record cut off by the end of the file (the logger was killed) ends the read;
+- a channel that is not the flight loop's is counted in `unknown_channels` and skipped.
+A file that is missing, empty or holds no LCM event at all raises LogError.
 """
 from __future__ import annotations
 
 import os
+import struct
 import sys
 from dataclasses import dataclass, field
 from pathlib import Path
+
+import numpy as np
 
 REPO = Path(__file__).resolve().parents[1]
 GEN_PY = Path(os.environ.get("FFM_LCM_PY", REPO / "build" / "gen" / "lcm" / "python"))
@@ -31,6 +39,12 @@ CHANNELS = {
     "FFM_EPISODE": episode_event_t,
     "FFM_RUNTIME_EVENT": runtime_event_t,
 }
+# Channels that LCM itself or its tools publish: not the flight loop's, but not worth a warning either.
+LCM_INTERNAL = {"LCM_SELF_TEST"}
+
+SYNC = 0xEDA1DA01
+SYNC_BYTES = struct.pack(">I", SYNC)
+HEADER = struct.Struct(">Iqqii")      # sync, event number, timestamp (us), channel length, data length
 
 
 @dataclass
@@ -38,6 +52,7 @@ class Record:
     channel: str
     timestamp_us: int      # logger receive time
     msg: object
+    offset: int = -1       # byte offset of the record in the file
 
 
 @dataclass
@@ -48,19 +63,56 @@ class FlightLog:
     warnings: list = field(default_factory=list)
     bytes_read: int = 0
     file_size: int = 0
+    events: int = 0                                        # LCM events read, every channel
+    skipped: int = 0                                       # records skipped as corrupt
+    first_timestamp_us: int | None = None
+    last_timestamp_us: int | None = None
 
     def messages(self, channel):
         return [r.msg for r in self.records[channel]]
+
+    def timestamps(self, channel) -> np.ndarray:
+        return np.array([r.timestamp_us for r in self.records[channel]], dtype=np.int64)
 
 
 class LogError(Exception):
     """The log cannot be read at all (missing, empty, not an LCM log)."""
 
 
-def read(path: str | os.PathLike) -> FlightLog:
+def _next_sync(f, start: int, size: int) -> int | None:
+    """Byte offset of the next LCM sync word at or after `start`, or None."""
+    f.seek(start)
+    tail = b""
+    pos = start
+    while pos < size:
+        chunk = f.read(1 << 20)
+        if not chunk:
+            break
+        buf = tail + chunk
+        i = buf.find(SYNC_BYTES)
+        if i >= 0:
+            return pos - len(tail) + i
+        tail = buf[-3:]
+        pos += len(chunk)
+    return None
+
+
+def _record_header(f, offset: int, size: int):
+    """(channel length, data length) of the header at `offset`, or None when there is no whole header."""
+    if offset + HEADER.size > size:
+        return None
+    f.seek(offset)
+    sync, _, _, clen, dlen = HEADER.unpack(f.read(HEADER.size))
+    return (clen, dlen) if sync == SYNC else None
+
+
+def read(path: str | os.PathLike, progress=None) -> FlightLog:
+    """Read and decode a flight log. progress(bytes_done, bytes_total) is called now and then."""
     path = Path(path)
     if not path.exists():
         raise LogError(f"{path}: no such file")
+    if not path.is_file():
+        raise LogError(f"{path}: not a file")
     size = path.stat().st_size
     if size == 0:
         raise LogError(f"{path}: empty file, not an LCM log")
@@ -69,31 +121,180 @@ def read(path: str | os.PathLike) -> FlightLog:
         ev_log = lcm.EventLog(str(path), "r")
     except Exception as e:  # noqa: BLE001 - lcm raises plain IOError/ValueError
         raise LogError(f"{path}: cannot open as an LCM log: {e}")
-    n = 0
-    while True:
-        try:
-            ev = ev_log.read_next_event()
-        except Exception as e:  # noqa: BLE001
-            log.warnings.append(f"{path}: stopped reading at byte {ev_log.tell()} of {size}: {e}")
-            break
-        if ev is None:
-            break
-        n += 1
-        cls = CHANNELS.get(ev.channel)
-        if cls is None:
-            log.unknown_channels[ev.channel] = log.unknown_channels.get(ev.channel, 0) + 1
-            continue
-        try:
-            msg = cls.decode(ev.data)
-        except Exception as e:  # noqa: BLE001 - the generated decode raises ValueError on a bad fingerprint
-            log.warnings.append(f"{path}: event {ev.eventnum} on {ev.channel} at byte {ev_log.tell()}: "
-                                f"corrupt record skipped ({e})")
-            continue
-        log.records[ev.channel].append(Record(ev.channel, ev.timestamp, msg))
-    log.bytes_read = ev_log.tell()
-    ev_log.close()
-    if n == 0:
-        raise LogError(f"{path}: no LCM events (not an LCM log?)")
-    if log.bytes_read < size:
-        log.warnings.append(f"{path}: truncated: read {log.bytes_read} of {size} bytes; results cover what was read")
+    raw = open(path, "rb")    # only to find where a damaged stretch ends and to describe a cut-off record
+    end = 0                   # byte just after the last whole record
+    next_report = 1 << 20
+    try:
+        while True:
+            try:
+                ev = ev_log.read_next_event()
+            except Exception as e:  # noqa: BLE001 - lcm raises on a header it cannot parse
+                ev, err = None, e
+            else:
+                err = None
+            if ev is None:
+                if end >= size:
+                    break
+                # Stopped before the end of the file: a cut-off last record or a damaged stretch.
+                nxt = _next_sync(raw, end + 1, size)
+                if nxt is None:
+                    hdr = _record_header(raw, end, size)
+                    if hdr is not None:
+                        need = HEADER.size + hdr[0] + hdr[1]
+                        what = f"the record at byte {end} is cut off ({size - end} of {need} bytes present)"
+                    else:
+                        what = f"{size - end} bytes at byte {end} are not a whole record"
+                    log.warnings.append(f"{path}: truncated: {what}; results cover the first {end} of "
+                                        f"{size} bytes" + (f" ({err})" if err else ""))
+                    break
+                log.skipped += 1
+                log.warnings.append(f"{path}: damaged record header at byte {end}: skipped {nxt - end} bytes "
+                                    f"to the next record at byte {nxt}" + (f" ({err})" if err else ""))
+                ev_log.seek(nxt)
+                end = nxt
+                continue
+            start = end
+            end = ev_log.tell()
+            log.events += 1
+            if log.first_timestamp_us is None:
+                log.first_timestamp_us = ev.timestamp
+            log.last_timestamp_us = ev.timestamp
+            if progress is not None and end >= next_report:
+                progress(end, size)
+                next_report = end + (1 << 20)
+            cls = CHANNELS.get(ev.channel)
+            if cls is None:
+                log.unknown_channels[ev.channel] = log.unknown_channels.get(ev.channel, 0) + 1
+                continue
+            try:
+                msg = cls.decode(ev.data)
+            except Exception as e:  # noqa: BLE001 - the generated decode raises ValueError on a bad fingerprint
+                log.skipped += 1
+                log.warnings.append(f"{path}: event {ev.eventnum} on {ev.channel} at byte {start}: "
+                                    f"corrupt record skipped ({e or type(e).__name__})")
+                continue
+            if ev.channel == "FFM_RUNTIME_EVENT":  # fixed int8 array on the wire (see runtime_event_t.lcm)
+                msg.text = bytes(b & 0xFF for b in msg.text).split(b"\0")[0].decode("ascii", "replace")
+            log.records[ev.channel].append(Record(ev.channel, ev.timestamp, msg, start))
+    finally:
+        raw.close()
+        ev_log.close()
+    log.bytes_read = end
+    if progress is not None:
+        progress(end, size)
+    if log.events == 0:
+        raise LogError(f"{path}: no LCM events in {size} bytes (not an LCM log?)")
+    unknown = {c: n for c, n in log.unknown_channels.items() if c not in LCM_INTERNAL}
+    if unknown:
+        log.warnings.append(f"{path}: unknown channels skipped: "
+                            + ", ".join(f"{c} ({n} messages)" for c, n in sorted(unknown.items())))
     return log
+
+
+# --- Episodes and time ------------------------------------------------------------------------------------
+
+@dataclass
+class Episode:
+    episode: int
+    start_us: int | None          # logger time of the START event (None when the log begins mid-episode)
+    end_us: int | None            # logger time of the END event (None when the log ends mid-episode)
+    end: object | None            # the END event message
+
+
+def episodes(log: FlightLog) -> list[Episode]:
+    """The episodes in the log, in order, from the simulator node's START/END events."""
+    out: list[Episode] = []
+    for r in log.records["FFM_EPISODE"]:
+        m = r.msg
+        if m.kind == episode_event_t.START:
+            out.append(Episode(m.episode, r.timestamp_us, None, None))
+        elif m.kind == episode_event_t.END:
+            if out and out[-1].end_us is None and out[-1].episode == m.episode:
+                out[-1].end_us, out[-1].end = r.timestamp_us, m
+            else:
+                out.append(Episode(m.episode, None, r.timestamp_us, m))
+    return out
+
+
+def select_episode(log: FlightLog, episode: int | None = None) -> Episode | None:
+    """The episode to show: the one asked for, else the last that ended (the one summary.json reports),
+    else the last that started."""
+    eps = episodes(log)
+    if episode is not None:
+        eps = [e for e in eps if e.episode == episode]
+        if not eps:
+            raise LogError(f"{log.path}: no episode {episode} in the log")
+    ended = [e for e in eps if e.end is not None]
+    if ended:
+        return ended[-1]
+    return eps[-1] if eps else None
+
+
+def t0_us(log: FlightLog, ep: Episode | None) -> int:
+    """Time zero of the exports and plots: the episode's START on the logger clock, else the first state
+    (less its sim_time), else the first event of the log."""
+    if ep is not None and ep.start_us is not None:
+        return ep.start_us
+    st = log.records["FFM_STATE"]
+    if st:
+        return int(st[0].timestamp_us - st[0].msg.sim_time * 1e6)
+    return int(log.first_timestamp_us or 0)
+
+
+def episode_records(log: FlightLog, channel: str, ep: Episode | None) -> list[Record]:
+    """The channel's records that belong to the episode: by the episode field where the message has one,
+    and by logger time between START and END (plus a little after END for the last commands) otherwise."""
+    recs = log.records[channel]
+    if ep is None:
+        return list(recs)
+    lo = ep.start_us if ep.start_us is not None else -(1 << 62)
+    hi = ep.end_us + 500_000 if ep.end_us is not None else (1 << 62)
+    out = [r for r in recs if lo - 500_000 <= r.timestamp_us <= hi]
+    if channel in ("FFM_STATE", "FFM_COMMAND", "FFM_EPISODE"):
+        out = [r for r in out if r.msg.episode == ep.episode]
+    return out
+
+
+# --- Tables: decoded fields as columns --------------------------------------------------------------------
+
+def fields(cls) -> list[tuple[str, int | None]]:
+    """(field name, array length or None) of a generated LCM type, from a default-constructed message."""
+    proto = cls()
+    out = []
+    for name in cls.__slots__:
+        v = getattr(proto, name)
+        out.append((name, len(v) if isinstance(v, (list, tuple)) else None))
+    return out
+
+
+def table(log: FlightLog, channel: str, ep: Episode | None = None, t0: int | None = None) -> dict:
+    """Columns (name -> numpy array) of one channel: t_s (seconds from the episode start, logger clock),
+    log_timestamp_us, then every decoded field, arrays expanded to name_0..name_k. FFM_COMMAND gains
+    t_sim_s, the sim_time of the state it answers (NaN when that state is not in the log)."""
+    recs = episode_records(log, channel, ep)
+    if t0 is None:
+        t0 = t0_us(log, ep)
+    cols: dict[str, np.ndarray] = {}
+    ts = np.array([r.timestamp_us for r in recs], dtype=np.int64)
+    cols["t_s"] = (ts - t0) / 1e6
+    cols["log_timestamp_us"] = ts
+    for name, n in fields(CHANNELS[channel]):
+        vals = [getattr(r.msg, name) for r in recs]
+        if n is None:
+            if vals and isinstance(vals[0], str):
+                cols[name] = np.array(vals, dtype=str)
+            else:
+                cols[name] = np.array(vals) if vals else np.zeros(0)
+        else:
+            a = np.array(vals, dtype=float).reshape(len(vals), n)
+            for k in range(n):
+                cols[f"{name}_{k}"] = a[:, k]
+    if channel == "FFM_COMMAND":
+        sim_t = {(r.msg.episode, r.msg.seq): r.msg.sim_time for r in episode_records(log, "FFM_STATE", ep)}
+        cols["t_sim_s"] = np.array([sim_t.get((r.msg.episode, r.msg.state_seq), np.nan) for r in recs], dtype=float)
+    return cols
+
+
+def array(log_or_records, name: str) -> np.ndarray:
+    """One field of a list of records as an array (N,) or (N, k)."""
+    return np.array([getattr(r.msg, name) for r in log_or_records], dtype=float)

@@ -12,6 +12,7 @@ APT_PACKAGES=(
   python3 python3-venv python3-dev
   iproute2 util-linux procps
   gcc-arm-none-eabi libnewlib-arm-none-eabi gcc-arm-linux-gnueabihf libc6-dev-armhf-cross qemu-user
+  libclang-rt-14-dev cppcheck clang-tidy valgrind
 )
 PY_PACKAGES=(torch numpy lcm gymnasium matplotlib pytest tqdm stable-baselines3 onnx onnxruntime)
 

@@ -24,6 +24,7 @@
 #include "ffm_runtime_event_t.h"
 #include "ffm_runtime_health_t.h"
 #include "ffm_policy.h"
+#include "flight_input.h"
 #include "flight_supervisor.h"
 
 static const char *usage =
@@ -138,7 +139,7 @@ static void on_state(const lcm_recv_buf_t *rbuf, const char *channel, void *user
     flight_state_class cls;
     (void)channel;
     /* decoded here, not by the generated wrapper, so that a garbled datagram is counted, not just printed */
-    if (ffm_robot_state_t_decode(rbuf->data, 0, (int)rbuf->data_size, &msg) < 0) {
+    if (flight_decode_state(&msg, rbuf->data, rbuf->data_size) != 0) {
         f->decode_failures++;
         f->sup.c.rejected_states++;
         return;
@@ -159,25 +160,10 @@ static void on_episode(const lcm_recv_buf_t *rbuf, const char *channel, const ff
     if (msg->kind == FFM_EPISODE_EVENT_T_END) f->episodes_ended++;
 }
 
-static void state_to_core(ffm_state *s, const ffm_robot_state_t *m)
-{
-    memcpy(s->joint_pos, m->joint_pos, sizeof s->joint_pos);
-    memcpy(s->joint_vel, m->joint_vel, sizeof s->joint_vel);
-    memcpy(s->ee_pos, m->ee_pos, sizeof s->ee_pos);
-    memcpy(s->ee_quat, m->ee_quat, sizeof s->ee_quat);
-    memcpy(s->ee_lin_vel, m->ee_lin_vel, sizeof s->ee_lin_vel);
-    memcpy(s->ee_ang_vel, m->ee_ang_vel, sizeof s->ee_ang_vel);
-    memcpy(s->target_pos, m->target_pos, sizeof s->target_pos);
-    memcpy(s->target_quat, m->target_quat, sizeof s->target_quat);
-    memcpy(s->target_lin_vel, m->target_lin_vel, sizeof s->target_lin_vel);
-    memcpy(s->target_ang_vel, m->target_ang_vel, sizeof s->target_ang_vel);
-    memcpy(s->obstacle_pos, m->obstacle_pos, sizeof s->obstacle_pos);
-}
-
 static void publish_event(flight *f, const flight_transition *t, uint32_t faults, int64_t seq)
 {
     ffm_runtime_event_t ev;
-    char text[160];
+    char text[sizeof ev.text];   /* truncated to the message's fixed field */
     const char *why = t->reason == FLIGHT_REASON_STALE ? "no fresh state"
                       : t->reason == FLIGHT_REASON_CORE_FAULT ? "core refused the state"
                       : t->reason == FLIGHT_REASON_RECOVERED ? "valid fresh state" : "start";
@@ -193,7 +179,7 @@ static void publish_event(flight *f, const flight_transition *t, uint32_t faults
     ev.fault_flags = (int32_t)faults;
     ev.state_seq = seq;
     ev.ticks_since_fresh = f->sup.ticks_since_fresh;
-    ev.text = text;
+    memcpy(ev.text, text, strlen(text));   /* the memset left it NUL-padded; snprintf kept room for one NUL */
     ffm_runtime_event_t_publish(f->lcm, "FFM_RUNTIME_EVENT", &ev);
     if (!f->opt.quiet) fprintf(stderr, "ffm-flight: %s\n", text);
 }
@@ -242,7 +228,7 @@ static void run_tick(flight *f)
     if (fresh) {
         ffm_state s;
         int64_t t0 = mono_ns();
-        state_to_core(&s, &f->newest);
+        flight_state_to_core(&s, &f->newest);
         faults = ffm_act(torque, &f->rt, &s);
         if (!isfinite(f->newest.sim_time)) faults |= FFM_FAULT_INPUT_NONFINITE;
         flight_histogram_add(&f->sup.c.compute, (double)(mono_ns() - t0) / 1000.0);

@@ -6,7 +6,7 @@ $(RT_OBJ)/flight/flight_supervisor.o: $(FL_DIR)/flight_supervisor.c $(FL_DIR)/fl
 	@mkdir -p $(dir $@)
 	$(CC) $(CFLAGS) -std=c99 -pedantic $(WARN) -c $< -o $@
 
-$(RT_OBJ)/flight/ffm_flight.o: $(FL_DIR)/ffm_flight.c $(FL_DIR)/flight_supervisor.h $(RT_HDRS) $(LCM_STAMP) | $(DEPS_STAMP)
+$(RT_OBJ)/flight/%.o: $(FL_DIR)/%.c $(wildcard $(FL_DIR)/*.h) $(RT_HDRS) $(LCM_STAMP) | $(DEPS_STAMP)
 	@mkdir -p $(dir $@)
 	$(CC) $(FL_CFLAGS) -c $< -o $@
 
@@ -16,7 +16,7 @@ $(RT_OBJ)/lcm/%.o: $(LCM_GEN_DIR)/c/%.c $(LCM_STAMP)
 	$(CC) $(CFLAGS) -std=gnu99 $(LCM_CFLAGS) -c $< -o $@
 
 FL_LCM_OBJS = $(patsubst $(LCM_GEN_DIR)/c/%.c,$(RT_OBJ)/lcm/%.o,$(LCM_C_SRCS))
-FL_CORE_OBJS = $(RT_CORE_OBJ) $(RT_OBJ)/flight/flight_supervisor.o
+FL_CORE_OBJS = $(RT_CORE_OBJ) $(RT_OBJ)/flight/flight_supervisor.o $(RT_OBJ)/flight/flight_input.o
 
 $(BIN)/ffm-flight: $(RT_OBJ)/flight/ffm_flight.o $(FL_CORE_OBJS) $(RT_OBJ)/policy_default.o $(FL_LCM_OBJS)
 	@mkdir -p $(dir $@)
