@@ -42,6 +42,20 @@ CHANNELS = {
 # Channels that LCM itself or its tools publish: not the flight loop's, but not worth a warning either.
 LCM_INTERNAL = {"LCM_SELF_TEST"}
 
+# Text carried as a fixed NUL-padded int8 array on the wire (see runtime_event_t.lcm): decoded to str.
+TEXT_FIELDS = {"FFM_RUNTIME_EVENT": ("text",)}
+
+
+def as_text(v) -> str:
+    if isinstance(v, str):
+        return v
+    if isinstance(v, (bytes, bytearray)):
+        raw = bytes(v)
+    else:
+        raw = bytes(int(b) & 0xFF for b in v)
+    return raw.split(b"\0")[0].decode("ascii", "replace")
+
+
 SYNC = 0xEDA1DA01
 SYNC_BYTES = struct.pack(">I", SYNC)
 HEADER = struct.Struct(">Iqqii")      # sync, event number, timestamp (us), channel length, data length
@@ -173,8 +187,8 @@ def read(path: str | os.PathLike, progress=None) -> FlightLog:
                 log.warnings.append(f"{path}: event {ev.eventnum} on {ev.channel} at byte {start}: "
                                     f"corrupt record skipped ({e or type(e).__name__})")
                 continue
-            if ev.channel == "FFM_RUNTIME_EVENT":  # fixed int8 array on the wire (see runtime_event_t.lcm)
-                msg.text = bytes(b & 0xFF for b in msg.text).split(b"\0")[0].decode("ascii", "replace")
+            for name in TEXT_FIELDS.get(ev.channel, ()):
+                setattr(msg, name, as_text(getattr(msg, name)))
             log.records[ev.channel].append(Record(ev.channel, ev.timestamp, msg, start))
     finally:
         raw.close()
@@ -257,13 +271,16 @@ def episode_records(log: FlightLog, channel: str, ep: Episode | None) -> list[Re
 
 # --- Tables: decoded fields as columns --------------------------------------------------------------------
 
-def fields(cls) -> list[tuple[str, int | None]]:
-    """(field name, array length or None) of a generated LCM type, from a default-constructed message."""
+def fields(channel: str) -> list[tuple[str, int | None]]:
+    """(field name, array length or None) of a channel's generated LCM type, from a default-constructed
+    message; text fields (TEXT_FIELDS) are scalars (one string)."""
+    cls = CHANNELS[channel]
     proto = cls()
     out = []
     for name in cls.__slots__:
         v = getattr(proto, name)
-        out.append((name, len(v) if isinstance(v, (list, tuple)) else None))
+        is_array = isinstance(v, (list, tuple)) and name not in TEXT_FIELDS.get(channel, ())
+        out.append((name, len(v) if is_array else None))
     return out
 
 
@@ -278,10 +295,10 @@ def table(log: FlightLog, channel: str, ep: Episode | None = None, t0: int | Non
     ts = np.array([r.timestamp_us for r in recs], dtype=np.int64)
     cols["t_s"] = (ts - t0) / 1e6
     cols["log_timestamp_us"] = ts
-    for name, n in fields(CHANNELS[channel]):
+    for name, n in fields(channel):
         vals = [getattr(r.msg, name) for r in recs]
         if n is None:
-            if vals and isinstance(vals[0], str):
+            if name in TEXT_FIELDS.get(channel, ()) or (vals and isinstance(vals[0], str)):
                 cols[name] = np.array(vals, dtype=str)
             else:
                 cols[name] = np.array(vals) if vals else np.zeros(0)

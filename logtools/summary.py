@@ -95,6 +95,7 @@ def success(m: dict) -> tuple[bool, str]:
 
 
 def main(argv=None):
+    """The call tools/flight_run.sh makes: the metrics table, summary.json, exit 1 when the episode failed."""
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("log")
     ap.add_argument("--json", help="write the metrics as JSON here (written atomically)")
@@ -109,13 +110,17 @@ def main(argv=None):
     m = metrics(log)
     print(table(m))
     if args.json:
-        from pathlib import Path
-        tmp = Path(args.json + ".partial")
-        tmp.write_text(json.dumps(m, indent=1) + "\n")
-        tmp.replace(args.json)
+        write_json(args.json, m)
     ok, why = success(m)
     print(f"\nresult: {'SUCCESS' if ok else 'FAILURE'}: {why}")
     return 0 if ok else 1
+
+
+def write_json(path, obj):
+    from pathlib import Path
+    tmp = Path(str(path) + ".partial")
+    tmp.write_text(json.dumps(obj, indent=1) + "\n")
+    tmp.replace(path)
 
 
 if __name__ == "__main__":

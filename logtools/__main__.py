@@ -1,0 +1,174 @@
+"""Inspect an ffm flight log (an LCM event log written by lcm-logger in `make run`).
+
+  python -m logtools summary LOG [--json OUT]     channels, counts, rates, duration, sequence gaps and drops,
+                                                  safe-mode intervals, cycle slips, the run's metrics
+  python -m logtools export LOG [-o DIR]          CSV and NPZ per channel, time in s from the episode start
+  python -m logtools plot LOG [-o DIR]            PNG figures (pose error, torques, sum(qdot^2), base drift,
+                                                  runtime compute time and tick period, 3D snapshots)
+  python -m logtools compare LOG_A LOG_B [-o DIR] the same curves of two flights on one figure
+  python -m logtools all LOG [-o DIR]             summary (text and JSON), export and plot into DIR
+
+Exit status: 0 when the log was read (warnings go to stderr: a truncated log, corrupt records, unknown
+channels), 2 when it cannot be read at all (missing, empty, not an LCM log) or the arguments are wrong;
+with --strict, 3 when there were warnings."""
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+from logtools import flightlog
+
+PROG = "python -m logtools"
+
+
+def _read(path, progress=False):
+    from logtools.export import progress_printer
+    reading, _ = progress_printer(progress)
+    log = flightlog.read(path, progress=reading)
+    for w in log.warnings:
+        print(f"warning: {w}", file=sys.stderr)
+    return log
+
+
+def _progress(args):
+    return args.progress or (args.progress is None and sys.stderr.isatty())
+
+
+def cmd_summary(args):
+    from logtools import report, summary
+    log = _read(args.log)
+    rep = report.report(log, args.episode)
+    print(report.text(rep))
+    if args.json:
+        summary.write_json(args.json, rep)
+    return log
+
+
+def cmd_export(args):
+    from logtools import export
+    prog = _progress(args)
+    log = _read(args.log, prog)
+    out = Path(args.out or Path(args.log).with_suffix("").as_posix() + "-export")
+    fmts = ("csv", "npz") if args.format == "both" else (args.format,)
+    _, wrote = export.progress_printer(prog)
+    paths = export.export(log, out, args.episode, fmts, progress=wrote)
+    print(f"exported {len(paths)} files to {out}/")
+    return log
+
+
+def cmd_plot(args):
+    from logtools import plot
+    log = _read(args.log)
+    out = Path(args.out or Path(args.log).parent / "plots")
+    f = plot.load(log, args.label, args.episode)
+    paths = plot.plot_all(f, out, only=args.only, warn=lambda m: print(f"warning: {m}", file=sys.stderr))
+    for p in paths:
+        print(p)
+    return log
+
+
+def cmd_compare(args):
+    from logtools import plot
+    la, lb = _read(args.log_a), _read(args.log_b)
+    labels = args.label or []
+    a = plot.load(la, labels[0] if len(labels) > 0 else _default_label(args.log_a, args.log_b, 0))
+    b = plot.load(lb, labels[1] if len(labels) > 1 else _default_label(args.log_a, args.log_b, 1))
+    out = Path(args.out or "compare")
+    for p in plot.compare(a, b, out):
+        print(p)
+    return [la, lb]
+
+
+def _default_label(a, b, i):
+    pa, pb = Path(a).resolve(), Path(b).resolve()
+    names = (pa.parent.name, pb.parent.name) if pa.parent.name != pb.parent.name else (pa.stem, pb.stem)
+    return names[i] if names[0] != names[1] else ("A", "B")[i]
+
+
+def cmd_all(args):
+    from logtools import export, plot, report, summary
+    prog = _progress(args)
+    log = _read(args.log, prog)
+    out = Path(args.out or Path(args.log).parent / "inspect")
+    out.mkdir(parents=True, exist_ok=True)
+    rep = report.report(log, args.episode)
+    text = report.text(rep)
+    print(text)
+    (out / "summary.txt").write_text(text + "\n")
+    summary.write_json(out / "summary.json", rep)
+    _, wrote = export.progress_printer(prog)
+    paths = export.export(log, out / "export", args.episode, progress=wrote)
+    figs = plot.plot_all(plot.load(log, args.label, args.episode), out / "plots",
+                         warn=lambda m: print(f"warning: {m}", file=sys.stderr))
+    print(f"\nwrote {out}/summary.txt, summary.json, {len(paths)} files in export/, {len(figs)} figures in plots/")
+    return log
+
+
+def parser():
+    ap = argparse.ArgumentParser(prog=PROG, description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    sub = ap.add_subparsers(dest="cmd", required=True, metavar="{summary,export,plot,compare,all}")
+
+    def common(p, one_log=True):
+        if one_log:
+            p.add_argument("log", help="LCM log file (flight.lcmlog)")
+            p.add_argument("--episode", type=int, help="episode number (default: the last one that ended)")
+        p.add_argument("--strict", action="store_true", help="exit 3 when the log had warnings")
+        return p
+
+    p = common(sub.add_parser("summary", help="channels, rates, gaps, safe mode, slips and the run metrics",
+                              description="Channels, counts, rates, duration, sequence gaps and drops, safe-mode "
+                              "intervals, cycle slips, and the run's metrics (the definitions of summary.json)."))
+    p.add_argument("--json", metavar="OUT", help="also write everything as JSON to OUT")
+    p.set_defaults(fn=cmd_summary)
+
+    p = common(sub.add_parser("export", help="CSV and NPZ per channel",
+                              description=__import__("logtools.export", fromlist=["x"]).__doc__))
+    p.add_argument("-o", "--out", metavar="DIR", help="output folder (default: LOG without suffix + '-export')")
+    p.add_argument("--format", choices=("csv", "npz", "both"), default="both")
+    p.add_argument("--progress", action="store_true", default=None, help="progress on stderr (default: when a tty)")
+    p.set_defaults(fn=cmd_export)
+
+    p = common(sub.add_parser("plot", help="PNG figures of one flight", description="PNG figures of one flight: "
+                              + ", ".join(__import__("logtools.plot", fromlist=["x"]).FIGURES)))
+    p.add_argument("-o", "--out", metavar="DIR", help="output folder (default: plots/ next to LOG)")
+    p.add_argument("--label", help="flight name in the titles (default: the log's folder)")
+    p.add_argument("--only", nargs="+", metavar="FIG", help="only these figures")
+    p.set_defaults(fn=cmd_plot)
+
+    p = common(sub.add_parser("compare", help="the same curves of two flights on one figure",
+                              description="compare.png (d, theta, sum(qdot^2), base attitude and drift, compute "
+                              "time) and compare_torques.png of two flights."), one_log=False)
+    p.add_argument("log_a")
+    p.add_argument("log_b")
+    p.add_argument("-o", "--out", metavar="DIR", help="output folder (default: ./compare)")
+    p.add_argument("--label", nargs=2, metavar=("A", "B"), help="names of the two flights")
+    p.set_defaults(fn=cmd_compare)
+
+    p = common(sub.add_parser("all", help="summary, export and plot into one folder (make inspect)"))
+    p.add_argument("-o", "--out", metavar="DIR", help="output folder (default: inspect/ next to LOG)")
+    p.add_argument("--label", help="flight name in the titles")
+    p.add_argument("--progress", action="store_true", default=None, help="progress on stderr (default: when a tty)")
+    p.set_defaults(fn=cmd_all)
+    return ap
+
+
+def main(argv=None) -> int:
+    args = parser().parse_args(argv)
+    try:
+        logs = args.fn(args)
+    except flightlog.LogError as e:
+        print(f"{PROG} {args.cmd}: error: {e}", file=sys.stderr)
+        return 2
+    except BrokenPipeError:
+        return 0
+    logs = logs if isinstance(logs, list) else [logs]
+    if args.strict and any(l.warnings for l in logs):
+        print(f"{PROG} {args.cmd}: {sum(len(l.warnings) for l in logs)} warnings (--strict)", file=sys.stderr)
+        return 3
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,73 @@
+"""CSV and NPZ per channel: decoded fields as columns (arrays expanded to name_0..name_k), t_s in seconds
+from the episode start (logger clock), log_timestamp_us the logger's receive time. FFM_COMMAND also has
+t_sim_s, the sim_time of the state it answers. Files are written atomically (a .partial, then renamed)."""
+from __future__ import annotations
+
+import csv
+import os
+import sys
+from pathlib import Path
+
+import numpy as np
+
+from logtools import flightlog
+
+
+def _fmt(v):
+    if isinstance(v, (float, np.floating)):
+        return repr(float(v))        # shortest round-trip text: the CSV carries the doubles exactly
+    return str(v)
+
+
+def write_csv(path: Path, cols: dict):
+    tmp = path.with_name(path.name + ".partial")
+    names = list(cols)
+    n = len(cols[names[0]]) if names else 0
+    with open(tmp, "w", newline="") as f:
+        w = csv.writer(f)
+        w.writerow(names)
+        arrays = [cols[k] for k in names]
+        for i in range(n):
+            w.writerow([_fmt(a[i]) for a in arrays])
+    os.replace(tmp, path)
+
+
+def write_npz(path: Path, cols: dict):
+    tmp = path.with_name(path.name + ".partial.npz")
+    np.savez_compressed(tmp, **cols)
+    os.replace(tmp, path)
+
+
+def export(log: flightlog.FlightLog, out_dir, episode=None, formats=("csv", "npz"), progress=None,
+           channels=None) -> list[Path]:
+    """Write <out_dir>/<CHANNEL>.csv and .npz for every flight channel with messages. Returns the paths."""
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    ep = flightlog.select_episode(log, episode) if episode is not None else None
+    t0 = flightlog.t0_us(log, ep if ep is not None else flightlog.select_episode(log))
+    written = []
+    for ch in channels or flightlog.CHANNELS:
+        cols = flightlog.table(log, ch, ep, t0)
+        n = len(cols["t_s"])
+        if n == 0:
+            continue
+        for fmt in formats:
+            p = out_dir / f"{ch}.{fmt}"
+            (write_csv if fmt == "csv" else write_npz)(p, cols)
+            written.append(p)
+            if progress:
+                progress(f"{p} ({n} rows, {len(cols)} columns)")
+    return written
+
+
+def progress_printer(enabled: bool):
+    if not enabled:
+        return None, None
+
+    def reading(done, total):
+        print(f"\rreading {done / 1e6:.1f} / {total / 1e6:.1f} MB ({100 * done / max(total, 1):.0f} %)",
+              end="\n" if done >= total else "", file=sys.stderr, flush=True)
+
+    def wrote(msg):
+        print(f"wrote {msg}", file=sys.stderr, flush=True)
+    return reading, wrote
