@@ -125,8 +125,8 @@ def better(a: dict | None, b: dict) -> bool:
 def parse_args(argv=None):
     p = argparse.ArgumentParser(prog="python -m training.train", description=__doc__,
                                 formatter_class=argparse.RawDescriptionHelpFormatter)
-    p.add_argument("--config", help="TOML config (training/configs/case1.toml ...); with --resume the run's own "
-                   "config.json is used and this is ignored")
+    p.add_argument("--config", help="TOML config (training/configs/case1.toml ...); with --resume the config "
+                   "stored in the run's resume.pt is used (plus any --set) and this is ignored")
     p.add_argument("--out", required=True, help="run directory (created); runs/ is git-ignored")
     p.add_argument("--resume", action="store_true", help="continue the run in --out from its last checkpoint")
     p.add_argument("--set", action="append", default=[], metavar="SECTION.KEY=VALUE",

@@ -153,3 +153,13 @@ def test_same_seed_same_training(tmp_path):
     wa, _ = final_weights(tmp_path / "a")
     wb, _ = final_weights(tmp_path / "b")
     assert all(torch.equal(wa[k], wb[k]) for k in wa)
+
+
+def test_resume_can_extend_a_finished_run(tmp_path):
+    common = ["--config", str(CONFIGS / "case1.toml"), "--total-steps", "200", "--set", "env.episode_steps=50",
+              "--set", "run.eval_every_episodes=0", "--out", str(tmp_path / "r")] + FAST
+    assert train.main(common) == 0
+    assert train.main(["--out", str(tmp_path / "r"), "--resume", "--total-steps", "400", "--no-progress"]) == 0
+    _, ck = final_weights(tmp_path / "r")
+    assert ck["training_state"]["global_step"] == 400
+    assert len(list(csv.DictReader(open(tmp_path / "r" / "metrics.csv")))) == 8
