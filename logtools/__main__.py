@@ -59,8 +59,8 @@ def cmd_export(args):
 
 
 def cmd_plot(args):
-    from logtools import plot
     log = _read(args.log)
+    from logtools import plot
     out = Path(args.out or Path(args.log).parent / "plots")
     f = plot.load(log, args.label, args.episode)
     paths = plot.plot_all(f, out, only=args.only, warn=lambda m: print(f"warning: {m}", file=sys.stderr))
@@ -70,8 +70,8 @@ def cmd_plot(args):
 
 
 def cmd_compare(args):
-    from logtools import plot
     la, lb = _read(args.log_a), _read(args.log_b)
+    from logtools import plot
     labels = args.label or []
     a = plot.load(la, labels[0] if len(labels) > 0 else _default_label(args.log_a, args.log_b, 0))
     b = plot.load(lb, labels[1] if len(labels) > 1 else _default_label(args.log_a, args.log_b, 1))
@@ -88,9 +88,9 @@ def _default_label(a, b, i):
 
 
 def cmd_all(args):
-    from logtools import export, plot, report, summary
     prog = _progress(args)
     log = _read(args.log, prog)
+    from logtools import export, plot, report, summary
     out = Path(args.out or Path(args.log).parent / "inspect")
     out.mkdir(parents=True, exist_ok=True)
     rep = report.report(log, args.episode)

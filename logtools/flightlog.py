@@ -120,6 +120,50 @@ def _record_header(f, offset: int, size: int):
     return (clen, dlen) if sync == SYNC else None
 
 
+class _QuietStderr:
+    """Points file descriptor 2 at /dev/null until restore() (only the C library writes there meanwhile)."""
+
+    def __init__(self):
+        try:
+            sys.stderr.flush()
+            self.saved = os.dup(2)
+            devnull = os.open(os.devnull, os.O_WRONLY)
+            os.dup2(devnull, 2)
+            os.close(devnull)
+        except OSError:
+            self.saved = None
+
+    def restore(self):
+        if self.saved is not None:
+            os.dup2(self.saved, 2)
+            os.close(self.saved)
+            self.saved = None
+
+
+@dataclass
+class _RawEvent:
+    eventnum: int
+    timestamp: int
+    channel: str
+    data: bytes
+    next_offset: int
+
+
+def _whole_record(f, offset: int, size: int):
+    """The record at `offset` when its header is sound and it lies whole in the file, else None."""
+    if offset + HEADER.size > size:
+        return None
+    f.seek(offset)
+    sync, num, ts, clen, dlen = HEADER.unpack(f.read(HEADER.size))
+    if sync != SYNC or not 0 < clen < 1000 or dlen < 0 or offset + HEADER.size + clen + dlen > size:
+        return None
+    try:
+        channel = f.read(clen).decode("ascii")
+    except UnicodeDecodeError:
+        return None
+    return _RawEvent(num, ts, channel, f.read(dlen), offset + HEADER.size + clen + dlen)
+
+
 def read(path: str | os.PathLike, progress=None) -> FlightLog:
     """Read and decode a flight log. progress(bytes_done, bytes_total) is called now and then."""
     path = Path(path)
@@ -138,6 +182,7 @@ def read(path: str | os.PathLike, progress=None) -> FlightLog:
     raw = open(path, "rb")    # only to find where a damaged stretch ends and to describe a cut-off record
     end = 0                   # byte just after the last whole record
     next_report = 1 << 20
+    quiet = _QuietStderr()   # lcm's C reader prints its own line on a damaged header; the warning says more
     try:
         while True:
             try:
@@ -146,6 +191,12 @@ def read(path: str | os.PathLike, progress=None) -> FlightLog:
                 ev, err = None, e
             else:
                 err = None
+            if ev is None and end < size:
+                # lcm stops at a record whose *next* header is damaged, and drops that record: if the record
+                # at `end` is whole, take it from the file (the same framing) and let lcm go on after it.
+                ev = _whole_record(raw, end, size)
+                if ev is not None:
+                    ev_log.seek(ev.next_offset)
             if ev is None:
                 if end >= size:
                     break
@@ -167,8 +218,16 @@ def read(path: str | os.PathLike, progress=None) -> FlightLog:
                 ev_log.seek(nxt)
                 end = nxt
                 continue
-            start = end
-            end = ev_log.tell()
+            if isinstance(ev, _RawEvent):
+                start, end = end, ev.next_offset
+            else:
+                stop = ev_log.tell()
+                start = stop - HEADER.size - len(ev.channel.encode()) - len(ev.data)
+                if start > end:   # lcm found this record's sync word only after skipping damaged bytes
+                    log.skipped += 1
+                    log.warnings.append(f"{path}: damaged record header at byte {end}: skipped {start - end} "
+                                        f"bytes to the next record at byte {start}")
+                start, end = max(start, end), stop
             log.events += 1
             if log.first_timestamp_us is None:
                 log.first_timestamp_us = ev.timestamp
@@ -191,6 +250,7 @@ def read(path: str | os.PathLike, progress=None) -> FlightLog:
                 setattr(msg, name, as_text(getattr(msg, name)))
             log.records[ev.channel].append(Record(ev.channel, ev.timestamp, msg, start))
     finally:
+        quiet.restore()
         raw.close()
         ev_log.close()
     log.bytes_read = end
