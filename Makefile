@@ -58,6 +58,7 @@ include sim_ode/sim_ode.mk
 -include training/training.mk
 -include tests/tests.mk
 -include tests/e2e/e2e.mk
+-include logtools/logtools.mk
 -include tests/fuzz/fuzz.mk
 
 .PHONY: all test bench clean help run
