@@ -157,6 +157,13 @@ def _save(fig, path: Path) -> Path:
     tmp = path.with_name(path.name + ".partial.png")
     fig.savefig(tmp, dpi=DPI)
     plt.close(fig)
+    try:   # 256-colour palette: a third of the bytes, no visible change for line plots
+        from PIL import Image
+        with Image.open(tmp) as im:
+            pal = im.convert("RGB").quantize(colors=256, method=Image.Quantize.MEDIANCUT, dither=Image.Dither.NONE)
+        pal.save(tmp, format="PNG", optimize=True)
+    except Exception:  # noqa: BLE001 - Pillow missing or old: keep matplotlib's own PNG
+        pass
     os.replace(tmp, path)
     return path
 
@@ -255,7 +262,7 @@ def fig_base_drift(f: Flight, path: Path) -> Path:
 def fig_runtime(f: Flight, path: Path) -> Path:
     fig, (ac, at) = plt.subplots(1, 2, figsize=(10, 3.8), constrained_layout=True)
     ac.plot(f.t_health, f.compute_max_us, "o-", ms=3, lw=1.2, label="max since start")
-    ac.plot(f.t_health, f.compute_p99_us, "s-", ms=3, lw=1.2, label="p99 since start")
+    ac.plot(f.t_health, f.compute_p99_us, "s-", ms=3, lw=1.2, label="p99 since start (histogram)")
     ac.set(xlabel="time from the episode start (s, wall clock)", ylabel="compute time per tick (us)",
            title="Runtime compute time (health telemetry)", ylim=(0, None))
     if f.cmd_interval_ms.size:
@@ -264,7 +271,7 @@ def fig_runtime(f: Flight, path: Path) -> Path:
     at.axhline(25.0, color="tab:red", ls="--", lw=1, label="nominal 25 ms (40 Hz real time)")
     slips = int(f.slips[-1]) if f.slips.size else 0
     at.set(xlabel="time from the episode start (s, wall clock)", ylabel="tick period (ms)",
-           title=f"Tick period; cycle slips: {slips}", ylim=(0, None))
+           title=f"Tick period; cycle slips: {slips}")
     for ax in (ac, at):
         ax.grid(alpha=0.3)
         ax.legend(fontsize=8)
@@ -357,7 +364,7 @@ def fig_snapshots(f: Flight, path: Path, n: int = 6) -> Path:
         ax.set_title(f"t = {s.sim_time:.2f} s, d = {d:.2f} m", fontsize=9, y=0.97)
     fig.suptitle(f"Arm along its path, {f.label}\nbase (0.75 m cube), links (blue), EE path (green), target (red; "
                  f"faint: capture region d0 = {D0_M:g} m), obstacle (black)", fontsize=9)
-    fig.subplots_adjust(left=0.0, right=0.98, bottom=0.03, top=0.9, wspace=0.0, hspace=0.1)
+    fig.subplots_adjust(left=0.0, right=0.98, bottom=0.045, top=0.9, wspace=0.0, hspace=0.12)
     return _save(fig, path)
 
 
