@@ -46,9 +46,11 @@ class DDPGConfig:
     """"ou": Ornstein-Uhlenbeck noise added to the actor's action (Lillicrap et al.; MATLAB's DDPG agent
     default, which the paper used): temporally correlated, so a torque push lasts long enough to move the
     heavy links. "gaussian": independent N(0, sigma) per step."""
-    exploration_sigma: float = 0.2
+    exploration_sigma: float = 0.15
     """Noise scale in normalized action units (1 = full torque bound). OU: per-step innovation sigma;
-    its stationary std is sigma / sqrt(2 theta - theta^2) (0.2 -> 0.38 with theta 0.15)."""
+    its stationary std is sigma / sqrt(2 theta - theta^2) (0.15 -> 0.28 with theta 0.15). Not more: the
+    wrist links are light (about 0.08 kg m^2 about joint 6), so correlated noise alone random-walks them
+    towards the runtime's 20 rad/s envelope within an episode (0.2 got there in some warm-up episodes)."""
     exploration_sigma_final: float = 0.05
     """Sigma decays linearly from exploration_sigma to this over exploration_decay_steps."""
     exploration_decay_steps: int = 300_000

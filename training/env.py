@@ -189,7 +189,8 @@ class FFMBatchEnv:
         theta_deg = np.degrees(theta)
         self_c, targ_c, obst_c, obst_com = self._safety()
         qdot_sq = np.sum(self.truth[:, ffsim.field_slice("joint_vel")] ** 2, axis=1)
-        terms = reward_terms(self.reward_cfg, d, theta_deg, self_c, targ_c, obst_com, obst_c, qdot_sq)
+        terms = reward_terms(self.reward_cfg, d, theta_deg, self_c, targ_c, obst_com, obst_c, qdot_sq,
+                             obs_fault=self.faults != 0)
         self._update_stats(terms, d, theta_deg, self_c, targ_c, obst_c, qdot_sq)
         self.stats["safe_action_steps"] += safe
         if tm is not None:

@@ -1,6 +1,6 @@
 """The paper's reward, Eq. 20-28 (SPEC section 6), computed from the simulator's TRUTH.
 
-    R = -K_d d - K_theta theta + r_d + r_theta - p_l - p_Ob - p_j sum(qdot^2)
+    R = -K_d d - K_theta theta + r_d + r_theta - p_l - p_Ob - p_j sum(qdot^2)  [- p_fault]
 
 d = |p_T - p_e| (m, Eq. 21); theta = 2 acos(|Re(q_T conj(q_e))|) (Eq. 23-24), in DEGREES inside the
 reward (K_theta = 0.001 per degree, as the paper's coefficients only make sense that way: 90 deg costs
@@ -18,6 +18,13 @@ Values the paper leaves open (documented in docs/training.md):
 - p_Ob: the paper measures from link centres of mass (obstacle_distance = "com", ffsim link_com of links
   1-6) against d_Ob = 0.3 m; "capsule" uses the geometric clearance to the sphere instead. Either way,
   the safety metric evaluation reports is the geometric clearance.
+
+One term beyond the paper, p_fault (per step, default 1.0; 0 gives the paper's reward exactly): charged
+while the observation builder flags a fault (a state outside the runtime layout's plausible range, e.g.
+a joint faster than 20 rad/s), i.e. while the flight runtime would command its safe action (zero torque)
+and the environment does too. Without it the safe mode is an absorbing state that costs no more than
+any other (the arm drifts at zero torque), so the agent gets no signal to stay inside the envelope the
+runtime flies; the first case 1 attempt spent 95 % of its greedy episodes there after 100 episodes.
 """
 from __future__ import annotations
 
@@ -58,11 +65,13 @@ class RewardConfig:
     clearance of any body to the obstacle sphere."""
     p_j: float = 0.0
     """Joint-velocity penalty weight on sum(qdot^2) (rad^2/s^2); paper: 0.005 in cases 2 and 3."""
+    p_fault: float = 1.0
+    """Not in the paper: penalty per step while the observation has a fault bit (the runtime's safe mode)."""
 
     def check(self):
         if self.obstacle_distance not in ("com", "capsule"):
             raise ValueError(f"obstacle_distance = {self.obstacle_distance!r}: must be \"com\" or \"capsule\"")
-        for k in ("K_d", "K_theta", "d0", "theta0_deg", "p_l", "p_Ob", "d_Ob", "p_j"):
+        for k in ("K_d", "K_theta", "d0", "theta0_deg", "p_l", "p_Ob", "d_Ob", "p_j", "p_fault"):
             if getattr(self, k) < 0:
                 raise ValueError(f"{k} = {getattr(self, k)} must be >= 0")
 
@@ -77,10 +86,11 @@ def pose_error(p_target, q_target, p_ee, q_ee):
 
 
 def reward_terms(cfg: RewardConfig, d, theta_deg, self_clearance, target_clearance, obstacle_com_distance,
-                 obstacle_clearance, qdot_sq_sum) -> dict:
+                 obstacle_clearance, qdot_sq_sum, obs_fault=False) -> dict:
     """Every term of Eq. 28 (as the amount ADDED to the reward, signs included) and their sum "reward".
     Arguments are numpy arrays (or scalars) of equal shape; obstacle_com_distance is the minimum over links
-    1-6 of |com_i - p_Ob|, obstacle_clearance the geometric one."""
+    1-6 of |com_i - p_Ob|, obstacle_clearance the geometric one, obs_fault whether the observation of
+    this state has a fault bit (the runtime's safe mode)."""
     d, theta_deg = np.asarray(d, float), np.asarray(theta_deg, float)
     in_d = d < cfg.d0
     in_capture = in_d & (theta_deg < cfg.theta0_deg)
@@ -97,6 +107,7 @@ def reward_terms(cfg: RewardConfig, d, theta_deg, self_clearance, target_clearan
         "p_l": np.where(self_close, -cfg.p_l, 0.0),
         "p_Ob": np.where(obstacle_close, -cfg.p_Ob, 0.0),
         "p_j": -cfg.p_j * np.asarray(qdot_sq_sum, float),
+        "p_fault": np.where(np.asarray(obs_fault, bool), -cfg.p_fault, 0.0),
     }
     terms["reward"] = sum(terms.values())
     terms["in_capture"] = in_capture

@@ -100,6 +100,7 @@ def test_safe_action_on_observation_fault_like_the_runtime(case1):
     assert info["safe_action"][0] and np.all(info["executed_action"][0] == 0)
     assert np.all(env.sims[0].state().applied_torque == 0)
     assert env.stats["safe_action_steps"][0] >= 1
+    assert info["p_fault"][0] == -case1.reward.p_fault
     off = FFMBatchEnv(dataclasses.replace(coarse(case1).env, safe_action_on_fault=False), case1.reward, n=1)
     off.reset([0])
     for _ in range(200):

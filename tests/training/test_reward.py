@@ -35,6 +35,7 @@ def test_guidance_terms():
     assert t["distance"] == pytest.approx(-0.1 * 1.3)
     assert t["orientation"] == pytest.approx(-0.001 * 80.0)
     assert t["r_d"] == 0 and t["r_theta"] == 0 and t["p_l"] == 0 and t["p_Ob"] == 0 and t["p_j"] == 0
+    assert t["p_fault"] == 0
     assert t["reward"] == pytest.approx(-0.13 - 0.08)
     assert not t["in_capture"]
 
@@ -80,6 +81,13 @@ def test_velocity_penalty_and_sum():
     assert t["reward"] == pytest.approx(want)
 
 
+def test_fault_penalty_only_in_safe_mode_and_zero_gives_the_paper_reward():
+    assert reward_terms(PAPER, 1.0, 0.0, **FAR, obs_fault=True)["p_fault"] == -1.0
+    assert reward_terms(PAPER, 1.0, 0.0, **FAR, obs_fault=False)["p_fault"] == 0.0
+    paper_only = RewardConfig(**{**PAPER.__dict__, "p_fault": 0.0})
+    assert reward_terms(paper_only, 1.0, 0.0, **FAR, obs_fault=True)["reward"] == pytest.approx(-0.1)
+
+
 def test_batched_terms_match_scalar():
     rng = np.random.default_rng(0)
     n = 50
@@ -111,6 +119,6 @@ def test_reward_in_env_uses_truth_and_obs_uses_sensor_model(case1):
     ob = min(np.linalg.norm(c - truth.obstacle_pos) for c in coms)
     cl = env.sims[0].clearances()
     want = reward_terms(case1.reward, d_true, th_deg, cl.self_min, cl.target_min, ob, cl.obstacle_min,
-                        float(np.sum(truth.joint_vel ** 2)))["reward"]
+                        float(np.sum(truth.joint_vel ** 2)), obs_fault=info["obs_faults"][0] != 0)["reward"]
     assert reward[0] == pytest.approx(float(want))
     assert ffsim.default_substep() < env_cfg.max_substep
