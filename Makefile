@@ -29,8 +29,13 @@ ifeq ($(SAN),1)
   DEPS_STAMP := build/.deps-ok
   SANFLAGS := -fsanitize=address,undefined -fno-sanitize-recover=undefined -fno-omit-frame-pointer
   CFLAGS   += $(SANFLAGS)
-  CXXFLAGS += $(SANFLAGS)
+  # GCC 12's vptr check crashes inside itself on lcm-cpp's member-pointer callback (a segfault in the
+  # instrumentation, seen in ffsim-node); every other UBSan check stays on.
+  CXXFLAGS += $(SANFLAGS) -fno-sanitize=vptr
   LDFLAGS  += $(SANFLAGS)
+  # Python cannot load a sanitized library unless the runtimes are preloaded; Python's own allocations
+  # are not ours to judge, so leak checking is off there (it stays on for the C and C++ executables).
+  SAN_PY_ENV = LD_PRELOAD="$$($(CC) -print-file-name=libasan.so) $$($(CC) -print-file-name=libubsan.so)" ASAN_OPTIONS=detect_leaks=0
 endif
 
 # Python parts import each other from the tree, no install step.
@@ -61,7 +66,7 @@ include sim_ode/sim_ode.mk
 -include logtools/logtools.mk
 -include tests/fuzz/fuzz.mk
 
-.PHONY: all test bench clean help run
+.PHONY: all test bench clean help run test-san
 all: $(ALL)
 
 # The README's first command: one flight of the paper's scenario with the shipped policy, over LCM in a
@@ -74,6 +79,12 @@ test: $(TESTS)
 	@echo "make test: all tests passed"
 
 bench: $(BENCHES)
+
+# The C and C++ parts built with ASan + UBSan (into build-san/), running their tests: the runtime core,
+# the flight supervisor, the simulator's physics tests and the end-to-end flight tests. Any report fails it.
+test-san:
+	$(MAKE) SAN=1 test-runtime-core test-runtime-parity test-flight test-sim test-e2e
+	@echo "make test-san: no sanitizer report"
 
 clean:
 	rm -rf build build-san

@@ -30,7 +30,7 @@ ALL += $(SIM_LIB) $(BIN)/ffsim-rollout $(BIN)/reference-dynamics-test
 .PHONY: test-sim bench-sim
 test-sim: $(SIM_LIB) $(BIN)/ffsim-rollout $(BIN)/reference-dynamics-test | $(DEPS_STAMP)
 	$(BIN)/reference-dynamics-test sim_ode/robot/ffm_arm.urdf
-	FFSIM_LIB=$(CURDIR)/$(SIM_LIB) FFSIM_ROLLOUT=$(CURDIR)/$(BIN)/ffsim-rollout $(PY) -m pytest -q tests/sim
+	$(SAN_PY_ENV) FFSIM_LIB=$(CURDIR)/$(SIM_LIB) FFSIM_ROLLOUT=$(CURDIR)/$(BIN)/ffsim-rollout $(PY) -m pytest -q tests/sim
 
 bench-sim: $(SIM_LIB) | $(DEPS_STAMP)
 	$(PY) sim_ode/studies/bench.py

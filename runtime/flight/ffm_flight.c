@@ -375,6 +375,8 @@ int main(int argc, char **argv)
     flight f;   /* ~24 kB, most of it the compute-time histogram */
     uint32_t policy_faults;
     int sfd;
+    lcm_subscription_t *state_sub;
+    ffm_episode_event_t_subscription_t *episode_sub;
     memset(&f, 0, sizeof f);
     f.opt = parse_options(argc, argv);
     f.answered_seq = -1;
@@ -387,8 +389,9 @@ int main(int argc, char **argv)
     flight_supervisor_init(&f.sup, f.opt.stale_ticks);
     f.lcm = lcm_create(f.opt.url);
     if (!f.lcm) die("cannot open LCM at ", f.opt.url);
-    lcm_subscribe(f.lcm, "FFM_STATE", on_state, &f);
-    ffm_episode_event_t_subscribe(f.lcm, "FFM_EPISODE", on_episode, &f);
+    state_sub = lcm_subscribe(f.lcm, "FFM_STATE", on_state, &f);
+    episode_sub = ffm_episode_event_t_subscribe(f.lcm, "FFM_EPISODE", on_episode, &f);
+    if (!state_sub || !episode_sub) die("cannot subscribe on ", f.opt.url);
     {
         flight_transition t;
         t.changed = 1; t.from_mode = FLIGHT_MODE_SAFE; t.to_mode = FLIGHT_MODE_SAFE; t.reason = FLIGHT_REASON_START;
@@ -398,6 +401,8 @@ int main(int argc, char **argv)
     else run_lockstep(&f, sfd);
     publish_health(&f);
     if (!f.opt.quiet) print_summary(&f);
+    lcm_unsubscribe(f.lcm, state_sub);
+    ffm_episode_event_t_unsubscribe(f.lcm, episode_sub);
     lcm_destroy(f.lcm);
     close(sfd);
     return 0;

@@ -26,7 +26,7 @@ $(GEN)/parity_policy.h: $(GEN)/parity_checkpoint.pt $(RT_EXPORT) $(RT_PYLIB)
 # States recorded from the simulator (noisy episodes), so parity also covers what a flight sees.
 $(GEN)/recorded_states.npy: $(RTT_DIR)/record_sim_states.py $(SIM_LIB) $(RT_PYLIB)
 	@mkdir -p $(dir $@)
-	$(RT_PYENV) FFSIM_LIB=$(CURDIR)/$(SIM_LIB) $(PY) $(RTT_DIR)/record_sim_states.py --out $@
+	$(SAN_PY_ENV) $(RT_PYENV) FFSIM_LIB=$(CURDIR)/$(SIM_LIB) $(PY) $(RTT_DIR)/record_sim_states.py --out $@
 
 $(GEN)/parity_cases.bin: $(RTT_DIR)/make_parity_cases.py $(GEN)/parity_checkpoint.pt $(RT_PYLIB) $(GEN)/recorded_states.npy
 	$(RT_PYENV) $(PY) $(RTT_DIR)/make_parity_cases.py --ckpt $(GEN)/parity_checkpoint.pt --out $@ --recorded $(GEN)/recorded_states.npy
