@@ -42,6 +42,8 @@ const char* kUsage =
     "  --command-timeout-ms MS    lockstep: wait this long for an answer, then step with zero torque (default 500)\n"
     "  --startup-timeout-s S      lockstep: wait this long for the first command of an episode (default 20)\n"
     "  --lcm-url URL              (default udpm://239.255.76.67:7667?ttl=0: never leaves the host)\n"
+    "  --state-channel NAME       channel of robot states out (default FFM_STATE)\n"
+    "  --command-channel NAME     channel of joint commands in (default FFM_COMMAND)\n"
     "  --quiet                    no progress line\n"
     "  -h, --help                 this text\n";
 
@@ -74,6 +76,7 @@ struct Options {
   int command_timeout_ms = 500;
   double startup_timeout_s = 20.0;
   std::string url = "udpm://239.255.76.67:7667?ttl=0";
+  std::string state_channel = "FFM_STATE", command_channel = "FFM_COMMAND";
   bool quiet = false;
 };
 
@@ -115,6 +118,8 @@ Options parse(int argc, char** argv) {
     else if (a == "--command-timeout-ms") o.command_timeout_ms = static_cast<int>(parse_long(a, value(), 1, 600000));
     else if (a == "--startup-timeout-s") o.startup_timeout_s = parse_double(a, value());
     else if (a == "--lcm-url") o.url = value();
+    else if (a == "--state-channel") o.state_channel = value();
+    else if (a == "--command-channel") o.command_channel = value();
     else if (a == "--quiet") o.quiet = true;
     else die("unknown option '" + a + "' (see --help)");
   }
@@ -196,7 +201,7 @@ int main(int argc, char** argv) {
   lcm::LCM lcm(opt.url);
   if (!lcm.good()) die("cannot open LCM at " + opt.url + " (is there a multicast route on lo? see README)");
   CommandInbox inbox;
-  lcm.subscribe("FFM_COMMAND", &CommandInbox::on_command, &inbox);
+  lcm.subscribe(opt.command_channel, &CommandInbox::on_command, &inbox);
 
   const double dt = cfg.control_dt;
   const int64_t period_ns = static_cast<int64_t>(std::llround(dt * 1e9));
@@ -219,7 +224,7 @@ int main(int argc, char** argv) {
     for (int64_t seq = 0;; ++seq) {
       ffsim_get_measured(sim, &meas);
       fill_state(meas, ep, seq, &msg);
-      lcm.publish("FFM_STATE", &msg);
+      lcm.publish(opt.state_channel, &msg);
       if (seq >= opt.steps) break;  // the final state is published, then the episode ends
 
       double torque[6] = {0, 0, 0, 0, 0, 0};
@@ -255,7 +260,7 @@ int main(int argc, char** argv) {
           if (stop_requested(sfd)) { stopped = true; break; }
           if (!answered && mono_ns() > resend_at) {
             msg.utime = wall_us();
-            lcm.publish("FFM_STATE", &msg);
+            lcm.publish(opt.state_channel, &msg);
             resend_at = mono_ns() + 100000000;
           }
         }

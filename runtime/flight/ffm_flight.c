@@ -40,6 +40,8 @@ static const char *usage =
     "  --health-hz HZ            health telemetry rate (default 4)\n"
     "  --episodes N              exit after N episode END events from the simulator (default 0: run until stopped)\n"
     "  --lcm-url URL             (default udpm://239.255.76.67:7667?ttl=0: never leaves the host)\n"
+    "  --state-channel NAME      channel of robot states in (default FFM_STATE)\n"
+    "  --command-channel NAME    channel of joint commands out (default FFM_COMMAND)\n"
     "  --quiet                   no summary on exit\n"
     "  -h, --help                this text\n";
 
@@ -49,6 +51,7 @@ typedef struct {
     int stale_ticks;
     long episodes;
     const char *url;
+    const char *state_channel, *command_channel;
     int quiet;
 } options;
 
@@ -109,6 +112,7 @@ static options parse_options(int argc, char **argv)
     int i;
     o.realtime = 0; o.rate_hz = 40.0; o.health_hz = 4.0; o.stale_ticks = 2; o.episodes = 0;
     o.url = "udpm://239.255.76.67:7667?ttl=0"; o.quiet = 0;
+    o.state_channel = "FFM_STATE"; o.command_channel = "FFM_COMMAND";
     for (i = 1; i < argc; i++) {
         const char *a = argv[i];
         const char *v = (i + 1 < argc) ? argv[i + 1] : NULL;
@@ -126,6 +130,8 @@ static options parse_options(int argc, char **argv)
         else if (!strcmp(a, "--stale-ticks")) o.stale_ticks = (int)parse_number(a, v, 0, 1000);
         else if (!strcmp(a, "--episodes")) o.episodes = (long)parse_number(a, v, 0, 1e9);
         else if (!strcmp(a, "--lcm-url")) o.url = v;
+        else if (!strcmp(a, "--state-channel")) o.state_channel = v;
+        else if (!strcmp(a, "--command-channel")) o.command_channel = v;
         else die("unknown option (see --help): ", a);
     }
     if (!strncmp(o.url, "udpm://", 7) && !strstr(o.url, "ttl=0")) die("--lcm-url must keep ttl=0 so that no datagram leaves this host: ", o.url);
@@ -196,6 +202,9 @@ static void publish_health(flight *f)
     h.states_received = c->states_received;
     h.stale_ticks = c->stale_ticks;
     h.rejected_states = c->rejected_states;
+    h.duplicate_states = c->duplicate_states;
+    h.sequence_gaps = c->sequence_gaps;
+    h.stream_restarts = c->stream_restarts;
     h.safe_mode_ticks = c->safe_mode_ticks;
     h.safe_mode_entries = c->safe_mode_entries;
     h.core_faults = c->core_faults;
@@ -254,7 +263,7 @@ static void run_tick(flight *f)
         f->last_cmd.torque[k] = isfinite(u) ? u : 0.0;   /* the core never gives non-finite; belt and braces */
     }
     f->have_cmd = 1;
-    ffm_joint_command_t_publish(f->lcm, "FFM_COMMAND", &f->last_cmd);
+    ffm_joint_command_t_publish(f->lcm, f->opt.command_channel, &f->last_cmd);
     f->commands_published++;
 }
 
@@ -326,7 +335,7 @@ static void run_lockstep(flight *f, int sfd)
             if (f->have_fresh) run_tick(f);
             else if (f->resend && f->have_cmd) {
                 f->last_cmd.utime = wall_us();
-                ffm_joint_command_t_publish(f->lcm, "FFM_COMMAND", &f->last_cmd);
+                ffm_joint_command_t_publish(f->lcm, f->opt.command_channel, &f->last_cmd);
             }
             f->resend = 0;
         } else if (n == 0) {
@@ -389,7 +398,7 @@ int main(int argc, char **argv)
     flight_supervisor_init(&f.sup, f.opt.stale_ticks);
     f.lcm = lcm_create(f.opt.url);
     if (!f.lcm) die("cannot open LCM at ", f.opt.url);
-    state_sub = lcm_subscribe(f.lcm, "FFM_STATE", on_state, &f);
+    state_sub = lcm_subscribe(f.lcm, f.opt.state_channel, on_state, &f);
     episode_sub = ffm_episode_event_t_subscribe(f.lcm, "FFM_EPISODE", on_episode, &f);
     if (!state_sub || !episode_sub) die("cannot subscribe on ", f.opt.url);
     {
