@@ -44,7 +44,7 @@ const char* kUsage =
     "  --lcm-url URL              (default udpm://239.255.76.67:7667?ttl=0: never leaves the host)\n"
     "  --state-channel NAME       channel of robot states out (default FFM_STATE)\n"
     "  --command-channel NAME     channel of joint commands in (default FFM_COMMAND)\n"
-    "  --quiet                    no progress line\n"
+    "  --quiet                    no progress line (the per-episode result line stays)\n"
     "  -h, --help                 this text\n";
 
 [[noreturn]] void die(const std::string& msg) {
@@ -295,7 +295,7 @@ int main(int argc, char** argv) {
     lcm.publish("FFM_EPISODE", &ev);
     total_timeouts += timeouts;
     total_slips += slips;
-    if (!opt.quiet) {
+    {
       std::fprintf(stderr, "\rffsim-node: episode %d done: min d %.3f m, min theta %.2f deg, capture %s, %lld command timeouts%s\n",
                    ep, r.min_distance_m, r.min_orientation_error_deg,
                    r.time_to_capture_s >= 0 ? (std::to_string(r.time_to_capture_s) + " s").c_str() : "never",

@@ -71,3 +71,8 @@ lint: $(LCM_STAMP) | $(DEPS_STAMP)
 	@echo "lint: cppcheck and clang-tidy clean on $(words $(LINT_SRCS)) files"
 
 TESTS += lint
+
+# Not part of the tests: 30 minutes of real-time episodes, RSS sampled, then valgrind (docs/reliability.md).
+.PHONY: soak
+soak: $(BIN)/ffm-flight $(BIN)/ffsim-node | $(DEPS_STAMP)
+	SOAK_SECONDS=$(or $(SOAK_SECONDS),1800) BIN=$(BIN) tools/soak.sh
