@@ -1,4 +1,5 @@
 """ffm-act, the command-line face of the runtime: parsing, errors naming the line, guards, --policy."""
+import os
 import subprocess
 from pathlib import Path
 
@@ -52,9 +53,10 @@ def test_guarded_input_gives_safe_action():
 
 
 def test_policy_file_matches_compiled_and_detects_tampering(tmp_path):
-    hdr = GEN / "default_policy.h"
-    if not hdr.exists():
-        pytest.skip("no generated default policy (a shipped one is in use)")
+    # the header compiled into ffm-act: the shipped one when it exists, else the generated random init
+    shipped = GEN.parents[1] / "runtime" / "policy" / "default_policy.h"
+    hdr = Path(os.environ.get("FFM_POLICY_HEADER", shipped if shipped.exists() else GEN / "default_policy.h"))
+    assert hdr.exists(), hdr
     assert run(["--policy", str(hdr)], OBS + "\n").stdout == run([], OBS + "\n").stdout
     text = hdr.read_text()
     i = text.index("static const float ffm_policy_w2")

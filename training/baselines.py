@@ -1,0 +1,60 @@
+"""Classical controllers of the free-floating arm, for comparison with RL and as the teacher of
+training/imitation.py.
+
+ResolvedRate: resolved-rate control on the generalized Jacobian of Eq. 9 (base motion accounted for).
+Each step: the EE pose error e = [p_T - p_e; rotvec(q_T q_e^-1)] (from the measured target) asks for an EE
+twist (proportional, speed-limited), damped least squares through J_g gives joint rates, and a velocity
+loop scaled by the free-floating joint inertia turns them into torques, clamped to the bounds. It needs
+J_g and the joint inertia, which it takes from the simulator's reference model at the true joint angles
+and base attitude: a privileged teacher, not a policy that flies on the observation alone.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+import ffsim
+
+TORQUE_BOUNDS = np.array([6.0, 6.0, 6.0, 3.0, 3.0, 3.0])
+
+
+def quat_mul(a, b):
+    w1, x1, y1, z1 = a
+    w2, x2, y2, z2 = b
+    return np.array([w1 * w2 - x1 * x2 - y1 * y2 - z1 * z2, w1 * x2 + x1 * w2 + y1 * z2 - z1 * y2,
+                     w1 * y2 - x1 * z2 + y1 * w2 + z1 * x2, w1 * z2 + x1 * y2 - y1 * x2 + z1 * w2])
+
+
+def rotation_error(q_target, q) -> np.ndarray:
+    """Rotation vector (world frame) that takes orientation q to q_target, (w, x, y, z) quaternions."""
+    qe = quat_mul(q_target, np.array([q[0], -q[1], -q[2], -q[3]]))
+    if qe[0] < 0:
+        qe = -qe
+    s = np.linalg.norm(qe[1:])
+    return np.zeros(3) if s < 1e-12 else 2.0 * np.arctan2(s, qe[0]) * qe[1:] / s
+
+
+def _limit(v, vmax):
+    n = np.linalg.norm(v)
+    return v if n <= vmax else v * (vmax / n)
+
+
+@dataclass
+class ResolvedRate:
+    kp_lin: float = 0.6       # 1/s, EE position error -> EE velocity
+    kp_ang: float = 0.6       # 1/s, EE rotation error -> EE angular velocity
+    v_max: float = 0.2        # m/s; faster gains fold links 3 and 5 into each other on the way (measured)
+    w_max: float = 0.4        # rad/s
+    damping: float = 0.05     # damped least squares lambda: bounded joint rates near singularities
+    k_vel: float = 8.0        # 1/s, joint-rate loop bandwidth (times the joint inertia)
+
+    def torque(self, sim: ffsim.Simulator, measured: ffsim.State) -> np.ndarray:
+        e_p = np.asarray(measured.target_pos) - np.asarray(measured.ee_pos)
+        e_r = rotation_error(np.asarray(measured.target_quat), np.asarray(measured.ee_quat))
+        twist = np.concatenate([_limit(self.kp_lin * e_p, self.v_max), _limit(self.kp_ang * e_r, self.w_max)])
+        J = sim.reference_jacobian()
+        qd_des = J.T @ np.linalg.solve(J @ J.T + self.damping ** 2 * np.eye(6), twist)
+        m_free, _ = sim.reference_joint_inertia()
+        u = self.k_vel * np.diag(m_free) * (qd_des - np.asarray(measured.joint_vel))
+        return np.clip(u, -TORQUE_BOUNDS, TORQUE_BOUNDS)

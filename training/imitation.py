@@ -1,0 +1,163 @@
+"""Imitation of the resolved-rate teacher (training/baselines.py) by the runtime's actor, with DAgger.
+
+Why: the paper-faithful DDPG on this 2-core machine has not entered the capture region after 200,000
+steps (training/RESULTS.md). A teacher that captures and holds exists (resolved-rate control on the
+generalized Jacobian), but it needs the true base attitude and the reference model, which the flight
+runtime does not have. The actor, a 43-400-300-6 MLP on the observation alone, learns to do what the
+teacher does; DAgger (Ross et al. 2011) labels the states the student itself visits, so it learns to
+recover from its own mistakes. The result is an ordinary checkpoint (export/ffm_checkpoint.py) that
+exports to the flight header; `python -m training.train --init-actor` can fine-tune it with DDPG.
+
+    python -m training.imitation --out runs/dagger-case1 [--iterations 6] [--episodes 16] [--seed 0]
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import torch
+from tqdm import tqdm
+
+import ffm_checkpoint
+import ffsim
+from training.baselines import TORQUE_BOUNDS, ResolvedRate
+from training.env import obs_layout, _state_index
+
+
+class Rollouts:
+    """n simulators stepping in lockstep; observations from the runtime's builder (one implementation)."""
+
+    def __init__(self, n, max_substep, noise_on):
+        self.sims = [ffsim.Simulator(max_substep=max_substep, noise_on=int(noise_on)) for _ in range(n)]
+        self.lay = obs_layout()
+        self.dst, self.src = _state_index(self.lay)
+        self.states = self.lay.new_states(n)
+        self.flat = self.states.view(np.float64).reshape(n, -1)
+
+    def observe(self):
+        meas = [s.measured() for s in self.sims]
+        for i, m in enumerate(meas):
+            self.flat[i, self.dst] = m.data[self.src]
+        obs, faults = self.lay.build_batch(self.states)
+        return obs, faults, meas
+
+
+def collect(student, teacher, n_episodes, rng, beta, action_noise, max_substep, noise_fraction, steps=400, batch=4):
+    """Roll out (teacher with probability beta per episode, else the student), label every visited state
+    with the teacher's action. Returns observations (N, 43) and normalized actions (N, 6)."""
+    obs_all, act_all = [], []
+    for start in range(0, n_episodes, batch):
+        n = min(batch, n_episodes - start)
+        noise_on = rng.random() < noise_fraction
+        ro = Rollouts(n, max_substep, noise_on)
+        for s in ro.sims:
+            s.reset(seed=int(rng.integers(2**31)))
+        use_teacher = rng.random(n) < beta
+        for _ in range(steps):
+            obs, faults, meas = ro.observe()
+            label = np.stack([teacher.torque(s, m) for s, m in zip(ro.sims, meas)]) / TORQUE_BOUNDS
+            obs_all.append(obs)
+            act_all.append(label)
+            if student is None:
+                act = label.copy()
+            else:
+                with torch.no_grad():
+                    act = student(torch.from_numpy(obs)).numpy().astype(np.float64)
+                act[use_teacher] = label[use_teacher]
+            act = np.clip(act + action_noise * rng.standard_normal(act.shape), -1, 1)
+            act[faults != 0] = 0.0        # the runtime's safe action, as in flight
+            ffsim.step_many(ro.sims, act * TORQUE_BOUNDS, 2)
+    return np.concatenate(obs_all).astype(np.float32), np.clip(np.concatenate(act_all), -1, 1).astype(np.float32)
+
+
+def fit(actor, obs, act, steps, lr, batch, rng):
+    opt = torch.optim.Adam(actor.parameters(), lr=lr)
+    X, Y = torch.from_numpy(obs), torch.from_numpy(act)
+    losses = []
+    for _ in range(steps):
+        idx = torch.from_numpy(rng.integers(0, len(X), batch))
+        loss = torch.mean((actor(X[idx]) - Y[idx]) ** 2)
+        opt.zero_grad()
+        loss.backward()
+        opt.step()
+        losses.append(loss.item())
+    return float(np.mean(losses[-100:]))
+
+
+def evaluate(actor, seeds, noise_on, max_substep=None):
+    """Greedy episodes at the flight-default substep (unless given): the simulator's own episode result."""
+    out = []
+    ro = Rollouts(len(seeds), max_substep or ffsim.default_substep(), noise_on)
+    for s, seed in zip(ro.sims, seeds):
+        s.reset(seed=seed)
+    for _ in range(400):
+        obs, faults, _ = ro.observe()
+        with torch.no_grad():
+            act = actor(torch.from_numpy(obs)).numpy().astype(np.float64)
+        act[faults != 0] = 0.0
+        ffsim.step_many(ro.sims, act * TORQUE_BOUNDS, 2)
+    for s in ro.sims:
+        out.append(s.episode_result().as_dict())
+    return out
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--out", required=True, type=Path, help="run folder (checkpoint.pt, metrics.json)")
+    ap.add_argument("--iterations", type=int, default=6, help="DAgger iterations after the teacher's (default 6)")
+    ap.add_argument("--episodes", type=int, default=16, help="episodes collected per iteration (default 16)")
+    ap.add_argument("--fit-steps", type=int, default=3000, help="gradient steps per iteration (default 3000)")
+    ap.add_argument("--noise-fraction", type=float, default=0.5, help="share of episodes with sensor noise on (default 0.5)")
+    ap.add_argument("--action-noise", type=float, default=0.1, help="Gaussian exploration on the executed action (default 0.1)")
+    ap.add_argument("--substep", type=float, default=5e-4, help="collection substep, s (evaluation: the flight default)")
+    ap.add_argument("--seed", type=int, default=0)
+    args = ap.parse_args(argv)
+    torch.set_num_threads(1)
+    torch.manual_seed(args.seed)
+    rng = np.random.default_rng(args.seed)
+    args.out.mkdir(parents=True, exist_ok=True)
+    teacher = ResolvedRate()
+    lay = obs_layout()
+    t0 = time.time()
+    obs, act = collect(None, teacher, args.episodes, rng, 1.0, args.action_noise, args.substep, args.noise_fraction)
+    mean = obs.mean(axis=0)
+    std = np.maximum(obs.std(axis=0), 0.05)   # constant features (the fixed target) must not blow up noise
+    actor = ffm_checkpoint.Actor(lay.dim)
+    actor.obs_mean.copy_(torch.from_numpy(mean))
+    actor.obs_std.copy_(torch.from_numpy(std))
+    history = []
+    bar = tqdm(range(args.iterations + 1), desc="dagger", file=sys.stderr)
+    for it in bar:
+        if it > 0:
+            beta = 0.5 ** it
+            o, a = collect(actor, teacher, args.episodes, rng, beta, args.action_noise * 0.5, args.substep, args.noise_fraction)
+            obs, act = np.concatenate([obs, o]), np.concatenate([act, a])
+        loss = fit(actor, obs, act, args.fit_steps, 1e-3 if it < 3 else 3e-4, 256, rng)
+        ev = evaluate(actor, [1000 + it], noise_on=False, max_substep=args.substep)[0]
+        row = {"iteration": it, "samples": len(obs), "loss": loss, "wall_s": time.time() - t0,
+               "min_d": ev["min_distance_m"], "min_theta_deg": ev["min_orientation_error_deg"],
+               "time_to_capture_s": ev["time_to_capture_s"], "hold": ev["capture_hold_fraction"],
+               "self_collisions": ev["self_collisions"]}
+        history.append(row)
+        bar.set_postfix(loss=f"{loss:.4f}", min_d=f"{row['min_d']:.3f}", hold=f"{row['hold']:.2f}")
+        config = {"algo": "dagger", "teacher": teacher.__dict__, "args": {k: str(v) for k, v in vars(args).items()},
+                  "iteration": it}
+        ck = ffm_checkpoint.make(actor.mlp_state_dict(), actor.obs_mean, actor.obs_std, lay.version, lay.hash,
+                                 config=config, provenance={"source": "training.imitation"})
+        ffm_checkpoint.save(args.out / "checkpoint.pt", ck)
+        (args.out / "history.json").write_text(json.dumps(history, indent=1) + "\n")
+    final = {"noise_off": evaluate(actor, [1, 2, 3], noise_on=False), "noise_on": evaluate(actor, [1, 2, 3], noise_on=True)}
+    (args.out / "evaluation.json").write_text(json.dumps(final, indent=1) + "\n")
+    for k, rs in final.items():
+        for r in rs:
+            print(f"{k}: min d {r['min_distance_m']:.3f} m, min theta {r['min_orientation_error_deg']:.2f} deg, "
+                  f"capture {r['time_to_capture_s']}, hold {r['capture_hold_fraction']:.2f}, self-collisions {r['self_collisions']}")
+    print(f"wall time {time.time() - t0:.0f} s, {len(obs)} labelled states -> {args.out / 'checkpoint.pt'}")
+
+
+if __name__ == "__main__":
+    main()
