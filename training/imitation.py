@@ -6,7 +6,7 @@ generalized Jacobian), but it needs the true base attitude and the reference mod
 runtime does not have. The actor, a 43-400-300-6 MLP on the observation alone, learns to do what the
 teacher does; DAgger (Ross et al. 2011) labels the states the student itself visits, so it learns to
 recover from its own mistakes. The result is an ordinary checkpoint (export/ffm_checkpoint.py) that
-exports to the flight header; `python -m training.train --init-actor` can fine-tune it with DDPG.
+exports to the flight header. (Fine-tuning it with DDPG, warm-starting the actor, is the next step: not done yet.)
 
     python -m training.imitation --out runs/dagger-case1 [--iterations 6] [--episodes 16] [--seed 0]
 """
