@@ -19,22 +19,6 @@ import ffsim
 TORQUE_BOUNDS = np.array([6.0, 6.0, 6.0, 3.0, 3.0, 3.0])
 
 
-def quat_mul(a, b):
-    w1, x1, y1, z1 = a
-    w2, x2, y2, z2 = b
-    return np.array([w1 * w2 - x1 * x2 - y1 * y2 - z1 * z2, w1 * x2 + x1 * w2 + y1 * z2 - z1 * y2,
-                     w1 * y2 - x1 * z2 + y1 * w2 + z1 * x2, w1 * z2 + x1 * y2 - y1 * x2 + z1 * w2])
-
-
-def rotation_error(q_target, q) -> np.ndarray:
-    """Rotation vector (world frame) that takes orientation q to q_target, (w, x, y, z) quaternions."""
-    qe = quat_mul(q_target, np.array([q[0], -q[1], -q[2], -q[3]]))
-    if qe[0] < 0:
-        qe = -qe
-    s = np.linalg.norm(qe[1:])
-    return np.zeros(3) if s < 1e-12 else 2.0 * np.arctan2(s, qe[0]) * qe[1:] / s
-
-
 def _limit(v, vmax):
     n = np.linalg.norm(v)
     return v if n <= vmax else v * (vmax / n)
@@ -51,7 +35,7 @@ class ResolvedRate:
 
     def torque(self, sim: ffsim.Simulator, measured: ffsim.State) -> np.ndarray:
         e_p = np.asarray(measured.target_pos) - np.asarray(measured.ee_pos)
-        e_r = rotation_error(np.asarray(measured.target_quat), np.asarray(measured.ee_quat))
+        e_r = ffsim.rotation_error(np.asarray(measured.target_quat), np.asarray(measured.ee_quat))
         twist = np.concatenate([_limit(self.kp_lin * e_p, self.v_max), _limit(self.kp_ang * e_r, self.w_max)])
         J = sim.reference_jacobian()
         qd_des = J.T @ np.linalg.solve(J @ J.T + self.damping ** 2 * np.eye(6), twist)

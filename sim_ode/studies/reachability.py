@@ -50,16 +50,8 @@ def quat_err(qa, qb):
     return 2 * np.arccos(min(1.0, abs(float(np.dot(qa, qb)))))
 
 
-def rotvec_error(q_target, q):
-    """Rotation vector taking q to q_target, world frame (w, x, y, z)."""
-    w1, v1 = q[0], -np.asarray(q[1:])  # conj(q)
-    w2, v2 = q_target[0], np.asarray(q_target[1:])
-    w = w2 * w1 - v2 @ v1
-    v = w2 * v1 + w1 * v2 + np.cross(v2, v1)
-    if w < 0:
-        w, v = -w, -v
-    s = np.linalg.norm(v)
-    return np.zeros(3) if s < 1e-12 else 2 * np.arctan2(s, w) * v / s
+rotvec_error = ffsim.rotation_error
+quat_mul, quat_conj, quat_to_matrix = ffsim.quat_mul, ffsim.quat_conj, ffsim.quat_to_matrix
 
 
 class Kinematics:
@@ -143,23 +135,6 @@ def fly_pd(urdf, q_goal, p_t, q_t, kin, rounds=3):
         q_local = quat_mul(quat_conj(qb), q_t)
         goal, _ = kin.ik(goal, p_local, q_local)
     return best
-
-
-def quat_to_matrix(q):
-    w, x, y, z = q
-    return np.array([[1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
-                     [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
-                     [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)]])
-
-
-def quat_conj(q):
-    return np.array([q[0], -q[1], -q[2], -q[3]])
-
-
-def quat_mul(a, b):
-    w1, x1, y1, z1 = a; w2, x2, y2, z2 = b
-    return np.array([w1 * w2 - x1 * x2 - y1 * y2 - z1 * z2, w1 * x2 + x1 * w2 + y1 * z2 - z1 * y2,
-                     w1 * y2 - x1 * z2 + y1 * w2 + z1 * x2, w1 * z2 + x1 * y2 - y1 * x2 + z1 * w2])
 
 
 def analyse(name, axes, starts=40, seed=0):

@@ -306,3 +306,31 @@ def step_many(sims: list[Simulator], torques: np.ndarray, n_threads: int = 2):
     rc = _lib.ffsim_step_many(handles, len(sims), _dptr(u), n_threads)
     if rc != 0:
         raise ValueError("ffsim_step_many: " + "; ".join(_lib.ffsim_last_error(s._h).decode() for s in sims))
+
+
+# --- quaternion helpers, (w, x, y, z), for controllers and studies written against this binding ---------
+def quat_mul(a, b) -> np.ndarray:
+    w1, x1, y1, z1 = a
+    w2, x2, y2, z2 = b
+    return np.array([w1 * w2 - x1 * x2 - y1 * y2 - z1 * z2, w1 * x2 + x1 * w2 + y1 * z2 - z1 * y2,
+                     w1 * y2 - x1 * z2 + y1 * w2 + z1 * x2, w1 * z2 + x1 * y2 - y1 * x2 + z1 * w2])
+
+
+def quat_conj(q) -> np.ndarray:
+    return np.array([q[0], -q[1], -q[2], -q[3]])
+
+
+def quat_to_matrix(q) -> np.ndarray:
+    w, x, y, z = q
+    return np.array([[1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
+                     [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
+                     [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)]])
+
+
+def rotation_error(q_target, q) -> np.ndarray:
+    """Rotation vector (world frame) that takes orientation q to q_target."""
+    qe = quat_mul(q_target, quat_conj(q))
+    if qe[0] < 0:
+        qe = -qe
+    s = np.linalg.norm(qe[1:])
+    return np.zeros(3) if s < 1e-12 else 2.0 * np.arctan2(s, qe[0]) * qe[1:] / s
