@@ -12,6 +12,8 @@
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
+#include <sched.h>
+#include <sys/mman.h>
 #include <sys/signalfd.h>
 #include <time.h>
 #include <unistd.h>
@@ -42,6 +44,8 @@ static const char *usage =
     "  --lcm-url URL             (default udpm://239.255.76.67:7667?ttl=0: never leaves the host)\n"
     "  --state-channel NAME      channel of robot states in (default FFM_STATE)\n"
     "  --command-channel NAME    channel of joint commands out (default FFM_COMMAND)\n"
+    "  --rt-priority N           run the rate group at SCHED_FIFO priority N (1-99) with memory locked\n"
+    "                            (needs root or CAP_SYS_NICE; refused -> a warning, normal scheduling)\n"
     "  --quiet                   no summary on exit\n"
     "  -h, --help                this text\n";
 
@@ -52,6 +56,7 @@ typedef struct {
     long episodes;
     const char *url;
     const char *state_channel, *command_channel;
+    int rt_priority;
     int quiet;
 } options;
 
@@ -112,7 +117,7 @@ static options parse_options(int argc, char **argv)
     int i;
     o.realtime = 0; o.rate_hz = 40.0; o.health_hz = 4.0; o.stale_ticks = 2; o.episodes = 0;
     o.url = "udpm://239.255.76.67:7667?ttl=0"; o.quiet = 0;
-    o.state_channel = "FFM_STATE"; o.command_channel = "FFM_COMMAND";
+    o.state_channel = "FFM_STATE"; o.command_channel = "FFM_COMMAND"; o.rt_priority = 0;
     for (i = 1; i < argc; i++) {
         const char *a = argv[i];
         const char *v = (i + 1 < argc) ? argv[i + 1] : NULL;
@@ -130,6 +135,7 @@ static options parse_options(int argc, char **argv)
         else if (!strcmp(a, "--stale-ticks")) o.stale_ticks = (int)parse_number(a, v, 0, 1000);
         else if (!strcmp(a, "--episodes")) o.episodes = (long)parse_number(a, v, 0, 1e9);
         else if (!strcmp(a, "--lcm-url")) o.url = v;
+        else if (!strcmp(a, "--rt-priority")) o.rt_priority = (int)parse_number(a, v, 1, 99);
         else if (!strcmp(a, "--state-channel")) o.state_channel = v;
         else if (!strcmp(a, "--command-channel")) o.command_channel = v;
         else die("unknown option (see --help): ", a);
@@ -265,6 +271,19 @@ static void run_tick(flight *f)
     f->have_cmd = 1;
     ffm_joint_command_t_publish(f->lcm, f->opt.command_channel, &f->last_cmd);
     f->commands_published++;
+}
+
+/* A flight computer runs the rate group above everything else and never pages: ask for both. */
+static void request_realtime(int priority)
+{
+    struct sched_param sp;
+    if (priority <= 0) return;
+    if (mlockall(MCL_CURRENT | MCL_FUTURE) != 0)
+        fprintf(stderr, "ffm-flight: warning: mlockall failed (%s); memory may page\n", strerror(errno));
+    memset(&sp, 0, sizeof sp);
+    sp.sched_priority = priority;
+    if (sched_setscheduler(0, SCHED_FIFO, &sp) != 0)
+        fprintf(stderr, "ffm-flight: warning: SCHED_FIFO %d refused (%s); normal scheduling\n", priority, strerror(errno));
 }
 
 static int open_signal_fd(void)
@@ -406,6 +425,7 @@ int main(int argc, char **argv)
         t.changed = 1; t.from_mode = FLIGHT_MODE_SAFE; t.to_mode = FLIGHT_MODE_SAFE; t.reason = FLIGHT_REASON_START;
         publish_event(&f, &t, 0, -1);
     }
+    request_realtime(f.opt.rt_priority);
     if (f.opt.realtime) run_realtime(&f, sfd);
     else run_lockstep(&f, sfd);
     publish_health(&f);
