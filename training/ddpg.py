@@ -71,6 +71,10 @@ class DDPGConfig:
     """Lower bound of the normalization std per component: a component constant over the warm-up (the
     fixed target without noise) gets std = floor instead of 0."""
     init_final_layer: float = 3e-3
+    critic_warmup_updates: int = 0
+    """Updates at the start during which only the critic learns (the actor and its target are held).
+    0 for the paper's DDPG; with an actor warm-started from imitation (train --init-actor) the first
+    critic is noise, and its gradient would unlearn the actor before the critic means anything."""
     """Final layers start uniform in +-this (Lillicrap et al.), so the untrained actor's torques are ~0."""
 
     def check(self):
@@ -224,6 +228,10 @@ class DDPG:
         self.critic_opt.zero_grad(set_to_none=True)
         critic_loss.backward()
         self.critic_opt.step()
+        if self.updates < c.critic_warmup_updates:
+            soft_update(self.critic_target, self.critic, c.tau)
+            self.updates += 1
+            return {"critic_loss": critic_loss.item(), "actor_loss": float("nan")}
         # Actor: ascend Q(s, mu(s)) (Eq. 14). The critic is frozen for this backward: its weight
         # gradients would be thrown away anyway, and not computing them saves ~6 % of the update.
         with frozen(self.critic):

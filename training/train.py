@@ -133,6 +133,8 @@ def parse_args(argv=None):
                    help="override a config value, e.g. --set run.total_steps=20000 --set env.max_substep=2e-4")
     p.add_argument("--total-steps", type=int, help="shortcut for --set run.total_steps=N (also extends a resumed run)")
     p.add_argument("--seed", type=int, help="shortcut for --set run.seed=N")
+    p.add_argument("--init-actor", metavar="CKPT", help="start the actor (and its normalization) from this "
+                   "checkpoint, e.g. the imitation run's; pair it with agent.critic_warmup_updates")
     p.add_argument("--no-progress", action="store_true", help="no progress bar (log lines per checkpoint instead)")
     p.add_argument("--stop-after-episodes", type=int, help=argparse.SUPPRESS)  # tests: simulate an interruption
     return p.parse_args(argv)
@@ -211,6 +213,15 @@ def main(argv=None):
         eval_rows = [r for r in eval_rows if int(r["episode"]) <= episode]
     else:
         metrics_rows, eval_rows = [], []
+        if args.init_actor:
+            try:
+                init = ffm_checkpoint.load(args.init_actor, expect_layout=(lay.version, lay.hash))
+            except ffm_checkpoint.CheckpointError as e:
+                sys.exit(f"--init-actor {args.init_actor}: {e}")
+            for net in (agent.actor, agent.actor_target):
+                net.load_state_dict({**net.state_dict(), **init["actor"]})
+            agent.set_normalization(init["obs_mean"].numpy(), init["obs_std"].numpy())
+            normalized = True   # keep the actor's normalization: the warm-start is only valid with it
 
     t_start = time.perf_counter()
     wall = lambda: wall_before + time.perf_counter() - t_start  # noqa: E731

@@ -163,3 +163,29 @@ def test_resume_can_extend_a_finished_run(tmp_path):
     _, ck = final_weights(tmp_path / "r")
     assert ck["training_state"]["global_step"] == 400
     assert len(list(csv.DictReader(open(tmp_path / "r" / "metrics.csv")))) == 8
+
+
+def test_init_actor_warm_starts_and_critic_warmup_holds_the_actor(short_run, tmp_path):
+    src = ffm_checkpoint.load(short_run / "checkpoint.pt")
+    common = ["--config", str(CONFIGS / "case1.toml"), "--total-steps", "400", "--set", "env.episode_steps=50",
+              "--set", "run.eval_every_episodes=0", "--set", "run.checkpoint_every_episodes=4",
+              "--init-actor", str(short_run / "checkpoint.pt")] + FAST
+    held = tmp_path / "held"
+    assert train.main(common + ["--out", str(held), "--set", "agent.critic_warmup_updates=100000"]) == 0
+    got = ffm_checkpoint.load(held / "checkpoint.pt")
+    for k, v in src["actor"].items():       # the critic learned, the actor did not move
+        assert torch.equal(got["actor"][k], v), k
+    assert torch.equal(got["obs_mean"], src["obs_mean"]) and torch.equal(got["obs_std"], src["obs_std"])
+    moved = tmp_path / "moved"
+    assert train.main(common + ["--out", str(moved)]) == 0
+    got = ffm_checkpoint.load(moved / "checkpoint.pt")
+    assert not torch.equal(got["actor"]["l3.weight"], src["actor"]["l3.weight"])
+    assert torch.equal(got["obs_std"], src["obs_std"])  # the warm start's normalization is kept
+
+
+def test_init_actor_of_the_wrong_layout_is_refused(tmp_path, capsys):
+    bad = tmp_path / "bad.pt"
+    bad.write_bytes(b"not a checkpoint")
+    with pytest.raises(SystemExit) as e:
+        train.main(["--config", str(CONFIGS / "case1.toml"), "--out", str(tmp_path / "r"), "--init-actor", str(bad)] + FAST)
+    assert "--init-actor" in str(e.value) and "not a loadable checkpoint" in str(e.value)
