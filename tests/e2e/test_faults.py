@@ -58,6 +58,13 @@ def test_dropped_states_are_sequence_gaps(procs, tmp_path):
     # a drop after the last relayed state leaves no later state to reveal it
     assert inj["dropped_states"] - 2 <= h.sequence_gaps <= inj["dropped_states"], (inj, h.sequence_gaps)
     assert h.rejected_states == 0 and h.duplicate_states == 0
+    # and the log inspection shows them: the relayed FFM_STATE stream has exactly those holes
+    out = tmp_path / "summary.json"
+    r = subprocess.run([sys.executable, "-m", "logtools", "summary", str(log.path), "--json", str(out)],
+                       capture_output=True, text=True, cwd=REPO)
+    assert r.returncode == 0, r.stderr
+    seq = json.loads(out.read_text())["state_sequence"]
+    assert seq["missing"] == h.sequence_gaps and seq["duplicates"] == 0, seq
 
 
 def test_duplicated_states_are_counted_as_duplicates(procs, tmp_path):
@@ -114,3 +121,34 @@ def test_frozen_node_process_is_survived(procs, tmp_path):
     assert h.safe_mode_ticks >= 30
     end = [e for e in log.messages("FFM_EPISODE") if e.kind == 1]
     assert end and end[-1].steps == STEPS      # the node finished its episode after the freeze
+
+
+def test_restarted_runtime_takes_over(procs, tmp_path):
+    log_path = tmp_path / "flight.lcmlog"
+    logger = procs.logger(log_path)
+    first = procs.start("runtime1", BIN / "ffm-flight", "--mode", "realtime")
+    time.sleep(0.5)
+    node = procs.start("node", BIN / "ffsim-node", "--mode", "realtime", "--quiet", "--substep", "2e-4", "--steps", "200")
+    time.sleep(1.5)
+    first.send_signal(15)
+    first.wait(5)
+    t_stop_us = time.time() * 1e6           # the logger stamps records with the same wall clock
+    time.sleep(1.0)                        # the node holds, then zero torque (counted)
+    second = procs.start("runtime2", BIN / "ffm-flight", "--mode", "realtime")
+    node.wait(30)
+    time.sleep(0.3)
+    second.send_signal(15)
+    second.wait(5)
+    logger.send_signal(2)
+    logger.wait(5)
+    log = flightlog.read(log_path)
+    states = log.messages("FFM_STATE")
+    applied = np.array([np.abs(s.applied_torque).max() for s in states])
+    seq_stop = next(i for i, r in enumerate(log.records["FFM_STATE"]) if r.timestamp_us > t_stop_us)
+    assert applied[seq_stop + 8: seq_stop + 30].max() == 0.0, "the node kept a torque with no runtime"
+    assert applied[-40:].max() > 0.0, "the second runtime never took over"
+    starts = [e for e in log.messages("FFM_RUNTIME_EVENT") if e.reason == 16]
+    assert len(starts) == 2                                      # each runtime announced itself
+    end = [e for e in log.messages("FFM_EPISODE") if e.kind == 1][-1]
+    assert end.command_timeouts >= 20
+    assert np.all(np.isfinite([c.torque for c in log.messages("FFM_COMMAND")]))
