@@ -36,6 +36,18 @@ class Procs:
         time.sleep(0.3)
         return p
 
+    def finish(self, logger, log_path, *running):
+        """SIGTERM the processes still running (clean exit, summary), then close the log and read it."""
+        from logtools import flightlog
+        for p in running:
+            if p.poll() is None:
+                p.send_signal(15)
+            p.wait(10)
+        time.sleep(0.3)                     # the last messages reach the logger
+        logger.send_signal(2)
+        logger.wait(5)
+        return flightlog.read(log_path)
+
     def output(self, name):
         return (self.tmp / f"{name}.out").read_text()
 

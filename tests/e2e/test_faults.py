@@ -29,12 +29,7 @@ def faulty_flight(procs, tmp_path, proxy_args, steps=STEPS, during=None):
         during(node)
     node.wait(60)
     time.sleep(0.3)
-    for p in (runtime, proxy):
-        p.send_signal(15)
-        p.wait(10)
-    logger.send_signal(2)
-    logger.wait(5)
-    log = flightlog.read(log_path)
+    log = procs.finish(logger, log_path, runtime, proxy)
     injected = json.loads(report.read_text())
     health = log.messages("FFM_HEALTH")[-1]
     node_line = procs.output("node").strip().splitlines()[-1]
@@ -137,11 +132,7 @@ def test_restarted_runtime_takes_over(procs, tmp_path):
     second = procs.start("runtime2", BIN / "ffm-flight", "--mode", "realtime")
     node.wait(30)
     time.sleep(0.3)
-    second.send_signal(15)
-    second.wait(5)
-    logger.send_signal(2)
-    logger.wait(5)
-    log = flightlog.read(log_path)
+    log = procs.finish(logger, log_path, second)
     states = log.messages("FFM_STATE")
     applied = np.array([np.abs(s.applied_torque).max() for s in states])
     seq_stop = next(i for i, r in enumerate(log.records["FFM_STATE"]) if r.timestamp_us > t_stop_us)

@@ -79,11 +79,7 @@ def test_killed_node_puts_runtime_in_safe_mode_within_two_ticks_and_a_new_node_c
     node2 = procs.start("node2", BIN / "ffsim-node", "--mode", "realtime", "--quiet", "--substep", "2e-4", "--steps", "40")
     node2.wait(30)
     time.sleep(0.3)
-    runtime.send_signal(15)
-    runtime.wait(5)
-    logger.send_signal(2)
-    logger.wait(5)
-    log = flightlog.read(log_path)
+    log = procs.finish(logger, log_path, runtime)
     ev = log.messages("FFM_RUNTIME_EVENT")
     stale = [e for e in ev if e.reason == 1]                     # REASON_STALE
     assert stale, [e.text for e in ev]              # the kill; a second one follows when node 2 ends
@@ -106,11 +102,8 @@ def test_stopped_runtime_makes_the_node_hold_zero_torque(procs, tmp_path):
     time.sleep(1.5)
     runtime.send_signal(15)
     runtime.wait(5)
-    node.wait(30)
-    time.sleep(0.3)
-    logger.send_signal(2)
-    logger.wait(5)
-    log = flightlog.read(log_path)
+    node.wait(30)                           # the node finishes its episode alone
+    log = procs.finish(logger, log_path)
     states = log.messages("FFM_STATE")
     applied = np.array([s.applied_torque for s in states])
     assert np.abs(applied[:40]).max() > 0, "the runtime never commanded anything"
