@@ -46,9 +46,12 @@ class Rollouts:
         return obs, faults, meas
 
 
-def collect(student, teacher, n_episodes, rng, beta, action_noise, max_substep, noise_fraction, steps=400, batch=4):
+def collect(student, teacher, n_episodes, rng, beta, action_noise, max_substep, noise_fraction, steps=400, batch=4,
+            delay_fraction=0.0):
     """Roll out (teacher with probability beta per episode, else the student), label every visited state
-    with the teacher's action. Returns observations (N, 43) and normalized actions (N, 6)."""
+    with the teacher's action. Returns observations (N, 43) and normalized actions (N, 6). In a
+    delay_fraction of the episodes the executed action is the previous step's, as when the real-time
+    runtime's tick falls just before the node publishes: the student then sees that latency too."""
     obs_all, act_all = [], []
     for start in range(0, n_episodes, batch):
         n = min(batch, n_episodes - start)
@@ -57,6 +60,8 @@ def collect(student, teacher, n_episodes, rng, beta, action_noise, max_substep, 
         for s in ro.sims:
             s.reset(seed=int(rng.integers(2**31)))
         use_teacher = rng.random(n) < beta
+        delayed = rng.random(n) < delay_fraction
+        previous = np.zeros((n, 6))
         for _ in range(steps):
             obs, faults, meas = ro.observe()
             label = np.stack([teacher.torque(s, m) for s, m in zip(ro.sims, meas)]) / TORQUE_BOUNDS
@@ -70,7 +75,9 @@ def collect(student, teacher, n_episodes, rng, beta, action_noise, max_substep, 
                 act[use_teacher] = label[use_teacher]
             act = np.clip(act + action_noise * rng.standard_normal(act.shape), -1, 1)
             act[faults != 0] = 0.0        # the runtime's safe action, as in flight
-            ffsim.step_many(ro.sims, act * TORQUE_BOUNDS, 2)
+            executed = np.where(delayed[:, None], previous, act)
+            previous = act
+            ffsim.step_many(ro.sims, executed * TORQUE_BOUNDS, 2)
     return np.concatenate(obs_all).astype(np.float32), np.clip(np.concatenate(act_all), -1, 1).astype(np.float32)
 
 
@@ -113,6 +120,8 @@ def main(argv=None):
     ap.add_argument("--fit-steps", type=int, default=3000, help="gradient steps per iteration (default 3000)")
     ap.add_argument("--noise-fraction", type=float, default=0.5, help="share of episodes with sensor noise on (default 0.5)")
     ap.add_argument("--action-noise", type=float, default=0.1, help="Gaussian exploration on the executed action (default 0.1)")
+    ap.add_argument("--delay-fraction", type=float, default=0.0,
+                    help="share of episodes whose actions act one step late, like a real-time loop out of phase (default 0)")
     ap.add_argument("--substep", type=float, default=5e-4, help="collection substep, s (evaluation: the flight default)")
     ap.add_argument("--seed", type=int, default=0)
     args = ap.parse_args(argv)
@@ -123,7 +132,8 @@ def main(argv=None):
     teacher = ResolvedRate()
     lay = obs_layout()
     t0 = time.time()
-    obs, act = collect(None, teacher, args.episodes, rng, 1.0, args.action_noise, args.substep, args.noise_fraction)
+    obs, act = collect(None, teacher, args.episodes, rng, 1.0, args.action_noise, args.substep, args.noise_fraction,
+                       delay_fraction=args.delay_fraction)
     mean = obs.mean(axis=0)
     std = np.maximum(obs.std(axis=0), 0.05)   # constant features (the fixed target) must not blow up noise
     actor = ffm_checkpoint.Actor(lay.dim)
@@ -134,7 +144,8 @@ def main(argv=None):
     for it in bar:
         if it > 0:
             beta = 0.5 ** it
-            o, a = collect(actor, teacher, args.episodes, rng, beta, args.action_noise * 0.5, args.substep, args.noise_fraction)
+            o, a = collect(actor, teacher, args.episodes, rng, beta, args.action_noise * 0.5, args.substep, args.noise_fraction,
+                           delay_fraction=args.delay_fraction)
             obs, act = np.concatenate([obs, o]), np.concatenate([act, a])
         loss = fit(actor, obs, act, args.fit_steps, 1e-3 if it < 3 else 3e-4, 256, rng)
         ev = evaluate(actor, [1000 + it], noise_on=False, max_substep=args.substep)[0]

@@ -32,7 +32,8 @@ def test_rotation_error_is_the_rotation_vector():
 
 
 def test_a_short_dagger_run_writes_a_checkpoint_that_exports(tmp_path):
-    imitation.main(["--out", str(tmp_path / "run"), "--iterations", "1", "--episodes", "4", "--fit-steps", "100"])
+    imitation.main(["--out", str(tmp_path / "run"), "--iterations", "1", "--episodes", "4", "--fit-steps", "100",
+                    "--delay-fraction", "0.5"])
     ck = ffm_checkpoint.load(tmp_path / "run" / "checkpoint.pt")
     assert ck["config"]["algo"] == "dagger" and ck["config"]["iteration"] == 1
     assert (tmp_path / "run" / "history.json").exists() and (tmp_path / "run" / "evaluation.json").exists()
