@@ -39,4 +39,9 @@ if ! .venv/bin/python -c "import torch, numpy, lcm, gymnasium, matplotlib, pytes
   .venv/bin/pip install -q --upgrade pip
   .venv/bin/pip install -q "${PY_PACKAGES[@]}"
 fi
+# The Python parts import each other from the tree: put them on the venv's path, so that the direct
+# commands in the README (python -m training.train, python -m logtools, ...) work without PYTHONPATH.
+site=$(.venv/bin/python -c 'import sysconfig; print(sysconfig.get_paths()["purelib"])')
+root=$(pwd)
+printf '%s\n' "$root" "$root/sim_ode/python" "$root/runtime/python" "$root/export" > "$site/ffm-repo.pth"
 echo "deps: ok"
