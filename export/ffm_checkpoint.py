@@ -104,10 +104,19 @@ def save(path, ckpt):
     path.parent.mkdir(parents=True, exist_ok=True)
     buf = io.BytesIO()
     torch.save(ckpt, buf)
+    atomic_write_bytes(path, buf.getvalue())
+
+
+def atomic_write_bytes(path, data: bytes):
+    """Write data to path through a temp file in the same folder, fsync and rename: readers see the old
+    file or the new one, never a partial one. Used for checkpoints here and for training's resume files."""
+    path = Path(path)
     fd, tmp = tempfile.mkstemp(prefix="." + path.name + ".", suffix=".tmp", dir=path.parent)
     try:
         with os.fdopen(fd, "wb") as f:
-            f.write(buf.getvalue())
+            f.write(data)
+            f.flush()
+            os.fsync(f.fileno())
         os.chmod(tmp, 0o644)
         os.replace(tmp, path)
     finally:

@@ -18,10 +18,8 @@ import argparse
 import csv
 import io
 import json
-import os
 import random
 import sys
-import tempfile
 import time
 import tomllib
 from pathlib import Path
@@ -62,22 +60,11 @@ def make_agent(cfg, obs_dim):
 def atomic_torch_save(obj, path: Path):
     buf = io.BytesIO()
     torch.save(obj, buf)
-    fd, tmp = tempfile.mkstemp(prefix="." + path.name + ".", suffix=".tmp", dir=path.parent)
-    try:
-        with os.fdopen(fd, "wb") as f:
-            f.write(buf.getvalue())
-            f.flush()
-            os.fsync(f.fileno())
-        os.replace(tmp, path)
-    finally:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
+    ffm_checkpoint.atomic_write_bytes(path, buf.getvalue())
 
 
 def atomic_write_text(path: Path, text: str):
-    tmp = path.with_name("." + path.name + ".tmp")
-    tmp.write_text(text)
-    os.replace(tmp, path)
+    ffm_checkpoint.atomic_write_bytes(path, text.encode())
 
 
 def read_csv(path: Path) -> list[dict]:
