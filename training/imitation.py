@@ -8,7 +8,8 @@ teacher does; DAgger (Ross et al. 2011) labels the states the student itself vis
 recover from its own mistakes. The result is an ordinary checkpoint (export/ffm_checkpoint.py) that
 exports to the flight header. (Fine-tuning it with DDPG, warm-starting the actor, is the next step: not done yet.)
 
-    python -m training.imitation --out runs/dagger-case1 [--iterations 6] [--episodes 16] [--seed 0]
+    python -m training.imitation --out runs/dagger-case1 [--config training/configs/case1.toml] [--iterations 6]
+                                 [--episodes 16] [--seed 0]
 """
 from __future__ import annotations
 
@@ -118,13 +119,27 @@ def main(argv=None):
     ap.add_argument("--iterations", type=int, default=6, help="DAgger iterations after the teacher's (default 6)")
     ap.add_argument("--episodes", type=int, default=16, help="episodes collected per iteration (default 16)")
     ap.add_argument("--fit-steps", type=int, default=3000, help="gradient steps per iteration (default 3000)")
-    ap.add_argument("--noise-fraction", type=float, default=0.5, help="share of episodes with sensor noise on (default 0.5)")
+    ap.add_argument("--config", type=Path, default=None,
+                    help="a case config (training/configs/caseN.toml): its env.noise_on sets the default --noise-fraction "
+                         "(1 with noise, 0 without); the reward does not enter imitation")
+    ap.add_argument("--noise-fraction", type=float, default=None,
+                    help="share of episodes with sensor noise on (default 0.5, or from --config)")
     ap.add_argument("--action-noise", type=float, default=0.1, help="Gaussian exploration on the executed action (default 0.1)")
     ap.add_argument("--delay-fraction", type=float, default=0.0,
                     help="share of episodes whose actions act one step late, like a real-time loop out of phase (default 0)")
     ap.add_argument("--substep", type=float, default=5e-4, help="collection substep, s (evaluation: the flight default)")
     ap.add_argument("--seed", type=int, default=0)
     args = ap.parse_args(argv)
+    if args.noise_fraction is None:
+        args.noise_fraction = 0.5
+        if args.config is not None:
+            from training import config as config_mod
+            try:
+                args.noise_fraction = 1.0 if config_mod.load(args.config).env.noise_on else 0.0
+            except (OSError, config_mod.ConfigError) as e:
+                ap.error(f"--config {args.config}: {e}")
+    if not 0.0 <= args.noise_fraction <= 1.0:
+        ap.error(f"--noise-fraction must be in [0, 1], got {args.noise_fraction}")
     torch.set_num_threads(1)
     torch.manual_seed(args.seed)
     rng = np.random.default_rng(args.seed)

@@ -1,0 +1,55 @@
+"""training/flight_eval.py: flights through the real C loop, the success rule, and bad arguments."""
+import json
+import shutil
+
+import pytest
+
+from training import flight_eval
+
+ROOT = flight_eval.REPO
+needs_flight = pytest.mark.skipif(not (ROOT / "build/bin/ffm-flight").exists() or shutil.which("lcm-logger") is None,
+                                  reason="needs make all and lcm-logger")
+
+
+def test_success_needs_capture_hold_and_no_collision():
+    ok = {"time_to_capture_s": 8.0, "capture_hold_fraction": 0.95, "self_collisions": 0, "min_obstacle_clearance_m": 0.5}
+    assert flight_eval.success(ok)
+    assert not flight_eval.success(dict(ok, time_to_capture_s=None))
+    assert not flight_eval.success(dict(ok, capture_hold_fraction=0.89))
+    assert not flight_eval.success(dict(ok, self_collisions=1))
+    assert not flight_eval.success(dict(ok, min_obstacle_clearance_m=0.0))
+
+
+def test_table_aggregates_over_seeds():
+    rows = [dict(name="a", noise=False, success=True, min_distance_m=d, time_to_capture_s=None) for d in (0.05, 0.07)]
+    md = flight_eval.table(rows)
+    assert "| a | off | 2 | 2/2 | 0.060 (0.050-0.070) |" in md
+
+
+def test_bad_arguments_are_named(tmp_path, capsys):
+    bad = tmp_path / "x.txt"
+    bad.write_text("")
+    for argv, word in [(["--policy", f"p={bad}"], "expected a checkpoint"), (["--policy", "p=/nonexistent.pt"], "does not exist"),
+                       (["--controller", "lqr"], "--controller must be one of"), (["--noise", "maybe", "--controller", "mlp"], "--noise"),
+                       ([], "nothing to fly")]:
+        with pytest.raises(SystemExit) as e:
+            flight_eval.main(argv + ["--out", str(tmp_path / "o")])
+        assert e.value.code == 2
+        assert word in capsys.readouterr().err
+    with pytest.raises(ValueError, match="only applies to the mlp"):
+        flight_eval.fly(tmp_path / "f", policy=bad, controller="pd-ik")
+
+
+@needs_flight
+def test_shipped_checkpoint_flies_and_nothing_is_overwritten(tmp_path):
+    out = tmp_path / "eval"
+    flight_eval.main(["--policy", f"shipped={ROOT / 'runtime/policy/default_policy.pt'}", "--noise", "off", "--seeds", "1",
+                      "--out", str(out), "--no-progress"])
+    (r,) = json.loads((out / "results.json").read_text())
+    assert r["success"] and r["min_distance_m"] < 0.2 and r["cycle_slips"] == 0
+    assert r["policy_hash"] == "0xaafb4935"        # the exported header is the shipped policy's
+    assert "| shipped | off | 1 | 1/1 |" in (out / "table.md").read_text()
+    with pytest.raises(SystemExit):
+        flight_eval.main(["--controller", "mlp", "--out", str(out)])
+    with pytest.raises(FileExistsError):
+        flight_eval.fly(out / "shipped-noise_off-seed1")

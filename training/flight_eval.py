@@ -1,0 +1,191 @@
+"""Evaluate actors and classical controllers through the C flight loop, the way they would fly.
+
+Each flight is `tools/flight_run.sh`: the checkpoint exported to a header and compiled into ffm-flight,
+the simulator node and the runtime talking LCM inside a private network namespace, lcm-logger recording,
+and the metrics recomputed from the log (logtools.summary). Nothing is evaluated in Python: what this
+reports is what the flight runtime did.
+
+    python -m training.flight_eval --policy dagger=runtime/policy/default_policy.pt \
+        --controller resolved-rate --noise off,on --seeds 1,2,3 --out runs/eval-cases
+
+Writes into --out: one folder per flight (flight.lcmlog, summary.json, the processes' output),
+results.json (every flight) and table.md (one row per entry and noise setting, over the seeds).
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+from tqdm import tqdm
+
+REPO = Path(__file__).resolve().parent.parent
+CONTROLLERS = ("mlp", "pd-ik", "resolved-rate")
+CAPTURE_HOLD_MIN = 0.9     # the issue's "held": at least 90 % of the ticks after first entry
+
+
+class FlightError(RuntimeError):
+    """The flight could not run (build, netns or process failure), as opposed to a flight that failed."""
+
+
+def fly(run_dir: Path, *, policy: Path | None = None, controller: str = "mlp", noise: bool = False, seed: int = 0,
+        mode: str = "lockstep", timeout_s: float = 600.0) -> dict:
+    """One flight through tools/flight_run.sh; returns its summary.json plus what flew it.
+    policy: a checkpoint (.pt) or exported header (.h) for the mlp controller (None: the shipped default)."""
+    if controller not in CONTROLLERS:
+        raise ValueError(f"controller must be one of {', '.join(CONTROLLERS)}, got {controller!r}")
+    if policy is not None and controller != "mlp":
+        raise ValueError(f"a policy file only applies to the mlp controller, not {controller!r}")
+    if policy is not None and not Path(policy).is_file():
+        raise FileNotFoundError(f"policy {policy}: no such file")
+    run_dir = Path(run_dir)
+    if (run_dir / "flight.lcmlog").exists():
+        raise FileExistsError(f"{run_dir}/flight.lcmlog exists: choose another run folder")
+    env = dict(os.environ, MODE=mode, NOISE="1" if noise else "0", SEED=str(seed), RUN_DIR=str(run_dir.resolve()),
+               POLICY=str(Path(policy).resolve()) if policy is not None else "", CONTROLLER=controller,
+               BIN=os.environ.get("FFM_BIN", str(REPO / "build/bin")), PY=sys.executable)
+    run_dir.mkdir(parents=True, exist_ok=True)
+    source = policy
+    if policy is not None and Path(policy).suffix == ".pt":
+        policy = export_header(Path(policy), run_dir)
+        env["POLICY"] = str(policy.resolve())
+    with open(run_dir / "flight_run.out", "w") as out:
+        try:
+            p = subprocess.run(["bash", str(REPO / "tools/flight_run.sh")], cwd=REPO, env=env, stdout=out,
+                               stderr=subprocess.STDOUT, timeout=timeout_s)
+        except subprocess.TimeoutExpired as e:
+            raise FlightError(f"flight in {run_dir} did not finish in {timeout_s:.0f} s") from e
+    summary = run_dir / "summary.json"
+    # flight_run.sh: 0 success, 1 the episode failed (still a result), 2 the flight could not run
+    if p.returncode not in (0, 1) or not summary.is_file():
+        tail = (run_dir / "flight_run.out").read_text(errors="replace")[-2000:]
+        raise FlightError(f"flight in {run_dir} could not run (exit {p.returncode}):\n{tail}")
+    r = json.loads(summary.read_text())
+    r.update(controller=controller, policy=str(source) if source else "default", mode=mode, seed=seed,
+             noise=bool(noise), run_dir=str(run_dir))
+    r["success"] = success(r)
+    return r
+
+
+def export_header(checkpoint: Path, run_dir: Path) -> Path:
+    """The checkpoint exported into run_dir under a name unique to the flight: `make flight-policy` builds
+    into build/policy/<header name>/, so flights running at once (a sweep) must not share a name."""
+    tag = "".join(c if c.isalnum() or c in "-_" else "_" for c in run_dir.resolve().as_posix().strip("/"))[-80:]
+    header = run_dir / f"policy-{tag}.h"
+    p = subprocess.run([sys.executable, str(REPO / "export/ffm_export.py"), str(checkpoint), "-o", str(header)],
+                       cwd=REPO, capture_output=True, text=True)
+    if p.returncode != 0:
+        raise FlightError(f"export of {checkpoint} failed (exit {p.returncode}): {p.stderr.strip()[-1000:]}")
+    return header
+
+
+def success(r: dict) -> bool:
+    """Captured, held for at least 90 % of the ticks after the first entry, no self-collision, clear of
+    the obstacle: the issue's bar, without the paper's precision numbers."""
+    return (r.get("time_to_capture_s") is not None and r.get("capture_hold_fraction", 0.0) >= CAPTURE_HOLD_MIN
+            and r.get("self_collisions", 1) == 0 and r.get("min_obstacle_clearance_m", -1.0) > 0.0)
+
+
+def _stats(vals):
+    vals = [v for v in vals if v is not None and not (isinstance(v, float) and math.isnan(v))]
+    if not vals:
+        return None
+    return {"mean": sum(vals) / len(vals), "min": min(vals), "max": max(vals), "n": len(vals)}
+
+
+METRICS = [("min_distance_m", "min d (m)", "{:.3f}"), ("min_orientation_error_deg", "min theta (deg)", "{:.2f}"),
+           ("time_to_capture_s", "capture (s)", "{:.2f}"), ("capture_hold_fraction", "held", "{:.0%}"),
+           ("peak_joint_speed_sq", "peak sum qd^2", "{:.2f}"), ("min_obstacle_clearance_m", "obstacle clearance (m)", "{:.3f}"),
+           ("self_collisions", "self-coll.", "{:.0f}"), ("cycle_slips", "slips", "{:.0f}")]
+
+
+def _fmt(st, fmt):
+    if st is None:
+        return "-"
+    if st["n"] == 1 or st["min"] == st["max"]:
+        return fmt.format(st["mean"])
+    return f"{fmt.format(st['mean'])} ({fmt.format(st['min'])}-{fmt.format(st['max'])})"
+
+
+def table(results: list[dict]) -> str:
+    """Markdown, one row per (entry, noise): mean over seeds (min-max in brackets); capture (s) over the
+    flights that captured; success = captured, held >= 90 %, no self-collision, clear of the obstacle."""
+    groups: dict = {}
+    for r in results:
+        groups.setdefault((r["name"], r["noise"]), []).append(r)
+    head = ["entry", "noise", "flights", "success"] + [h for _, h, _ in METRICS]
+    lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
+    for (name, noise), rs in groups.items():
+        row = [name, "on" if noise else "off", str(len(rs)), f"{sum(r['success'] for r in rs)}/{len(rs)}"]
+        for key, _, fmt in METRICS:
+            row.append(_fmt(_stats([r.get(key) for r in rs]), fmt))
+        lines.append("| " + " | ".join(row) + " |")
+    return "\n".join(lines) + "\n"
+
+
+def parse_entry(text: str, kind: str) -> tuple[str, str, Path | None]:
+    """--policy NAME=PATH or PATH; --controller NAME."""
+    if kind == "controller":
+        if text not in CONTROLLERS:
+            raise argparse.ArgumentTypeError(f"--controller must be one of {', '.join(CONTROLLERS)}, got {text!r}")
+        return text, text, None
+    name, sep, path = text.partition("=")
+    if not sep:
+        name, path = Path(text).parent.name or Path(text).stem, text
+    p = Path(path)
+    if p.suffix not in (".pt", ".h"):
+        raise argparse.ArgumentTypeError(f"--policy {text}: expected a checkpoint (.pt) or exported header (.h)")
+    if not p.is_file():
+        raise argparse.ArgumentTypeError(f"--policy {text}: {p} does not exist")
+    return name, "mlp", p
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(prog="python -m training.flight_eval", description=__doc__,
+                                 formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--policy", action="append", default=[], metavar="NAME=CKPT",
+                    help="an actor to fly (checkpoint .pt or header .h); repeatable")
+    ap.add_argument("--controller", action="append", default=[], metavar="NAME",
+                    help=f"a controller built into ffm-flight: {', '.join(CONTROLLERS)} (mlp = the shipped policy); repeatable")
+    ap.add_argument("--noise", default="off,on", help="comma-separated: off, on (default off,on)")
+    ap.add_argument("--seeds", default="1,2,3", help="comma-separated simulator seeds (default 1,2,3)")
+    ap.add_argument("--mode", default="lockstep", choices=["lockstep", "realtime"])
+    ap.add_argument("--out", required=True, type=Path, help="output folder (must not hold an earlier evaluation)")
+    ap.add_argument("--no-progress", action="store_true")
+    args = ap.parse_args(argv)
+    try:
+        entries = [parse_entry(t, "policy") for t in args.policy] + [parse_entry(t, "controller") for t in args.controller]
+        noises = []
+        for n in args.noise.split(","):
+            if n not in ("off", "on"):
+                raise argparse.ArgumentTypeError(f"--noise: expected off and/or on, got {n!r}")
+            noises.append(n == "on")
+        seeds = [int(s) for s in args.seeds.split(",")]
+    except (argparse.ArgumentTypeError, ValueError) as e:
+        ap.error(str(e))
+    if not entries:
+        ap.error("nothing to fly: give --policy and/or --controller")
+    if (args.out / "results.json").exists():
+        ap.error(f"{args.out}/results.json exists: choose another --out (nothing is overwritten)")
+    args.out.mkdir(parents=True, exist_ok=True)
+    jobs = [(e, n, s) for e in entries for n in noises for s in seeds]
+    results = []
+    for (name, controller, policy), noise, seed in tqdm(jobs, desc="flights", file=sys.stderr, disable=args.no_progress):
+        d = args.out / f"{name}-noise_{'on' if noise else 'off'}-seed{seed}"
+        r = fly(d, policy=policy, controller=controller, noise=noise, seed=seed, mode=args.mode)
+        r["name"] = name
+        results.append(r)
+        (args.out / "results.partial.json").write_text(json.dumps(results, indent=1) + "\n")
+    (args.out / "results.json").write_text(json.dumps(results, indent=1) + "\n")
+    (args.out / "results.partial.json").unlink()
+    md = table(results)
+    (args.out / "table.md").write_text(md)
+    print(md)
+
+
+if __name__ == "__main__":
+    main()
