@@ -76,6 +76,12 @@ class DDPGConfig:
     0 for the paper's DDPG; with an actor warm-started from imitation (train --init-actor) the first
     critic is noise, and its gradient would unlearn the actor before the critic means anything."""
     """Final layers start uniform in +-this (Lillicrap et al.), so the untrained actor's torques are ~0."""
+    anchor_weight: float = 0.0
+    """Not the paper's (0 = paper): with an actor warm-started from imitation (train --init-actor), the
+    actor loss becomes -Q(s, mu(s)) / mean|Q| + anchor_weight * mean (mu(s) - mu_0(s))^2, mu_0 the frozen
+    initial actor (TD3+BC's normalized form, Fujimoto & Gu 2021, with the starting policy in place of the
+    data's actions). It keeps the actor where the critic's action gradient means something: without it
+    the first actor updates unlearned the imitation policy (training/RESULTS.md)."""
 
     def check(self):
         if len(self.hidden_sizes) != 2:
@@ -88,6 +94,8 @@ class DDPGConfig:
             raise ValueError("need 0 < tau <= 1 and 0 <= gamma <= 1")
         if self.updates_per_step <= 0:
             raise ValueError("updates_per_step must be > 0")
+        if self.anchor_weight < 0:
+            raise ValueError("anchor_weight must be >= 0")
 
 
 class Critic(nn.Module):
@@ -202,6 +210,21 @@ class DDPG:
         self.actor_opt = adam(self.actor.parameters(), cfg.actor_lr)
         self.critic_opt = adam(self.critic.parameters(), cfg.critic_lr)
         self.updates = 0
+        self.anchor = None      # the frozen starting actor of anchor_weight (set_anchor)
+
+    def set_anchor(self):
+        """Freeze a copy of the current actor as mu_0 (after --init-actor); used when anchor_weight > 0."""
+        self.anchor = copy.deepcopy(self.actor).requires_grad_(False)
+
+    def actor_loss(self, obs):
+        """Eq. 14's -Q(s, mu(s)), or with the anchor the normalized Q plus the distance to mu_0."""
+        a = self.actor(obs)
+        q = self.critic(obs, a)
+        if self.cfg.anchor_weight == 0.0 or self.anchor is None:
+            return -q.mean()
+        with torch.no_grad():
+            a0 = self.anchor(obs)
+        return -q.mean() / q.abs().mean().detach().clamp_min(1e-6) + self.cfg.anchor_weight * ((a - a0) ** 2).mean()
 
     def networks(self) -> dict:
         return {"actor": self.actor, "critic": self.critic, "actor_target": self.actor_target,
@@ -235,7 +258,7 @@ class DDPG:
         # Actor: ascend Q(s, mu(s)) (Eq. 14). The critic is frozen for this backward: its weight
         # gradients would be thrown away anyway, and not computing them saves ~6 % of the update.
         with frozen(self.critic):
-            actor_loss = -self.critic(obs, self.actor(obs)).mean()
+            actor_loss = self.actor_loss(obs)
             self.actor_opt.zero_grad(set_to_none=True)
             actor_loss.backward()
         self.actor_opt.step()
@@ -247,6 +270,8 @@ class DDPG:
     def state_dict(self) -> dict:
         out = {k: v.state_dict() for k, v in self.networks().items()}
         out.update(actor_opt=self.actor_opt.state_dict(), critic_opt=self.critic_opt.state_dict(), updates=self.updates)
+        if self.anchor is not None:
+            out["anchor"] = self.anchor.state_dict()
         return out
 
     def load_state_dict(self, s: dict):
@@ -255,6 +280,9 @@ class DDPG:
         self.actor_opt.load_state_dict(s["actor_opt"])
         self.critic_opt.load_state_dict(s["critic_opt"])
         self.updates = s["updates"]
+        if "anchor" in s:
+            self.set_anchor()
+            self.anchor.load_state_dict(s["anchor"])
 
 
 def adam(params, lr):

@@ -56,7 +56,7 @@ class TD3(DDPG):
         self.updates += 1
         if self.updates % c.policy_delay == 0:
             with frozen(self.critic):
-                actor_loss = -self.critic(obs, self.actor(obs)).mean()
+                actor_loss = self.actor_loss(obs)
                 self.actor_opt.zero_grad(set_to_none=True)
                 actor_loss.backward()
             self.actor_opt.step()

@@ -208,6 +208,7 @@ def main(argv=None):
             for net in (agent.actor, agent.actor_target):
                 net.load_state_dict({**net.state_dict(), **init["actor"]})
             agent.set_normalization(init["obs_mean"].numpy(), init["obs_std"].numpy())
+            agent.set_anchor()
             normalized = True   # keep the actor's normalization: the warm-start is only valid with it
 
     t_start = time.perf_counter()
