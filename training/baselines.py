@@ -26,8 +26,13 @@ def _limit(v, vmax):
 
 @dataclass
 class ResolvedRate:
-    kp_lin: float = 0.6       # 1/s, EE position error -> EE velocity
-    kp_ang: float = 0.6       # 1/s, EE rotation error -> EE angular velocity
+    # Gains measured on the paper scenario at the flight substep (seed 1; noise on, seeds 1-3, alike):
+    # kp 0.6/0.6 ends the episode still closing in exponentially (min d 0.054 m at t = 10 s); 1.5/1.0
+    # gives min d 0.006 m, theta 0.1 deg, capture 8.4 s, the same peak sum qdot^2 (0.90). The capture time
+    # hardly moves with v_max (0.3: 8.1 s; 0.4: 8.9 s and theta 9.8 deg): the torque bounds set it
+    # (docs/physics.md, reachability: 7.9 s bang-bang).
+    kp_lin: float = 1.5       # 1/s, EE position error -> EE velocity
+    kp_ang: float = 1.0       # 1/s, EE rotation error -> EE angular velocity
     v_max: float = 0.2        # m/s; faster gains fold links 3 and 5 into each other on the way (measured)
     w_max: float = 0.4        # rad/s
     damping: float = 0.05     # damped least squares lambda: bounded joint rates near singularities
