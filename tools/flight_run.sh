@@ -1,16 +1,24 @@
 #!/usr/bin/env bash
 # One flight of the paper's scenario over LCM, in a private network namespace: lcm-logger, the simulator
 # node and the flight runtime, then the result table. Used by `make run`.
-#   MODE=realtime|lockstep NOISE=0|1 SEED=N POLICY=path/to/header.h|checkpoint.pt RUN_DIR=dir tools/flight_run.sh
+#   MODE=realtime|lockstep NOISE=0|1 SEED=N CONTROLLER=mlp|pd-ik|resolved-rate
+#   POLICY=path/to/header.h|checkpoint.pt (mlp only) RUN_DIR=dir tools/flight_run.sh
 # Leaves flight.lcmlog, summary.json and the processes' output in RUN_DIR; exits 1 when the episode fails
-# (collision or no capture), 2 when the flight could not run.
+# (collision or no capture), 2 when the flight could not run. summary.json's "controller" is read back from
+# the log (the runtime's start event), so it says who flew, not who was asked for.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 MODE=${MODE:-realtime}
 NOISE=${NOISE:-0}
 SEED=${SEED:-0}
 POLICY=${POLICY:-}
-RUN_DIR=${RUN_DIR:-runs/flight-$(date +%Y%m%d-%H%M%S)-$MODE}
+CONTROLLER=${CONTROLLER:-mlp}
+case "$CONTROLLER" in
+  mlp) RUN_DIR=${RUN_DIR:-runs/flight-$(date +%Y%m%d-%H%M%S)-$MODE} ;;
+  pd-ik|resolved-rate) RUN_DIR=${RUN_DIR:-runs/flight-$(date +%Y%m%d-%H%M%S)-$MODE-$CONTROLLER}
+    [ -z "$POLICY" ] || { echo "flight_run: POLICY applies to CONTROLLER=mlp only, not '$CONTROLLER'" >&2; exit 2; } ;;
+  *) echo "flight_run: CONTROLLER must be mlp, pd-ik or resolved-rate, got '$CONTROLLER'" >&2; exit 2;;
+esac
 BIN=${BIN:-build/bin}
 PY=${PY:-.venv/bin/python}
 URL="udpm://239.255.76.67:7667?ttl=0"
@@ -33,20 +41,34 @@ if [ -n "$POLICY" ]; then
   FLIGHT=$(make -s flight-policy POLICY_HEADER="$header" | tail -1)
 fi
 
-echo "flight: $MODE, noise $NOISE, seed $SEED, runtime $FLIGHT -> $RUN_DIR" >&2
+echo "flight: $MODE, noise $NOISE, seed $SEED, controller $CONTROLLER, runtime $FLIGHT -> $RUN_DIR" >&2
 tools/netns_run.sh bash -c '
   set -u
-  url=$1; dir=$2; bin=$3; flight=$4; mode=$5; noise=$6; seed=$7
+  url=$1; dir=$2; bin=$3; flight=$4; mode=$5; noise=$6; seed=$7; controller=$8
   lcm-logger --lcm-url="$url" -f "$dir/flight.lcmlog" >"$dir/logger.out" 2>&1 & logger=$!
-  "$flight" --mode "$mode" --episodes 1 --lcm-url "$url" 2>"$dir/runtime.out" & runtime=$!
+  "$flight" --controller "$controller" --mode "$mode" --episodes 1 --lcm-url "$url" 2>"$dir/runtime.out" & runtime=$!
   sleep 0.5   # the logger and the runtime subscribe before the first state
   "$bin/ffsim-node" --mode "$mode" --episodes 1 --noise "$noise" --seed "$seed" --lcm-url "$url" 2>"$dir/node.out"
   node_rc=$?
   for _ in $(seq 50); do kill -0 $runtime 2>/dev/null || break; sleep 0.1; done
   kill -TERM $runtime 2>/dev/null; wait $runtime
   sleep 0.3; kill -INT $logger; wait $logger
-  exit $node_rc' flight "$URL" "$RUN_DIR" "$BIN" "$FLIGHT" "$MODE" "$NOISE" "$SEED" || { echo "flight_run: the flight did not complete; see $RUN_DIR/*.out" >&2; exit 2; }
+  exit $node_rc' flight "$URL" "$RUN_DIR" "$BIN" "$FLIGHT" "$MODE" "$NOISE" "$SEED" "$CONTROLLER" || { echo "flight_run: the flight did not complete; see $RUN_DIR/*.out" >&2; exit 2; }
 
 tail -n 14 "$RUN_DIR/runtime.out" >&2
 echo >&2
-PYTHONPATH=. "$PY" -m logtools.summary "$RUN_DIR/flight.lcmlog" --json "$RUN_DIR/summary.json"
+rc=0
+PYTHONPATH=. "$PY" -m logtools.summary "$RUN_DIR/flight.lcmlog" --json "$RUN_DIR/summary.json" || rc=$?
+[ "$rc" -le 1 ] && [ -f "$RUN_DIR/summary.json" ] || exit 2
+# who flew, from the runtime's start event ("... start, controller NAME (tick ..."); written atomically
+"$PY" - "$RUN_DIR/summary.json" <<'PYEOF' || exit 2
+import json, os, re, sys
+path = sys.argv[1]
+m = json.load(open(path))
+found = [re.search(r"start, controller (\S+) \(", t) for t in m.get("mode_transitions", [])]
+m["controller"] = next((f.group(1) for f in found if f), None)
+with open(path + ".partial", "w") as out:
+    out.write(json.dumps(m, indent=1) + "\n")
+os.replace(path + ".partial", path)
+PYEOF
+exit $rc

@@ -3,7 +3,9 @@
  * Lockstep: answers each robot state as it arrives. Real time: a 40 Hz rate group released from absolute
  * deadlines (clock_nanosleep, TIMER_ABSTIME, CLOCK_MONOTONIC) that acts on the freshest state.
  * Modes nominal and safe (zero torque); flight_supervisor.c decides, this file does the I/O.
- * Health telemetry at a fixed rate; every mode transition is an event; SIGINT/SIGTERM end it cleanly. */
+ * Health telemetry at a fixed rate; every mode transition is an event; SIGINT/SIGTERM end it cleanly.
+ * The controller is the compiled-in policy (mlp) or a classical baseline (runtime/baselines/: pd-ik,
+ * resolved-rate), flown through the very same loop, guards and supervisor. */
 #define _POSIX_C_SOURCE 200809L
 #include <errno.h>
 #include <math.h>
@@ -25,6 +27,7 @@
 #include "ffm_robot_state_t.h"
 #include "ffm_runtime_event_t.h"
 #include "ffm_runtime_health_t.h"
+#include "ffm_baselines.h"
 #include "ffm_policy.h"
 #include "flight_input.h"
 #include "flight_supervisor.h"
@@ -32,10 +35,18 @@
 static const char *usage =
     "usage: ffm-flight [options]\n"
     "\n"
-    "The flight runtime: reads FFM_STATE, flies the compiled-in policy, publishes FFM_COMMAND, FFM_HEALTH\n"
-    "and FFM_RUNTIME_EVENT over LCM.\n"
+    "The flight runtime: reads FFM_STATE, flies the compiled-in policy or a classical baseline, publishes\n"
+    "FFM_COMMAND, FFM_HEALTH and FFM_RUNTIME_EVENT over LCM.\n"
     "\n"
     "options:\n"
+    "  --controller NAME         who flies (default mlp; docs/baselines.md):\n"
+    "                              mlp            the compiled-in policy (exported MLP)\n"
+    "                              pd-ik          saturated joint PD toward a fixed-base IK solution of the\n"
+    "                                             target, solved once per episode (base motion ignored)\n"
+    "                              resolved-rate  damped least squares through the generalized Jacobian\n"
+    "                                             (training/baselines.py::ResolvedRate, in C)\n"
+    "                            the start event names it; health's policy_hash is then the controller's\n"
+    "                            CRC-32 (name, gains, URDF)\n"
     "  --mode lockstep|realtime  answer each state (default) or run a 40 Hz rate group on the freshest state\n"
     "  --rate-hz HZ              real-time rate group frequency (default 40)\n"
     "  --stale-ticks N           more than N ticks without a fresh state -> safe mode (default 2)\n"
@@ -51,6 +62,7 @@ static const char *usage =
 
 typedef struct {
     int realtime;
+    int controller;                /* FFM_CONTROLLER_* */
     double rate_hz, health_hz;
     int stale_ticks;
     long episodes;
@@ -64,7 +76,11 @@ typedef struct {
 typedef struct {
     options opt;
     lcm_t *lcm;
-    ffm_runtime rt;
+    ffm_runtime rt;                /* the policy (controller mlp) */
+    ffm_baseline bl;               /* a classical baseline (controller pd-ik or resolved-rate) */
+    uint32_t controller_hash;      /* health's policy_hash: the policy's CRC-32 or the baseline's identity */
+    int new_stream;                /* a stream (re)started since the last tick: a baseline starts its episode */
+    int64_t goals_reported;
     flight_supervisor sup;
     ffm_robot_state_t newest;      /* newest accepted state, not yet acted on when have_fresh */
     int have_fresh;
@@ -115,7 +131,7 @@ static options parse_options(int argc, char **argv)
 {
     options o;
     int i;
-    o.realtime = 0; o.rate_hz = 40.0; o.health_hz = 4.0; o.stale_ticks = 2; o.episodes = 0;
+    o.realtime = 0; o.controller = FFM_CONTROLLER_MLP; o.rate_hz = 40.0; o.health_hz = 4.0; o.stale_ticks = 2; o.episodes = 0;
     o.url = "udpm://239.255.76.67:7667?ttl=0"; o.quiet = 0;
     o.state_channel = "FFM_STATE"; o.command_channel = "FFM_COMMAND"; o.rt_priority = 0;
     for (i = 1; i < argc; i++) {
@@ -129,6 +145,10 @@ static options parse_options(int argc, char **argv)
             if (!strcmp(v, "realtime")) o.realtime = 1;
             else if (!strcmp(v, "lockstep")) o.realtime = 0;
             else die("--mode must be lockstep or realtime, got ", v);
+        }
+        else if (!strcmp(a, "--controller")) {
+            o.controller = ffm_controller_from_name(v);
+            if (o.controller < 0) die("--controller must be mlp, pd-ik or resolved-rate, got ", v);
         }
         else if (!strcmp(a, "--rate-hz")) o.rate_hz = parse_number(a, v, 1.0, 1000.0);
         else if (!strcmp(a, "--health-hz")) o.health_hz = parse_number(a, v, 0.1, 100.0);
@@ -160,6 +180,7 @@ static void on_state(const lcm_recv_buf_t *rbuf, const char *channel, void *user
     if (cls == FLIGHT_STATE_ACCEPTED || cls == FLIGHT_STATE_RESTART) {
         f->newest = msg;
         f->have_fresh = 1;
+        if (cls == FLIGHT_STATE_RESTART) f->new_stream = 1;
     } else if (cls == FLIGHT_STATE_DUPLICATE && f->have_cmd && msg.seq == f->answered_seq && msg.episode == f->answered_episode) {
         f->resend = 1;
     }
@@ -176,9 +197,11 @@ static void publish_event(flight *f, const flight_transition *t, uint32_t faults
 {
     ffm_runtime_event_t ev;
     char text[sizeof ev.text];   /* truncated to the message's fixed field */
+    char start[32];              /* the start event says who flies, so that every log does: fits resolved-rate */
     const char *why = t->reason == FLIGHT_REASON_STALE ? "no fresh state"
                       : t->reason == FLIGHT_REASON_CORE_FAULT ? "core refused the state"
-                      : t->reason == FLIGHT_REASON_RECOVERED ? "valid fresh state" : "start";
+                      : t->reason == FLIGHT_REASON_RECOVERED ? "valid fresh state" : start;
+    snprintf(start, sizeof start, "start, controller %s", ffm_controller_name(f->opt.controller));
     snprintf(text, sizeof text, "%s -> %s: %s (tick %lld, seq %lld, faults 0x%04x)",
              t->from_mode == FLIGHT_MODE_SAFE ? "SAFE" : "NOMINAL", t->to_mode == FLIGHT_MODE_SAFE ? "SAFE" : "NOMINAL",
              why, (long long)f->sup.c.ticks, (long long)seq, (unsigned)faults);
@@ -220,15 +243,67 @@ static void publish_health(flight *f)
     h.tick_jitter_p99_us = flight_histogram_percentile_us(&c->jitter, 0.99);
     h.tick_jitter_max_us = c->jitter.max_us;
     h.tick_period_last_us = f->last_period_us;
-    h.policy_hash = (int64_t)f->rt.policy->crc32;
+    h.policy_hash = (int64_t)f->controller_hash;
     ffm_runtime_health_t_publish(f->lcm, "FFM_HEALTH", &h);
+}
+
+static void state_to_baseline(ffm_baseline_input *in, const ffm_robot_state_t *m)
+{
+    memcpy(in->base_pos, m->base_pos, sizeof in->base_pos);
+    memcpy(in->base_quat, m->base_quat, sizeof in->base_quat);
+    memcpy(in->joint_pos, m->joint_pos, sizeof in->joint_pos);
+    memcpy(in->joint_vel, m->joint_vel, sizeof in->joint_vel);
+    memcpy(in->ee_pos, m->ee_pos, sizeof in->ee_pos);
+    memcpy(in->ee_quat, m->ee_quat, sizeof in->ee_quat);
+    memcpy(in->target_pos, m->target_pos, sizeof in->target_pos);
+    memcpy(in->target_quat, m->target_quat, sizeof in->target_quat);
+}
+
+/* The controller's torque for one fresh state, and the fault bits (non-zero -> torque is zero). */
+static uint32_t act(double torque[FFM_ACT_DIM], flight *f)
+{
+    ffm_state s;
+    uint32_t faults;
+    int k;
+    flight_state_to_core(&s, &f->newest);
+    if (f->opt.controller == FFM_CONTROLLER_MLP) {
+        float u[FFM_ACT_DIM];
+        faults = ffm_act(u, &f->rt, &s);
+        for (k = 0; k < FFM_ACT_DIM; k++) torque[k] = (double)u[k];
+    } else {
+        /* The core's guard on the whole state first, whoever flies: a corrupt message is corrupt even in a
+         * field this controller does not read, and safe mode must not depend on the controller. */
+        float obs[FFM_OBS_DIM];
+        ffm_baseline_input in;
+        for (k = 0; k < FFM_ACT_DIM; k++) torque[k] = 0.0;
+        faults = ffm_obs_build(obs, &s);
+        if (faults != 0) return faults;
+        if (f->new_stream) ffm_baseline_new_episode(&f->bl);   /* pd-ik solves its goal on this state */
+        f->new_stream = 0;
+        state_to_baseline(&in, &f->newest);
+        faults = ffm_baseline_act(torque, &f->bl, &in);
+    }
+    return faults;
+}
+
+/* Once per episode, pd-ik's goal to stderr: what the IK found, so that a flight's output says it. */
+static void report_goal(flight *f)
+{
+    const ffm_baseline *b = &f->bl;
+    if (f->opt.controller != FFM_CONTROLLER_PD_IK || b->goals_solved == f->goals_reported) return;
+    f->goals_reported = b->goals_solved;
+    if (f->opt.quiet) return;
+    fprintf(stderr, "ffm-flight: pd-ik goal q* = (%.4f, %.4f, %.4f, %.4f, %.4f, %.4f) rad, IK residual %.2g after %d "
+                    "iterations (episode %d, seq %lld)\n",
+            b->q_goal[0], b->q_goal[1], b->q_goal[2], b->q_goal[3], b->q_goal[4], b->q_goal[5], b->ik_residual,
+            b->ik_iterations, (int)f->newest.episode, (long long)f->newest.seq);
 }
 
 /* One tick of the rate group (or one handled state in lockstep): act on the fresh state if any, let the
  * supervisor decide the mode, publish the command. */
 static void run_tick(flight *f)
 {
-    float torque[FFM_ACT_DIM] = {0};
+    double torque[FFM_ACT_DIM] = {0};
     uint32_t faults = 0;
     int fresh = f->have_fresh;
     int64_t seq = fresh ? f->newest.seq : f->answered_seq;
@@ -241,13 +316,12 @@ static void run_tick(flight *f)
     }
     f->last_tick_ns = now;
     if (fresh) {
-        ffm_state s;
         int64_t t0 = mono_ns();
-        flight_state_to_core(&s, &f->newest);
-        faults = ffm_act(torque, &f->rt, &s);
+        faults = act(torque, f);
         if (!isfinite(f->newest.sim_time)) faults |= FFM_FAULT_INPUT_NONFINITE;
         flight_histogram_add(&f->sup.c.compute, (double)(mono_ns() - t0) / 1000.0);
         f->have_fresh = 0;
+        report_goal(f);
     }
     t = flight_supervisor_tick(&f->sup, fresh, faults);
     if (t.changed) publish_event(f, &t, faults, fresh ? f->newest.seq : -1);
@@ -265,7 +339,7 @@ static void run_tick(flight *f)
     f->last_cmd.mode = (int8_t)f->sup.mode;
     f->last_cmd.fault_flags = (int32_t)faults;
     for (k = 0; k < FFM_ACT_DIM; k++) {
-        double u = f->sup.mode == FLIGHT_MODE_NOMINAL ? (double)torque[k] : 0.0;
+        double u = f->sup.mode == FLIGHT_MODE_NOMINAL ? torque[k] : 0.0;
         f->last_cmd.torque[k] = isfinite(u) ? u : 0.0;   /* the core never gives non-finite; belt and braces */
     }
     f->have_cmd = 1;
@@ -372,9 +446,16 @@ static void run_lockstep(flight *f, int sfd)
 static void print_summary(const flight *f)
 {
     const flight_counters *c = &f->sup.c;
+    char who[80];
+    if (f->opt.controller == FFM_CONTROLLER_MLP)
+        snprintf(who, sizeof who, "mlp, policy crc32 0x%08lx (%d-%d-%d-%d)", (unsigned long)f->controller_hash,
+                 f->rt.policy->mlp.n_in, f->rt.policy->mlp.n_h1, f->rt.policy->mlp.n_h2, f->rt.policy->mlp.n_out);
+    else
+        snprintf(who, sizeof who, "%s, crc32 0x%08lx (name, gains, URDF)", ffm_controller_name(f->opt.controller),
+                 (unsigned long)f->controller_hash);
     fprintf(stderr,
             "\nffm-flight summary (%s)\n"
-            "  policy crc32          0x%08lx (%d-%d-%d-%d)\n"
+            "  controller            %s\n"
             "  ticks                 %lld\n"
             "  cycle slips           %lld\n"
             "  compute time          max %.1f us, p99 %.0f us\n"
@@ -387,8 +468,7 @@ static void print_summary(const flight *f)
             "  safe mode             %lld ticks, %lld entries, now %s\n"
             "  commands published    %lld\n"
             "  episodes ended        %lld\n",
-            f->opt.realtime ? "real time" : "lockstep", (unsigned long)f->rt.policy->crc32,
-            f->rt.policy->mlp.n_in, f->rt.policy->mlp.n_h1, f->rt.policy->mlp.n_h2, f->rt.policy->mlp.n_out,
+            f->opt.realtime ? "real time" : "lockstep", who,
             (long long)c->ticks, (long long)c->cycle_slips, c->compute.max_us, flight_histogram_percentile_us(&c->compute, 0.99),
             flight_histogram_percentile_us(&c->jitter, 0.5), flight_histogram_percentile_us(&c->jitter, 0.99), c->jitter.max_us,
             (long long)c->states_received, (long long)c->states_accepted, (long long)c->duplicate_states,
@@ -409,10 +489,22 @@ int main(int argc, char **argv)
     f.opt = parse_options(argc, argv);
     f.answered_seq = -1;
     sfd = open_signal_fd();
-    policy_faults = ffm_runtime_init(&f.rt, ffm_policy_compiled());
-    if (policy_faults != 0) {
-        fprintf(stderr, "ffm-flight: the compiled-in policy fails its start-up checks (faults 0x%04x): refusing to fly\n", (unsigned)policy_faults);
-        return 3;
+    if (f.opt.controller == FFM_CONTROLLER_MLP) {
+        policy_faults = ffm_runtime_init(&f.rt, ffm_policy_compiled());
+        if (policy_faults != 0) {
+            fprintf(stderr, "ffm-flight: the compiled-in policy fails its start-up checks (faults 0x%04x): refusing to fly\n", (unsigned)policy_faults);
+            return 3;
+        }
+        f.controller_hash = f.rt.policy->crc32;
+    } else {
+        /* a baseline flies: the compiled-in policy is not used, so its checks do not gate the flight */
+        policy_faults = ffm_baseline_init(&f.bl, f.opt.controller, ffm_robot_model_urdf());
+        if (policy_faults != 0) {
+            fprintf(stderr, "ffm-flight: controller %s fails its start-up checks (faults 0x%04x): refusing to fly\n",
+                    ffm_controller_name(f.opt.controller), (unsigned)policy_faults);
+            return 3;
+        }
+        f.controller_hash = ffm_baseline_identity(&f.bl);
     }
     flight_supervisor_init(&f.sup, f.opt.stale_ticks);
     f.lcm = lcm_create(f.opt.url);

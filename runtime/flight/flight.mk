@@ -1,12 +1,13 @@
 # The flight runtime: the LCM adapter (ffm-flight) around the core, and the supervisor's cmocka tests.
 FL_DIR    := runtime/flight
-FL_CFLAGS  = $(CFLAGS) -std=c99 $(WARN) -I$(RT_DIR) -I$(FL_DIR) $(LCM_CFLAGS)
+include runtime/baselines/baselines.mk
+FL_CFLAGS  = $(CFLAGS) -std=c99 $(WARN) -I$(RT_DIR) -I$(FL_DIR) -I$(BL_DIR) $(LCM_CFLAGS)
 
 $(RT_OBJ)/flight/flight_supervisor.o: $(FL_DIR)/flight_supervisor.c $(FL_DIR)/flight_supervisor.h
 	@mkdir -p $(dir $@)
 	$(CC) $(CFLAGS) -std=c99 -pedantic $(WARN) -c $< -o $@
 
-$(RT_OBJ)/flight/%.o: $(FL_DIR)/%.c $(wildcard $(FL_DIR)/*.h) $(RT_HDRS) $(LCM_STAMP) | $(DEPS_STAMP)
+$(RT_OBJ)/flight/%.o: $(FL_DIR)/%.c $(wildcard $(FL_DIR)/*.h) $(RT_HDRS) $(BL_HDRS) $(LCM_STAMP) | $(DEPS_STAMP)
 	@mkdir -p $(dir $@)
 	$(CC) $(FL_CFLAGS) -c $< -o $@
 
@@ -16,7 +17,7 @@ $(RT_OBJ)/lcm/%.o: $(LCM_GEN_DIR)/c/%.c $(LCM_STAMP)
 	$(CC) $(CFLAGS) -std=gnu99 $(LCM_CFLAGS) -c $< -o $@
 
 FL_LCM_OBJS = $(patsubst $(LCM_GEN_DIR)/c/%.c,$(RT_OBJ)/lcm/%.o,$(LCM_C_SRCS))
-FL_CORE_OBJS = $(RT_CORE_OBJ) $(RT_OBJ)/flight/flight_supervisor.o $(RT_OBJ)/flight/flight_input.o
+FL_CORE_OBJS = $(RT_CORE_OBJ) $(RT_OBJ)/flight/flight_supervisor.o $(RT_OBJ)/flight/flight_input.o $(BL_OBJS)
 
 $(BIN)/ffm-flight: $(RT_OBJ)/flight/ffm_flight.o $(FL_CORE_OBJS) $(RT_OBJ)/policy_default.o $(FL_LCM_OBJS)
 	@mkdir -p $(dir $@)
@@ -41,8 +42,9 @@ $(BIN)/tests/test_flight_supervisor: tests/flight/test_supervisor.c $(RT_OBJ)/fl
 	$(CC) $(CFLAGS) -std=c99 $(WARN) -I$(FL_DIR) $< $(RT_OBJ)/flight/flight_supervisor.o $(LDFLAGS) -lcmocka -o $@
 
 .PHONY: test-flight
-test-flight: $(BIN)/tests/test_flight_supervisor
-	$<
+test-flight: $(BIN)/tests/test_flight_supervisor $(BIN)/tests/test_baselines
+	$(BIN)/tests/test_flight_supervisor
+	$(BIN)/tests/test_baselines
 
 TESTS += test-flight
 
@@ -56,18 +58,18 @@ BENCHES += bench-flight
 # Static analysis of the C core and the flight adapter. The weights header (ffm_policy_compiled.c) is
 # data, not code, and left out: 150 k floats only slow the analyzers down.
 LINT_SRCS := $(RT_DIR)/ffm_obs.c $(RT_DIR)/ffm_mlp.c $(RT_DIR)/ffm_crc32.c $(RT_DIR)/ffm_policy.c \
-             $(FL_DIR)/flight_supervisor.c $(FL_DIR)/flight_input.c $(FL_DIR)/ffm_flight.c
+             $(FL_DIR)/flight_supervisor.c $(FL_DIR)/flight_input.c $(FL_DIR)/ffm_flight.c $(BL_SRC)
 CPPCHECK_FLAGS := --enable=warning,style,performance,portability --std=c99 --inline-suppr --error-exitcode=1 -q \
-                  -I$(RT_DIR) -I$(FL_DIR) -I$(LCM_GEN_DIR)/c --suppress=missingIncludeSystem
+                  -I$(RT_DIR) -I$(FL_DIR) -I$(BL_DIR) -I$(BL_GEN) -I$(LCM_GEN_DIR)/c --suppress=missingIncludeSystem
 # reserved-identifier: defining _POSIX_C_SOURCE is how POSIX asks for its declarations
 TIDY_CHECKS := -*,bugprone-*,cert-*,clang-analyzer-*,misc-*,-misc-unused-parameters,-bugprone-easily-swappable-parameters,-cert-err33-c,-bugprone-reserved-identifier,-cert-dcl37-c,-cert-dcl51-cpp
 .PHONY: lint
-lint: $(LCM_STAMP) | $(DEPS_STAMP)
+lint: $(LCM_STAMP) $(BL_MODEL_H) | $(DEPS_STAMP)
 	@! cppcheck $(CPPCHECK_FLAGS) tests/lint/planted_bug.c >/dev/null 2>&1 || { echo "lint: cppcheck missed the planted bug"; exit 1; }
 	@if clang-tidy --quiet -checks='$(TIDY_CHECKS)' --warnings-as-errors='*' tests/lint/planted_bug.c -- -std=c99 >/dev/null 2>&1; then \
 	  echo "lint: clang-tidy missed the planted bug"; exit 1; fi
 	cppcheck $(CPPCHECK_FLAGS) $(LINT_SRCS)
-	clang-tidy --quiet -checks='$(TIDY_CHECKS)' --warnings-as-errors='*' $(LINT_SRCS) -- -std=c99 -D_POSIX_C_SOURCE=200809L -I$(RT_DIR) -I$(FL_DIR) $(LCM_CFLAGS) 2>&1 | grep -v "warnings generated" ; test $${PIPESTATUS[0]} -eq 0
+	clang-tidy --quiet -checks='$(TIDY_CHECKS)' --warnings-as-errors='*' $(LINT_SRCS) -- -std=c99 -D_POSIX_C_SOURCE=200809L -I$(RT_DIR) -I$(FL_DIR) $(BL_INC) $(LCM_CFLAGS) 2>&1 | grep -v "warnings generated" ; test $${PIPESTATUS[0]} -eq 0
 	@echo "lint: cppcheck and clang-tidy clean on $(words $(LINT_SRCS)) files"
 
 TESTS += lint

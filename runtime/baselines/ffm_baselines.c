@@ -1,0 +1,315 @@
+#include "ffm_baselines.h"
+
+#include <math.h>
+#include <string.h>
+
+#include "ffm_crc32.h"
+#include "ffm_linalg.h"
+#include "ffm_obs.h"
+
+#define NJ FFM_NUM_JOINTS
+
+/* ---- input checks: the core's plausible ranges (ffm_obs_layout.h), one definition for every controller ---- */
+
+static void check_field(double *out, const double *in, int n, int field, uint32_t *faults)
+{
+    const double lo = ffm_obs_field_lo(field), hi = ffm_obs_field_hi(field);
+    int i;
+    for (i = 0; i < n; i++) {
+        out[i] = in[i];
+        if (!isfinite(in[i])) *faults |= FFM_FAULT_INPUT_NONFINITE;
+        else if (in[i] < lo || in[i] > hi) *faults |= FFM_FAULT_INPUT_RANGE;
+    }
+}
+
+/* A quaternion that is not nearly unit is a corrupt measurement, not rounding: fault, as the core does.
+ * Within the tolerance it is normalized, so every rotation matrix built from it is orthonormal. */
+static void check_quat(double *out, const double *in, int field, uint32_t *faults)
+{
+    double n;
+    int i;
+    check_field(out, in, 4, field, faults);
+    n = sqrt(out[0] * out[0] + out[1] * out[1] + out[2] * out[2] + out[3] * out[3]);
+    if (!(fabs(n - 1.0) <= FFM_OBS_QUAT_NORM_TOL)) {
+        *faults |= FFM_FAULT_INPUT_QUAT;
+        return;
+    }
+    for (i = 0; i < 4; i++) out[i] /= n;
+}
+
+uint32_t ffm_baseline_check_input(ffm_baseline_input *out, const ffm_baseline_input *in)
+{
+    uint32_t faults = 0;
+    if (out == NULL || in == NULL) return FFM_FAULT_NULL_ARG;
+    /* the base position is a position like any other: the same 10 m box */
+    check_field(out->base_pos, in->base_pos, 3, FFM_OBS_FIELD_ee_pos, &faults);
+    check_quat(out->base_quat, in->base_quat, FFM_OBS_FIELD_ee_quat, &faults);
+    check_field(out->joint_pos, in->joint_pos, NJ, FFM_OBS_FIELD_joint_pos, &faults);
+    check_field(out->joint_vel, in->joint_vel, NJ, FFM_OBS_FIELD_joint_vel, &faults);
+    check_field(out->ee_pos, in->ee_pos, 3, FFM_OBS_FIELD_ee_pos, &faults);
+    check_quat(out->ee_quat, in->ee_quat, FFM_OBS_FIELD_ee_quat, &faults);
+    check_field(out->target_pos, in->target_pos, 3, FFM_OBS_FIELD_target_pos, &faults);
+    check_quat(out->target_quat, in->target_quat, FFM_OBS_FIELD_target_quat, &faults);
+    return faults;
+}
+
+/* ---- helpers ---- */
+
+static double clamp(double v, double bound) { return v > bound ? bound : (v < -bound ? -bound : v); }
+
+/* Joints are continuous: the way from q to q_goal is the short one, in [-pi, pi). */
+static double wrap_angle(double a)
+{
+    const double two_pi = 2.0 * FFM_PI;
+    double w = a - two_pi * floor((a + FFM_PI) / two_pi);
+    return w >= FFM_PI ? w - two_pi : w;
+}
+
+/* x = A^T (A A^T + lambda^2 I)^-1 b: the damped least-squares answer to A x = b (bounded near singularities). */
+static int damped_least_squares(double x[NJ], const ffm_mat6 *a, const double b[6], double lambda)
+{
+    ffm_mat6 aat;
+    ffm_lu6 lu;
+    double y[6];
+    int i, j, k;
+    for (i = 0; i < 6; i++)
+        for (j = 0; j < 6; j++) {
+            double s = i == j ? lambda * lambda : 0.0;
+            for (k = 0; k < NJ; k++) s += a->m[i][k] * a->m[j][k];
+            aat.m[i][j] = s;
+        }
+    if (ffm_lu6_factor(&lu, &aat) != 0) return -1;
+    ffm_lu6_solve(y, &lu, b);
+    for (k = 0; k < NJ; k++) {
+        double s = 0.0;
+        for (i = 0; i < 6; i++) s += a->m[i][k] * y[i];
+        x[k] = s;
+    }
+    return 0;
+}
+
+static void limit_norm(double v[3], double vmax)
+{
+    const double n = ffm_v3_norm(v);
+    if (n > vmax) {
+        int i;
+        for (i = 0; i < 3; i++) v[i] *= vmax / n;
+    }
+}
+
+/* [p_t - p; rotvec(q_t q^-1)]: the pose error the IK and the resolved-rate loop drive to zero, and its norm */
+static double pose_error(double e[6], const double p[3], const double q[4], const double p_t[3], const double q_t[4])
+{
+    int i;
+    for (i = 0; i < 3; i++) e[i] = p_t[i] - p[i];
+    ffm_rotation_error(&e[3], q_t, q);
+    return sqrt(e[0] * e[0] + e[1] * e[1] + e[2] * e[2] + e[3] * e[3] + e[4] * e[4] + e[5] * e[5]);
+}
+
+/* ---- inverse kinematics: damped least squares on the fixed-base Jacobian, Levenberg-Marquardt damping ---- */
+
+double ffm_ik_solve(double q_out[NJ], int *iterations, const ffm_robot_model *m, const double base_pos[3],
+                    const double base_quat[4], const double target_pos[3], const double target_quat[4],
+                    const double q_seed[NJ], int max_iterations, double tolerance)
+{
+    /* A step that does not reduce the error is refused and the damping raised (towards a short gradient
+     * step); one that does is taken and the damping lowered (towards Gauss-Newton, fast near the goal).
+     * A joint moves at most 0.5 rad per step: the linearization is not trusted further. */
+    const double max_step = 0.5, lambda_min = 1e-6, lambda_max = 1e3;
+    double q[NJ], e[6], err, lambda = 0.1;
+    ffm_fk fk;
+    int it = 0, j;
+    memcpy(q, q_seed, sizeof q);
+    ffm_forward_kinematics(&fk, m, base_pos, base_quat, q);
+    err = pose_error(e, fk.tcp_pos, fk.tcp_quat, target_pos, target_quat);
+    for (it = 0; it < max_iterations && err > tolerance; it++) {
+        ffm_mat6 jac;
+        double dq[NJ], q_try[NJ], e_try[6], err_try, biggest = 0.0;
+        ffm_fixed_base_jacobian(&jac, &fk);
+        if (damped_least_squares(dq, &jac, e, lambda) != 0) break;
+        for (j = 0; j < NJ; j++)
+            if (fabs(dq[j]) > biggest) biggest = fabs(dq[j]);
+        for (j = 0; j < NJ; j++) q_try[j] = q[j] + (biggest > max_step ? dq[j] * (max_step / biggest) : dq[j]);
+        ffm_forward_kinematics(&fk, m, base_pos, base_quat, q_try);
+        err_try = pose_error(e_try, fk.tcp_pos, fk.tcp_quat, target_pos, target_quat);
+        if (err_try < err) {
+            memcpy(q, q_try, sizeof q);
+            memcpy(e, e_try, sizeof e);
+            err = err_try;
+            lambda = lambda * 0.5 > lambda_min ? lambda * 0.5 : lambda_min;
+        } else {
+            lambda = lambda * 4.0 < lambda_max ? lambda * 4.0 : lambda_max;
+            ffm_forward_kinematics(&fk, m, base_pos, base_quat, q);   /* the next Jacobian is taken at q */
+        }
+    }
+    memcpy(q_out, q, sizeof q);
+    if (iterations != NULL) *iterations = it;
+    return err;
+}
+
+/* ---- the controllers ---- */
+
+static uint32_t pd_ik(double torque[NJ], ffm_baseline *c, const ffm_baseline_input *in)
+{
+    const ffm_robot_model *m = c->model;
+    int j;
+    if (!c->have_goal) {
+        /* once per episode: the goal for a base that does not move, at the base pose measured now */
+        ffm_fk fk;
+        ffm_free_floating_dyn d;
+        double q[NJ], res;
+        int its = 0;
+        res = ffm_ik_solve(q, &its, m, in->base_pos, in->base_quat, in->target_pos, in->target_quat, in->joint_pos,
+                           c->pd.ik_max_iterations, c->pd.ik_tolerance);
+        if (!isfinite(res)) return FFM_FAULT_BASELINE_NUMERIC;
+        ffm_forward_kinematics(&fk, m, in->base_pos, in->base_quat, q);
+        if (ffm_free_floating(&d, m, &fk) != 0) return FFM_FAULT_BASELINE_NUMERIC;
+        for (j = 0; j < NJ; j++) {
+            /* each joint a critically damped second-order loop on the inertia it would feel if the base
+             * were held (the fixed-base arm this controller believes in), at the goal */
+            c->kp[j] = c->pd.wn * c->pd.wn * d.h_fixed.m[j][j];
+            c->kd[j] = 2.0 * c->pd.zeta * c->pd.wn * d.h_fixed.m[j][j];
+            c->q_goal[j] = q[j];
+        }
+        c->ik_residual = res;
+        c->ik_iterations = its;
+        c->have_goal = 1;
+        c->goals_solved++;
+    }
+    for (j = 0; j < NJ; j++)
+        torque[j] = clamp(c->kp[j] * wrap_angle(c->q_goal[j] - in->joint_pos[j]) - c->kd[j] * in->joint_vel[j],
+                          m->effort_limit[j]);
+    return 0;
+}
+
+static uint32_t resolved_rate(double torque[NJ], const ffm_baseline *c, const ffm_baseline_input *in)
+{
+    const ffm_resolved_rate_gains *g = &c->rr;
+    const ffm_robot_model *m = c->model;
+    double e[6], twist[6], qd_des[NJ];
+    ffm_fk fk;
+    ffm_free_floating_dyn d;
+    int j;
+    (void)pose_error(e, in->ee_pos, in->ee_quat, in->target_pos, in->target_quat);
+    for (j = 0; j < 3; j++) {
+        twist[j] = g->kp_lin * e[j];
+        twist[3 + j] = g->kp_ang * e[3 + j];
+    }
+    limit_norm(&twist[0], g->v_max);
+    limit_norm(&twist[3], g->w_max);
+    ffm_forward_kinematics(&fk, m, in->base_pos, in->base_quat, in->joint_pos);
+    if (ffm_free_floating(&d, m, &fk) != 0) return FFM_FAULT_BASELINE_NUMERIC;
+    if (damped_least_squares(qd_des, &d.jg, twist, g->damping) != 0) return FFM_FAULT_BASELINE_NUMERIC;
+    for (j = 0; j < NJ; j++)
+        torque[j] = clamp(g->k_vel * d.h_free.m[j][j] * (qd_des[j] - in->joint_vel[j]), m->effort_limit[j]);
+    return 0;
+}
+
+uint32_t ffm_baseline_init(ffm_baseline *c, int kind, const ffm_robot_model *m)
+{
+    if (c == NULL) return FFM_FAULT_NULL_ARG;
+    memset(c, 0, sizeof *c);
+    c->kind = kind;
+    c->model = m;
+    /* training/baselines.py::ResolvedRate's defaults (the parity test holds the two together) */
+    c->rr.kp_lin = 1.5;
+    c->rr.kp_ang = 1.0;
+    c->rr.v_max = 0.2;
+    c->rr.w_max = 0.4;
+    c->rr.damping = 0.05;
+    c->rr.k_vel = 8.0;
+    /* docs/baselines.md: 1.2 rad/s is what 6 and 3 Nm can drive through the heavy links without saturating
+     * for long (sim_ode/studies/reachability.py flies the same loop); critical damping, no overshoot by design */
+    c->pd.wn = 1.2;
+    c->pd.zeta = 1.0;
+    c->pd.ik_max_iterations = 200;
+    c->pd.ik_tolerance = 1e-10;
+    if (m == NULL) return FFM_FAULT_NULL_ARG;
+    if (kind != FFM_CONTROLLER_PD_IK && kind != FFM_CONTROLLER_RESOLVED_RATE) return FFM_FAULT_POLICY_SHAPE;
+    return 0;
+}
+
+void ffm_baseline_new_episode(ffm_baseline *c)
+{
+    if (c != NULL) c->have_goal = 0;
+}
+
+uint32_t ffm_baseline_act(double torque[NJ], ffm_baseline *c, const ffm_baseline_input *in)
+{
+    ffm_baseline_input x;
+    uint32_t faults;
+    int j;
+    if (torque == NULL) return FFM_FAULT_NULL_ARG;
+    for (j = 0; j < NJ; j++) torque[j] = 0.0;
+    if (c == NULL || in == NULL || c->model == NULL) return FFM_FAULT_NULL_ARG;
+    faults = ffm_baseline_check_input(&x, in);
+    if (faults != 0) return faults;
+    if (c->kind == FFM_CONTROLLER_PD_IK) faults = pd_ik(torque, c, &x);
+    else if (c->kind == FFM_CONTROLLER_RESOLVED_RATE) faults = resolved_rate(torque, c, &x);
+    else faults = FFM_FAULT_POLICY_SHAPE;
+    /* the output check: what leaves is finite and within the bounds, or it does not leave */
+    for (j = 0; j < NJ && faults == 0; j++) {
+        if (!isfinite(torque[j])) faults |= FFM_FAULT_OUTPUT_NONFINITE;
+        else if (fabs(torque[j]) > c->model->effort_limit[j]) faults |= FFM_FAULT_OUTPUT_RANGE;
+    }
+    if (faults != 0)
+        for (j = 0; j < NJ; j++) torque[j] = 0.0;
+    return faults;
+}
+
+/* ---- identity ---- */
+
+static uint32_t crc_double(uint32_t crc, double v)
+{
+    unsigned char b[8];
+    uint64_t u;
+    int i;
+    memcpy(&u, &v, sizeof u);
+    for (i = 0; i < 8; i++) b[i] = (unsigned char)((u >> (8 * i)) & 0xFFu);   /* little-endian on any host */
+    return ffm_crc32_bytes(crc, b, sizeof b);
+}
+
+uint32_t ffm_baseline_identity(const ffm_baseline *c)
+{
+    const char *name;
+    uint32_t crc;
+    if (c == NULL || c->model == NULL) return 0;
+    name = ffm_controller_name(c->kind);
+    if (name == NULL) return 0;
+    crc = ffm_crc32_bytes(0, (const unsigned char *)name, strlen(name));
+    if (c->kind == FFM_CONTROLLER_RESOLVED_RATE) {
+        crc = crc_double(crc, c->rr.kp_lin);
+        crc = crc_double(crc, c->rr.kp_ang);
+        crc = crc_double(crc, c->rr.v_max);
+        crc = crc_double(crc, c->rr.w_max);
+        crc = crc_double(crc, c->rr.damping);
+        crc = crc_double(crc, c->rr.k_vel);
+    } else {
+        crc = crc_double(crc, c->pd.wn);
+        crc = crc_double(crc, c->pd.zeta);
+        crc = crc_double(crc, (double)c->pd.ik_max_iterations);
+        crc = crc_double(crc, c->pd.ik_tolerance);
+    }
+    return crc_double(crc, (double)c->model->urdf_crc32);
+}
+
+const char *ffm_controller_name(int kind)
+{
+    switch (kind) {
+    case FFM_CONTROLLER_MLP: return "mlp";
+    case FFM_CONTROLLER_PD_IK: return "pd-ik";
+    case FFM_CONTROLLER_RESOLVED_RATE: return "resolved-rate";
+    default: return NULL;
+    }
+}
+
+int ffm_controller_from_name(const char *name)
+{
+    int k;
+    if (name == NULL) return -1;
+    for (k = FFM_CONTROLLER_MLP; k <= FFM_CONTROLLER_RESOLVED_RATE; k++)
+        if (strcmp(name, ffm_controller_name(k)) == 0) return k;
+    return -1;
+}
+
+size_t ffm_baseline_size(void) { return sizeof(ffm_baseline); }

@@ -1,0 +1,35 @@
+/* The robot model the classical baselines compute with: a free base and a serial chain of six revolute
+ * joints, exactly what sim_ode/robot/ffm_arm.urdf says. Nothing here is typed by hand: the values come
+ * from a header generated at build time (gen_robot_model.cpp, through the simulator's own URDF parser
+ * sim_ode/robot_model.cpp), so the simulator, its reference dynamics and this runtime fly one robot.
+ *
+ * Conventions (sim_ode/robot/README.md): body 0 is the base, body i (1..6) is link i; joint j (0..5) moves
+ * body j + 1; the child frame relative to its parent is T(joint_xyz, joint_rot) * Rot(joint_axis, q_j), so
+ * every joint axis passes through its child frame's origin. Matrices are ffm_mat3, m[row][column]. */
+#ifndef FFM_ROBOT_MODEL_H
+#define FFM_ROBOT_MODEL_H
+
+#include <stdint.h>
+
+#include "ffm_linalg.h"
+
+#define FFM_NUM_JOINTS 6
+#define FFM_NUM_BODIES 7   /* base + 6 links */
+
+typedef struct {
+    double mass[FFM_NUM_BODIES];                 /* kg */
+    double com[FFM_NUM_BODIES][3];               /* centre of mass in the body frame, m */
+    ffm_mat3 inertia[FFM_NUM_BODIES];            /* about the centre of mass, in the body frame, kg m^2 */
+    double joint_xyz[FFM_NUM_JOINTS][3];         /* child frame origin in the parent frame at q = 0, m */
+    ffm_mat3 joint_rot[FFM_NUM_JOINTS];          /* parent <- child rotation at q = 0 */
+    double joint_axis[FFM_NUM_JOINTS][3];        /* unit axis, child frame */
+    double effort_limit[FFM_NUM_JOINTS];         /* Nm: |u_j| <= effort_limit[j] (6, 6, 6, 3, 3, 3) */
+    double tcp_xyz[3];                           /* tool centre point in the last link's frame, m */
+    ffm_mat3 tcp_rot;                            /* last link <- TCP */
+    uint32_t urdf_crc32;                         /* CRC-32 (zlib) of the URDF file it was generated from */
+} ffm_robot_model;
+
+/* The model generated from sim_ode/robot/ffm_arm.urdf at build time. */
+const ffm_robot_model *ffm_robot_model_urdf(void);
+
+#endif

@@ -1,0 +1,106 @@
+"""The classical baselines flown by ffm-flight itself (--controller pd-ik | resolved-rate): the same LCM loop,
+supervisor and logs as the policy, lockstep. docs/baselines.md has what they are and how they fly."""
+import subprocess
+import time
+
+import lcm
+import numpy as np
+import pytest
+from conftest import BIN, URL
+
+from logtools import flightlog, summary
+from ffm import joint_command_t, robot_state_t
+
+BOUNDS = np.array([6.0, 6.0, 6.0, 3.0, 3.0, 3.0])
+SHIPPED_POLICY_CRC = "0xaafb4935"
+
+
+def baseline_flight(procs, tmp_path, controller, noise=0, seed=0):
+    log = tmp_path / "flight.lcmlog"
+    logger = procs.logger(log)
+    runtime = procs.start("runtime", BIN / "ffm-flight", "--controller", controller, "--episodes", "1")
+    time.sleep(0.3)
+    node = subprocess.run([BIN / "ffsim-node", "--episodes", "1", "--noise", str(noise), "--seed", str(seed), "--quiet"],
+                          capture_output=True, text=True, timeout=120)
+    assert node.returncode == 0, node.stderr
+    runtime.wait(20)
+    time.sleep(0.3)
+    logger.send_signal(2)
+    logger.wait(5)
+    return flightlog.read(log)
+
+
+def check_clean_flight(log, controller):
+    """Every command nominal, fault-free, finite and within the bounds; the log says who flew."""
+    m = summary.metrics(log)
+    cmds = log.messages("FFM_COMMAND")
+    assert len(cmds) == 401 and [c.state_seq for c in cmds] == list(range(401))
+    assert all(c.mode == 0 and c.fault_flags == 0 for c in cmds)
+    torque = np.array([c.torque for c in cmds])
+    assert np.all(np.isfinite(torque)) and np.all(np.abs(torque) <= BOUNDS) and np.abs(torque).max() > 0
+    assert m["core_faults"] == 0 and m["safe_mode_entries"] == 0 and m["command_timeouts"] == 0
+    assert f"start, controller {controller} (" in m["mode_transitions"][0], m["mode_transitions"]
+    assert m["policy_hash"] != SHIPPED_POLICY_CRC      # health carries the controller's identity, not the policy's
+    return m
+
+
+def test_resolved_rate_flight_enters_the_capture_region_and_holds_it(procs, tmp_path):
+    m = check_clean_flight(baseline_flight(procs, tmp_path, "resolved-rate"), "resolved-rate")
+    assert m["time_to_capture_s"] is not None, m
+    assert m["capture_hold_fraction"] > 0.9 and m["min_distance_m"] < 0.05, m
+    assert m["self_collisions"] == 0 and m["min_obstacle_clearance_m"] > 0.3, m
+
+
+def test_pd_ik_flies_without_faults(procs, tmp_path):
+    m = check_clean_flight(baseline_flight(procs, tmp_path, "pd-ik"), "pd-ik")
+    assert m["self_collisions"] == 0 and m["min_obstacle_clearance_m"] > 0, m
+    assert m["min_distance_m"] < 0.5, m                # it flew toward the target (from 1.5 m)
+    out = procs.output("runtime")
+    assert out.count("pd-ik goal q*") == 1, out        # one IK per episode
+    assert "IK residual" in out
+
+
+def publish_state(lc, seq, episode=0, **override):
+    m = robot_state_t()
+    m.seq, m.episode, m.sim_time = seq, episode, 0.025 * seq
+    m.ee_pos = [0.0, 0.0, 2.675]
+    m.ee_quat = [1.0, 0.0, 0.0, 0.0]
+    m.base_quat = [1.0, 0.0, 0.0, 0.0]
+    m.target_pos = [0.8, 0.0, 1.6]
+    m.target_quat = [0.7071067811865476, 0.0, 0.7071067811865476, 0.0]
+    m.obstacle_pos = [1.5, 0.0, 1.0]
+    for k, v in override.items():
+        setattr(m, k, v)
+    lc.publish("FFM_STATE", m.encode())
+
+
+@pytest.mark.parametrize("controller", ["pd-ik", "resolved-rate"])
+def test_bad_base_attitude_gives_safe_mode_and_a_restart_solves_the_goal_again(procs, tmp_path, controller):
+    """The policy never reads the base attitude; the baselines do, so they check it: a non-unit base quaternion
+    is SAFE with the quaternion fault bit (0x8), and so is a NaN anywhere in the state. pd-ik solves its goal on
+    the first valid state of each stream, and only then."""
+    procs.start("runtime", BIN / "ffm-flight", "--controller", controller, "--mode", "lockstep")
+    time.sleep(0.3)
+    lc = lcm.LCM(URL)
+    cmds = []
+    lc.subscribe("FFM_COMMAND", lambda ch, data: cmds.append(joint_command_t.decode(data)))
+    plan = [(0, dict(base_quat=[0.5, 0.0, 0.0, 0.0])), (0, dict(obstacle_pos=[float("nan")] * 3)), (0, dict()), (0, dict()),
+            (0, dict(base_quat=[1.0, 0.0, 0.0, 2.0])), (0, dict()), (1, dict())]   # the last: a new episode, seq 0
+    for i, (episode, override) in enumerate(plan):
+        publish_state(lc, 0 if i == 6 else i, episode, **override)
+        deadline = time.time() + 2
+        while len(cmds) <= i and time.time() < deadline:
+            lc.handle_timeout(50)
+    assert [c.mode for c in cmds] == [1, 1, 0, 0, 1, 0, 0], [(c.state_seq, c.mode, c.fault_flags) for c in cmds]
+    assert cmds[0].fault_flags & 0x8 and cmds[4].fault_flags & 0x8, [hex(c.fault_flags) for c in cmds]
+    assert cmds[1].fault_flags & 0x2
+    for c in cmds:
+        assert np.all(np.isfinite(c.torque)) and np.all(np.abs(c.torque) <= BOUNDS)
+    assert all(v == 0.0 for i in (0, 1, 4) for v in cmds[i].torque)
+    assert np.abs(cmds[2].torque).max() > 0          # at the paper's start, off target: it pushes
+    if controller == "pd-ik":
+        time.sleep(0.2)
+        out = procs.output("runtime")
+        goals = [line for line in out.splitlines() if "pd-ik goal" in line]
+        assert len(goals) == 2, out                  # seq 2 of episode 0, then seq 0 of episode 1
+        assert "(episode 0, seq 2)" in goals[0] and "(episode 1, seq 0)" in goals[1], goals
