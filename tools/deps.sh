@@ -14,7 +14,8 @@ APT_PACKAGES=(
   gcc-arm-none-eabi libnewlib-arm-none-eabi gcc-arm-linux-gnueabihf libc6-dev-armhf-cross qemu-user
   libclang-rt-14-dev cppcheck clang-tidy valgrind
 )
-PY_PACKAGES=(torch numpy lcm gymnasium matplotlib pytest tqdm stable-baselines3 onnx onnxruntime)
+# ray: training/sweep.py (make sweep); pinned, its cluster protocol must match across nodes
+PY_PACKAGES=(torch numpy lcm gymnasium matplotlib pytest tqdm stable-baselines3 onnx onnxruntime ray==2.60.0)
 
 sudo_if_needed() { if [ "$(id -u)" -eq 0 ]; then "$@"; else sudo "$@"; fi; }
 
@@ -34,7 +35,8 @@ if [ ! -x .venv/bin/python ]; then
   echo "deps: creating .venv"
   "$PY" -m venv .venv
 fi
-if ! .venv/bin/python -c "import torch, numpy, lcm, gymnasium, matplotlib, pytest, tqdm, stable_baselines3, onnx, onnxruntime" 2>/dev/null; then
+if ! .venv/bin/python -c "import torch, numpy, lcm, gymnasium, matplotlib, pytest, tqdm, stable_baselines3, onnx, onnxruntime, ray
+assert ray.__version__ == '2.60.0'" 2>/dev/null; then
   echo "deps: installing Python packages into .venv (torch is large: a few minutes)"
   .venv/bin/pip install -q --upgrade pip
   .venv/bin/pip install -q "${PY_PACKAGES[@]}"
