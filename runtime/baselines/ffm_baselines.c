@@ -156,19 +156,25 @@ static uint32_t pd_ik(double torque[NJ], ffm_baseline *c, const ffm_baseline_inp
     if (!c->have_goal) {
         /* once per episode: the goal for a base that does not move, at the base pose measured now */
         ffm_fk fk;
-        ffm_free_floating_dyn d;
+        ffm_free_floating_dyn at_start, at_goal;
         double q[NJ], res;
         int its = 0;
         res = ffm_ik_solve(q, &its, m, in->base_pos, in->base_quat, in->target_pos, in->target_quat, in->joint_pos,
                            c->pd.ik_max_iterations, c->pd.ik_tolerance);
         if (!isfinite(res)) return FFM_FAULT_BASELINE_NUMERIC;
+        ffm_forward_kinematics(&fk, m, in->base_pos, in->base_quat, in->joint_pos);
+        if (ffm_free_floating(&at_start, m, &fk) != 0) return FFM_FAULT_BASELINE_NUMERIC;
         ffm_forward_kinematics(&fk, m, in->base_pos, in->base_quat, q);
-        if (ffm_free_floating(&d, m, &fk) != 0) return FFM_FAULT_BASELINE_NUMERIC;
+        if (ffm_free_floating(&at_goal, m, &fk) != 0) return FFM_FAULT_BASELINE_NUMERIC;
         for (j = 0; j < NJ; j++) {
-            /* each joint a critically damped second-order loop on the inertia it would feel if the base
-             * were held (the fixed-base arm this controller believes in), at the goal */
-            c->kp[j] = c->pd.wn * c->pd.wn * d.h_fixed.m[j][j];
-            c->kd[j] = 2.0 * c->pd.zeta * c->pd.wn * d.h_fixed.m[j][j];
+            /* Each joint a critically damped loop of bandwidth wn on the inertia it would feel if the base
+             * were held (the fixed-base arm this controller believes in), the smaller of the start's and the
+             * goal's. The larger one is unstable at a 25 ms step: the straight arm's yaw inertia is 0.16
+             * kg m^2, the bent arm's 35, and kd dt / I = 2 zeta wn dt (35 / 0.16) = 13 > 2 made joint 1
+             * chatter between the torque bounds from the first steps (measured; docs/baselines.md). */
+            const double inertia = fmin(at_start.h_fixed.m[j][j], at_goal.h_fixed.m[j][j]);
+            c->kp[j] = c->pd.wn * c->pd.wn * inertia;
+            c->kd[j] = 2.0 * c->pd.zeta * c->pd.wn * inertia;
             c->q_goal[j] = q[j];
         }
         c->ik_residual = res;

@@ -68,8 +68,8 @@ typedef struct {
     int have_goal;
     int64_t goals_solved;                   /* counts IK solves (tells the caller a new goal was set) */
     double q_goal[FFM_NUM_JOINTS];          /* rad, IK solution: joint angles that put the TCP on the target */
-    double kp[FFM_NUM_JOINTS];              /* Nm/rad: wn^2 diag(H_mm(q_goal)) */
-    double kd[FFM_NUM_JOINTS];              /* Nm s/rad: 2 zeta wn diag(H_mm(q_goal)) */
+    double kp[FFM_NUM_JOINTS];              /* Nm/rad: wn^2 min(H_mm,jj(q_start), H_mm,jj(q_goal)) */
+    double kd[FFM_NUM_JOINTS];              /* Nm s/rad: 2 zeta wn min(the same) */
     double ik_residual;                     /* |[dp; dtheta]| left at q_goal, m + rad */
     int ik_iterations;
 } ffm_baseline;

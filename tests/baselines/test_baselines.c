@@ -447,6 +447,25 @@ static void test_pd_ik_solves_its_goal_once_per_episode(void **unused)
         assert_true(c.kp[j] > 0.0 && c.kd[j] > 0.0);
         assert_float_equal(c.kd[j] / c.kp[j], 2.0 * c.pd.zeta / c.pd.wn, 1e-12);
     }
+    /* Sampled at 25 ms, the rate term is stable only while kd dt / I < 2; keep it near the continuous loop
+     * (< 0.1) at both ends of the motion, whose inertias differ 200-fold on joint 1 (straight vs bent arm). */
+    {
+        const double zero[3] = {0, 0, 0};
+        const double *ends[2];
+        int e;
+        ends[0] = in.joint_pos;   /* the paper's start: the arm straight up */
+        ends[1] = c.q_goal;
+        for (e = 0; e < 2; e++) {
+            ffm_fk fk;
+            ffm_free_floating_dyn d;
+            ffm_forward_kinematics(&fk, m, zero, identity_quat, ends[e]);
+            assert_int_equal(ffm_free_floating(&d, m, &fk), 0);
+            for (j = 0; j < NJ; j++) {
+                assert_true(c.kd[j] * 0.025 / d.h_fixed.m[j][j] < 0.1);
+                assert_true(c.kd[j] * 0.025 / d.h_free.m[j][j] < 0.1);
+            }
+        }
+    }
     /* the target moves within the episode: the goal does not (that is the baseline's point) */
     in.target_pos[0] = 0.9;
     assert_int_equal(ffm_baseline_act(torque, &c, &in), 0);

@@ -18,7 +18,9 @@ SHIPPED_POLICY_CRC = "0xaafb4935"
 def baseline_flight(procs, tmp_path, controller, noise=0, seed=0):
     log = tmp_path / "flight.lcmlog"
     logger = procs.logger(log)
-    runtime = procs.start("runtime", BIN / "ffm-flight", "--controller", controller, "--episodes", "1")
+    # --stale-ticks 40: on a loaded machine the node can take longer than the default 75 ms for a step, and
+    # that (correct) STALE safe mode is not what these tests are about; tests/e2e/test_faults.py is
+    runtime = procs.start("runtime", BIN / "ffm-flight", "--controller", controller, "--episodes", "1", "--stale-ticks", "40")
     time.sleep(0.3)
     node = subprocess.run([BIN / "ffsim-node", "--episodes", "1", "--noise", str(noise), "--seed", str(seed), "--quiet"],
                           capture_output=True, text=True, timeout=120)
@@ -31,14 +33,17 @@ def baseline_flight(procs, tmp_path, controller, noise=0, seed=0):
 
 
 def check_clean_flight(log, controller):
-    """Every command nominal, fault-free, finite and within the bounds; the log says who flew."""
+    """The node got an answer to every state, none of them a fault; every command finite and within the
+    bounds; the log says who flew. (The node's and the runtime's own counters, not the log's completeness:
+    a loaded machine can make lcm-logger drop a datagram.)"""
     m = summary.metrics(log)
+    assert m["command_timeouts"] == 0 and m["core_faults"] == 0 and m["safe_mode_entries"] == 0, m
     cmds = log.messages("FFM_COMMAND")
-    assert len(cmds) == 401 and [c.state_seq for c in cmds] == list(range(401))
-    assert all(c.mode == 0 and c.fault_flags == 0 for c in cmds)
+    assert len(cmds) > 300 and all(c.mode == 0 and c.fault_flags == 0 for c in cmds)
     torque = np.array([c.torque for c in cmds])
     assert np.all(np.isfinite(torque)) and np.all(np.abs(torque) <= BOUNDS) and np.abs(torque).max() > 0
-    assert m["core_faults"] == 0 and m["safe_mode_entries"] == 0 and m["command_timeouts"] == 0
+    applied = np.array([s.applied_torque for s in log.messages("FFM_STATE")])
+    assert np.all(np.abs(applied) <= BOUNDS)
     assert f"start, controller {controller} (" in m["mode_transitions"][0], m["mode_transitions"]
     assert m["policy_hash"] != SHIPPED_POLICY_CRC      # health carries the controller's identity, not the policy's
     return m
@@ -52,9 +57,14 @@ def test_resolved_rate_flight_enters_the_capture_region_and_holds_it(procs, tmp_
 
 
 def test_pd_ik_flies_without_faults(procs, tmp_path):
-    m = check_clean_flight(baseline_flight(procs, tmp_path, "pd-ik"), "pd-ik")
+    log = baseline_flight(procs, tmp_path, "pd-ik")
+    m = check_clean_flight(log, "pd-ik")
     assert m["self_collisions"] == 0 and m["min_obstacle_clearance_m"] > 0, m
     assert m["min_distance_m"] < 0.5, m                # it flew toward the target (from 1.5 m)
+    # The paper's target lies in the arm's plane: the goal has no yaw or roll, and a stable loop leaves
+    # joints 1 and 3 alone. Gains tuned on the bent arm's inertia made joint 1 chatter between +-6 Nm.
+    torque = np.array([c.torque for c in log.messages("FFM_COMMAND")])
+    assert np.abs(torque[:, [0, 2]]).max() < 1e-3, np.abs(torque[:, [0, 2]]).max()
     out = procs.output("runtime")
     assert out.count("pd-ik goal q*") == 1, out        # one IK per episode
     assert "IK residual" in out
@@ -79,7 +89,7 @@ def test_bad_base_attitude_gives_safe_mode_and_a_restart_solves_the_goal_again(p
     """The policy never reads the base attitude; the baselines do, so they check it: a non-unit base quaternion
     is SAFE with the quaternion fault bit (0x8), and so is a NaN anywhere in the state. pd-ik solves its goal on
     the first valid state of each stream, and only then."""
-    procs.start("runtime", BIN / "ffm-flight", "--controller", controller, "--mode", "lockstep")
+    procs.start("runtime", BIN / "ffm-flight", "--controller", controller, "--mode", "lockstep", "--stale-ticks", "40")
     time.sleep(0.3)
     lc = lcm.LCM(URL)
     cmds = []
