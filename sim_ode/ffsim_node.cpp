@@ -35,6 +35,9 @@ const char* kUsage =
     "  --episodes N               episodes back to back, 0 = until stopped (default 1)\n"
     "  --seed N                   seed of the first episode's sensor noise; episode k uses seed + k (default 0)\n"
     "  --noise 0|1                sensor noise on target and obstacle (paper case 3) (default 0)\n"
+    "  --noise-frame ee|inertial  noise on the EE-relative vectors, as a camera on the EE sees it (default),\n"
+    "                             or on the inertial values (harsher: it does not shrink near the target)\n"
+    "  --noise-amplitude A        R ~ U[-A, A] in Signal * (1 + R), 0 <= A < 1 (default 0.1)\n"
     "  --scenario FILE            scenario file (default: the paper's, sim_ode/scenarios/paper.scenario)\n"
     "  --substep S                ODE substep bound, s (default: the flight default)\n"
     "  --steps N                  control steps per episode (default 400 = 10 s)\n"
@@ -69,6 +72,8 @@ struct Options {
   int episodes = 1;
   uint64_t seed = 0;
   bool noise = false;
+  bool noise_inertial = false;
+  double noise_amplitude = 0.1;
   std::string scenario;
   double substep = 0.0;
   int steps = 400;
@@ -111,6 +116,15 @@ Options parse(int argc, char** argv) {
     else if (a == "--episodes") o.episodes = static_cast<int>(parse_long(a, value(), 0, 1000000));
     else if (a == "--seed") o.seed = static_cast<uint64_t>(parse_long(a, value(), 0, 1L << 62));
     else if (a == "--noise") o.noise = parse_long(a, value(), 0, 1) == 1;
+    else if (a == "--noise-frame") {
+      const std::string f = value();
+      if (f != "ee" && f != "inertial") die("--noise-frame must be ee or inertial, got '" + f + "'");
+      o.noise_inertial = f == "inertial";
+    }
+    else if (a == "--noise-amplitude") {
+      o.noise_amplitude = parse_double(a, value());
+      if (!(o.noise_amplitude >= 0.0 && o.noise_amplitude < 1.0)) die("--noise-amplitude must be in [0, 1)");
+    }
     else if (a == "--scenario") o.scenario = value();
     else if (a == "--substep") o.substep = parse_double(a, value());
     else if (a == "--steps") o.steps = static_cast<int>(parse_long(a, value(), 1, 1000000));
@@ -191,6 +205,8 @@ int main(int argc, char** argv) {
   ffsim_default_config(&cfg);
   if (opt.substep > 0.0) cfg.max_substep = opt.substep;
   cfg.noise_on = opt.noise;
+  cfg.noise_ee_relative = opt.noise_inertial ? 0 : 1;
+  cfg.noise_amplitude = opt.noise_amplitude;
   char err[512] = "";
   ffsim* sim = ffsim_create(nullptr, &cfg, err, sizeof err);
   if (!sim) die(err);
