@@ -235,6 +235,15 @@ uint32_t ffm_baseline_init(ffm_baseline *c, int kind, const ffm_robot_model *m)
     return 0;
 }
 
+uint32_t ffm_pd_ik_set_gains(ffm_baseline *c, double wn, double zeta)
+{
+    if (c == NULL) return FFM_FAULT_NULL_ARG;
+    if (!(isfinite(wn) && wn > 0.0 && isfinite(zeta) && zeta > 0.0)) return FFM_FAULT_INPUT_RANGE;
+    c->pd.wn = wn;
+    c->pd.zeta = zeta;
+    return 0;
+}
+
 void ffm_baseline_new_episode(ffm_baseline *c)
 {
     if (c != NULL) c->have_goal = 0;

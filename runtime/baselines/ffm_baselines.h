@@ -81,6 +81,10 @@ void ffm_baseline_new_episode(ffm_baseline *c);
 /* The torque (Nm, within the URDF's effort limits) for one measured state. On any fault torque is zero. */
 uint32_t ffm_baseline_act(double torque[FFM_NUM_JOINTS], ffm_baseline *c, const ffm_baseline_input *in);
 
+/* pd-ik's loop gains (wn in rad/s, zeta), for studies (runtime/baselines/pd_ik_sweep.py); the next goal solve
+ * uses them. Returns 0, or FFM_FAULT_NULL_ARG, or FFM_FAULT_INPUT_RANGE when either is not finite and positive. */
+uint32_t ffm_pd_ik_set_gains(ffm_baseline *c, double wn, double zeta);
+
 /* The pieces, for tests. Checks every field the baselines read: finite, in the core's plausible ranges
  * (ffm_obs_layout.h; the base position like any position), quaternions unit within FFM_OBS_QUAT_NORM_TOL.
  * Writes a copy with normalized quaternions. */

@@ -501,6 +501,15 @@ static void test_names_and_identities(void **unused)
         assert_int_not_equal(ffm_baseline_identity(&b), before);
     }
     assert_int_equal(ffm_baseline_size(), sizeof(ffm_baseline));
+    {
+        const uint32_t before = ffm_baseline_identity(&a);
+        assert_int_equal(ffm_pd_ik_set_gains(&a, 0.8, 2.0), 0);
+        assert_int_not_equal(ffm_baseline_identity(&a), before);
+        assert_int_equal(ffm_pd_ik_set_gains(&a, NAN, 1.0), FFM_FAULT_INPUT_RANGE);
+        assert_int_equal(ffm_pd_ik_set_gains(&a, 1.0, 0.0), FFM_FAULT_INPUT_RANGE);
+        assert_int_equal(ffm_pd_ik_set_gains(NULL, 1.0, 1.0), FFM_FAULT_NULL_ARG);
+        assert_true(a.pd.wn == 0.8 && a.pd.zeta == 2.0);
+    }
 }
 
 int main(void)
