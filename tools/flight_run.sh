@@ -46,6 +46,7 @@ tools/netns_run.sh bash -c '
   set -u
   url=$1; dir=$2; bin=$3; flight=$4; mode=$5; noise=$6; seed=$7; controller=$8
   lcm-logger --lcm-url="$url" -f "$dir/flight.lcmlog" >"$dir/logger.out" 2>&1 & logger=$!
+  sleep 0.3   # the logger subscribes before the runtime publishes its start event (it names the controller)
   "$flight" --controller "$controller" --mode "$mode" --episodes 1 --lcm-url "$url" 2>"$dir/runtime.out" & runtime=$!
   sleep 0.5   # the logger and the runtime subscribe before the first state
   "$bin/ffsim-node" --mode "$mode" --episodes 1 --noise "$noise" --seed "$seed" --lcm-url "$url" 2>"$dir/node.out"
