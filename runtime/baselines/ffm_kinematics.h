@@ -6,7 +6,7 @@
  * simulator's reference model (sim_ode/reference_dynamics.cpp) computes the same quantities another way;
  * tests/baselines/ holds the two together to 1e-9.
  *
- * C99, libm only, no heap, no globals; the deepest call (ffm_free_floating) needs about 2 kB of stack. */
+ * C99, libm only, no heap, no globals; ffm_free_floating needs about 3 kB of stack (gcc -O2 -fstack-usage). */
 #ifndef FFM_KINEMATICS_H
 #define FFM_KINEMATICS_H
 
