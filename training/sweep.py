@@ -249,15 +249,17 @@ def _slug(text: str) -> str:
 
 
 def points(g: dict) -> list[dict]:
-    """The grid points, case-major: case x seed x every combination of [grid.set]."""
+    """The grid points, case-major: case x seed x every combination of [grid.set]. A point's name carries
+    the [grid.set] keys that take more than one value (a single value is the same for every point)."""
     keys = list(g["set"])
+    varied = [k for k in keys if len(g["set"][k]) > 1]
     out = []
     for case in g["cases"]:
         for seed in g["seeds"]:
             for combo in itertools.product(*(g["set"][k] for k in keys)):
                 i = len(out)
                 sets = dict(zip(keys, combo))
-                name = f"p{i:03d}-case{case}-seed{seed}" + "".join(f"-{_slug(k)}={_slug(str(v))}" for k, v in sets.items())
+                name = f"p{i:03d}-case{case}-seed{seed}" + "".join(f"-{_slug(k)}={_slug(str(sets[k]))}" for k in varied)
                 out.append({"index": i, "name": name, "algo": g["algo"], "case": case, "seed": seed, "set": sets,
                             "train": dict(g["train"])})
     return out

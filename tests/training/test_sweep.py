@@ -64,6 +64,15 @@ def test_a_valid_grid_and_its_points(tmp_path):
     assert sets == ['run.algo="ddpg"', "reward.p_j=0.005"]
 
 
+def test_a_single_valued_override_is_in_every_point_but_not_in_the_names(tmp_path):
+    g = sweep.load_grid(write(tmp_path, VALID.replace('"reward.p_j" = [0.0, 0.005]',
+                                                      '"reward.p_j" = [0.0, 0.005]\n"run.sim_threads" = [1]')))
+    pts = sweep.points(g)
+    assert len(pts) == 4 and all(p["set"]["run.sim_threads"] == 1 for p in pts)
+    assert pts[1]["name"] == "p001-case1-seed0-reward.p_j=0.005"
+    assert "run.sim_threads=1" in sweep.training_command(pts[1], Path("/x/train"), "python")
+
+
 def test_dagger_budget_and_options_become_imitation_flags(tmp_path):
     pts = sweep.points(sweep.load_grid(write(tmp_path, TINY)))
     cmd = sweep.training_command(pts[1], Path("/x/train"), "python")
