@@ -602,7 +602,7 @@ def main(argv=None) -> int:
     _atomic_write(out / "sweep.json", json.dumps(meta, indent=1) + "\n")
     cpus = int(resources.get("CPU", 0))
     print(f"sweep: {len(pts)} grid points ({g['algo']}), {n_flights} flights, Ray {address} with {cpus} CPUs "
-          f"(started in {t_ray:.1f} s) -> {out}", file=sys.stderr)
+          f"({'started' if address == 'local' else 'joined'} in {t_ray:.1f} s) -> {out}", file=sys.stderr)
 
     from tqdm import tqdm
     task = ray.remote(num_cpus=1)(run_point)
