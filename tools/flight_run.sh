@@ -4,8 +4,8 @@
 #   MODE=realtime|lockstep NOISE=0|1 SEED=N CONTROLLER=mlp|pd-ik|resolved-rate
 #   POLICY=path/to/header.h|checkpoint.pt (mlp only) RUN_DIR=dir tools/flight_run.sh
 # Leaves flight.lcmlog, summary.json and the processes' output in RUN_DIR; exits 1 when the episode fails
-# (collision or no capture), 2 when the flight could not run. summary.json's "controller" is read back from
-# the log (the runtime's start event), so it says who flew, not who was asked for.
+# (collision or no capture), 2 when the flight could not run. Who flew is in the log: the runtime's start
+# event ("start, controller NAME", summary.json's first mode transition) and health's policy_hash.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 MODE=${MODE:-realtime}
@@ -58,18 +58,4 @@ tools/netns_run.sh bash -c '
 
 tail -n 14 "$RUN_DIR/runtime.out" >&2
 echo >&2
-rc=0
-PYTHONPATH=. "$PY" -m logtools.summary "$RUN_DIR/flight.lcmlog" --json "$RUN_DIR/summary.json" || rc=$?
-[ "$rc" -le 1 ] && [ -f "$RUN_DIR/summary.json" ] || exit 2
-# who flew, from the runtime's start event ("... start, controller NAME (tick ..."); written atomically
-"$PY" - "$RUN_DIR/summary.json" <<'PYEOF' || exit 2
-import json, os, re, sys
-path = sys.argv[1]
-m = json.load(open(path))
-found = [re.search(r"start, controller (\S+) \(", t) for t in m.get("mode_transitions", [])]
-m["controller"] = next((f.group(1) for f in found if f), None)
-with open(path + ".partial", "w") as out:
-    out.write(json.dumps(m, indent=1) + "\n")
-os.replace(path + ".partial", path)
-PYEOF
-exit $rc
+PYTHONPATH=. "$PY" -m logtools.summary "$RUN_DIR/flight.lcmlog" --json "$RUN_DIR/summary.json"
