@@ -1,7 +1,9 @@
 """The classical baselines flown by ffm-flight itself (--controller pd-ik | resolved-rate): the same LCM loop,
 supervisor and logs as the policy, lockstep. docs/baselines.md has what they are and how they fly."""
+import re
 import subprocess
 import time
+from pathlib import Path
 
 import lcm
 import numpy as np
@@ -12,7 +14,9 @@ from logtools import flightlog, summary
 from ffm import joint_command_t, robot_state_t
 
 BOUNDS = np.array([6.0, 6.0, 6.0, 3.0, 3.0, 3.0])
-SHIPPED_POLICY_CRC = "0xaafb4935"
+# the CRC of the weights compiled into ffm-flight, read from the shipped header (it changes with the policy)
+SHIPPED_POLICY_CRC = re.search(r"#define FFM_POLICY_CRC32 (0x[0-9a-f]+)u",
+                               (Path(__file__).resolve().parents[2] / "runtime/policy/default_policy.h").read_text()).group(1)
 
 
 def baseline_flight(procs, tmp_path, controller, noise=0, seed=0):
