@@ -70,7 +70,8 @@ include sim_ode/sim_ode.mk
 all: $(ALL)
 
 # The README's first command: one flight of the paper's scenario with the shipped policy, over LCM in a
-# private network namespace. MODE=realtime|lockstep NOISE=0|1 SEED=N POLICY=file.h|file.pt RUN_DIR=dir
+# private network namespace. MODE=realtime|lockstep NOISE=0|1 NOISE_FRAME=ee|inertial SEED=N
+# CONTROLLER=mlp|pd-ik|resolved-rate POLICY=file.h|file.pt RUN_DIR=dir (see tools/flight_run.sh)
 run: all
 	@MODE=$(or $(MODE),realtime) NOISE=$(or $(NOISE),0) SEED=$(or $(SEED),0) POLICY=$(POLICY) RUN_DIR=$(RUN_DIR) \
 	  BIN=$(BIN) PY=$(PY) tools/flight_run.sh

@@ -17,6 +17,7 @@ import argparse
 import json
 import math
 import os
+import signal
 import subprocess
 import sys
 from pathlib import Path
@@ -33,9 +34,12 @@ class FlightError(RuntimeError):
 
 
 def fly(run_dir: Path, *, policy: Path | None = None, controller: str = "mlp", noise: bool = False, seed: int = 0,
-        mode: str = "lockstep", timeout_s: float = 600.0) -> dict:
+        mode: str = "lockstep", noise_frame: str = "ee", timeout_s: float = 600.0) -> dict:
     """One flight through tools/flight_run.sh; returns its summary.json plus what flew it.
-    policy: a checkpoint (.pt) or exported header (.h) for the mlp controller (None: the shipped default)."""
+    policy: a checkpoint (.pt) or exported header (.h) for the mlp controller (None: the shipped default).
+    noise_frame: "ee" (the paper's: on the EE-relative vectors) or "inertial" (on the inertial values)."""
+    if noise_frame not in ("ee", "inertial"):
+        raise ValueError(f"noise_frame must be ee or inertial, got {noise_frame!r}")
     if controller not in CONTROLLERS:
         raise ValueError(f"controller must be one of {', '.join(CONTROLLERS)}, got {controller!r}")
     if policy is not None and controller != "mlp":
@@ -45,7 +49,7 @@ def fly(run_dir: Path, *, policy: Path | None = None, controller: str = "mlp", n
     run_dir = Path(run_dir)
     if (run_dir / "flight.lcmlog").exists():
         raise FileExistsError(f"{run_dir}/flight.lcmlog exists: choose another run folder")
-    env = dict(os.environ, MODE=mode, NOISE="1" if noise else "0", SEED=str(seed), RUN_DIR=str(run_dir.resolve()),
+    env = dict(os.environ, MODE=mode, NOISE="1" if noise else "0", NOISE_FRAME=noise_frame, SEED=str(seed), RUN_DIR=str(run_dir.resolve()),
                POLICY=str(Path(policy).resolve()) if policy is not None else "", CONTROLLER=controller,
                BIN=os.environ.get("FFM_BIN", str(REPO / "build/bin")), PY=sys.executable)
     run_dir.mkdir(parents=True, exist_ok=True)
@@ -54,10 +58,15 @@ def fly(run_dir: Path, *, policy: Path | None = None, controller: str = "mlp", n
         policy = export_header(Path(policy), run_dir)
         env["POLICY"] = str(policy.resolve())
     with open(run_dir / "flight_run.out", "w") as out:
+        # A session of its own, so that a timeout stops the whole flight (the netns and what runs in it),
+        # not only the shell that started it.
+        p = subprocess.Popen(["bash", str(REPO / "tools/flight_run.sh")], cwd=REPO, env=env, stdout=out,
+                             stderr=subprocess.STDOUT, start_new_session=True)
         try:
-            p = subprocess.run(["bash", str(REPO / "tools/flight_run.sh")], cwd=REPO, env=env, stdout=out,
-                               stderr=subprocess.STDOUT, timeout=timeout_s)
+            p.wait(timeout=timeout_s)
         except subprocess.TimeoutExpired as e:
+            os.killpg(p.pid, signal.SIGKILL)
+            p.wait()
             raise FlightError(f"flight in {run_dir} did not finish in {timeout_s:.0f} s") from e
     summary = run_dir / "summary.json"
     # flight_run.sh: 0 success, 1 the episode failed (still a result), 2 the flight could not run
@@ -66,7 +75,7 @@ def fly(run_dir: Path, *, policy: Path | None = None, controller: str = "mlp", n
         raise FlightError(f"flight in {run_dir} could not run (exit {p.returncode}):\n{tail}")
     r = json.loads(summary.read_text())
     r.update(controller=controller, policy=str(source) if source else "default", mode=mode, seed=seed,
-             noise=bool(noise), run_dir=str(run_dir))
+             noise=bool(noise), noise_frame=noise_frame if noise else None, run_dir=str(run_dir))
     r["success"] = success(r)
     return r
 
@@ -111,16 +120,23 @@ def _fmt(st, fmt):
     return f"{fmt.format(st['mean'])} ({fmt.format(st['min'])}-{fmt.format(st['max'])})"
 
 
+def noise_label(r: dict) -> str:
+    """off, on (the paper's EE-relative noise) or inertial."""
+    if not r["noise"]:
+        return "off"
+    return "inertial" if r.get("noise_frame") == "inertial" else "on"
+
+
 def table(results: list[dict]) -> str:
     """Markdown, one row per (entry, noise): mean over seeds (min-max in brackets); capture (s) over the
     flights that captured; success = captured, held >= 90 %, no self-collision, clear of the obstacle."""
     groups: dict = {}
     for r in results:
-        groups.setdefault((r["name"], r["noise"]), []).append(r)
+        groups.setdefault((r["name"], noise_label(r)), []).append(r)
     head = ["entry", "noise", "flights", "success"] + [h for _, h, _ in METRICS]
     lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
     for (name, noise), rs in groups.items():
-        row = [name, "on" if noise else "off", str(len(rs)), f"{sum(r['success'] for r in rs)}/{len(rs)}"]
+        row = [name, noise, str(len(rs)), f"{sum(r['success'] for r in rs)}/{len(rs)}"]
         for key, _, fmt in METRICS:
             row.append(_fmt(_stats([r.get(key) for r in rs]), fmt))
         lines.append("| " + " | ".join(row) + " |")
@@ -151,7 +167,8 @@ def main(argv=None):
                     help="an actor to fly (checkpoint .pt or header .h); repeatable")
     ap.add_argument("--controller", action="append", default=[], metavar="NAME",
                     help=f"a controller built into ffm-flight: {', '.join(CONTROLLERS)} (mlp = the shipped policy); repeatable")
-    ap.add_argument("--noise", default="off,on", help="comma-separated: off, on (default off,on)")
+    ap.add_argument("--noise", default="off,on",
+                    help="comma-separated: off, on (the paper's, EE-relative), inertial (on the inertial values) (default off,on)")
     ap.add_argument("--seeds", default="1,2,3", help="comma-separated simulator seeds (default 1,2,3)")
     ap.add_argument("--mode", default="lockstep", choices=["lockstep", "realtime"])
     ap.add_argument("--out", required=True, type=Path, help="output folder (must not hold an earlier evaluation)")
@@ -161,9 +178,9 @@ def main(argv=None):
         entries = [parse_entry(t, "policy") for t in args.policy] + [parse_entry(t, "controller") for t in args.controller]
         noises = []
         for n in args.noise.split(","):
-            if n not in ("off", "on"):
-                raise argparse.ArgumentTypeError(f"--noise: expected off and/or on, got {n!r}")
-            noises.append(n == "on")
+            if n not in ("off", "on", "inertial"):
+                raise argparse.ArgumentTypeError(f"--noise: expected off, on or inertial, got {n!r}")
+            noises.append(n)
         seeds = [int(s) for s in args.seeds.split(",")]
     except (argparse.ArgumentTypeError, ValueError) as e:
         ap.error(str(e))
@@ -175,8 +192,9 @@ def main(argv=None):
     jobs = [(e, n, s) for e in entries for n in noises for s in seeds]
     results = []
     for (name, controller, policy), noise, seed in tqdm(jobs, desc="flights", file=sys.stderr, disable=args.no_progress):
-        d = args.out / f"{name}-noise_{'on' if noise else 'off'}-seed{seed}"
-        r = fly(d, policy=policy, controller=controller, noise=noise, seed=seed, mode=args.mode)
+        d = args.out / f"{name}-noise_{noise}-seed{seed}"
+        r = fly(d, policy=policy, controller=controller, noise=noise != "off", seed=seed, mode=args.mode,
+                noise_frame="inertial" if noise == "inertial" else "ee")
         r["name"] = name
         results.append(r)
         (args.out / "results.partial.json").write_text(json.dumps(results, indent=1) + "\n")

@@ -23,8 +23,9 @@ def test_success_needs_capture_hold_and_no_collision():
 
 def test_table_aggregates_over_seeds():
     rows = [dict(name="a", noise=False, success=True, min_distance_m=d, time_to_capture_s=None) for d in (0.05, 0.07)]
-    md = flight_eval.table(rows)
+    md = flight_eval.table(rows + [dict(name="a", noise=True, noise_frame="inertial", success=False, min_distance_m=0.3)])
     assert "| a | off | 2 | 2/2 | 0.060 (0.050-0.070) |" in md
+    assert "| a | inertial | 1 | 0/1 | 0.300 |" in md
 
 
 def test_bad_arguments_are_named(tmp_path, capsys):
@@ -37,6 +38,8 @@ def test_bad_arguments_are_named(tmp_path, capsys):
             flight_eval.main(argv + ["--out", str(tmp_path / "o")])
         assert e.value.code == 2
         assert word in capsys.readouterr().err
+    with pytest.raises(ValueError, match="noise_frame must be"):
+        flight_eval.fly(tmp_path / "f", noise=True, noise_frame="camera")
     with pytest.raises(ValueError, match="only applies to the mlp"):
         flight_eval.fly(tmp_path / "f", policy=bad, controller="pd-ik")
 
