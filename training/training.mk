@@ -27,7 +27,7 @@ sweep: $(TRAIN_LIBS) $(BIN)/ffm-flight $(BIN)/ffsim-node | $(DEPS_STAMP)
 	@[ -f "$(GRID)" ] || { echo "make sweep: GRID=$(GRID): no such file (see training/sweeps/)"; exit 2; }
 	$(TRAIN_ENV) $(PY) -m training.sweep $(GRID) --out $(if $(filter file,$(origin OUT)),runs/sweep-$(shell date +%Y%m%d-%H%M%S),$(OUT)) $(ARGS)
 
-test-training: $(TRAIN_LIBS) | $(DEPS_STAMP)
+test-training: $(TRAIN_LIBS) $(BIN)/ffsim-node $(BIN)/ffm-flight | $(DEPS_STAMP)   # the flight tests fly the C loop
 	$(TRAIN_ENV) $(PY) -m pytest -q tests/training
 
 bench-train: $(TRAIN_LIBS) | $(DEPS_STAMP)

@@ -8,8 +8,6 @@ import pytest
 from training import flight_eval
 
 ROOT = flight_eval.REPO
-needs_flight = pytest.mark.skipif(not (ROOT / "build/bin/ffm-flight").exists() or shutil.which("lcm-logger") is None,
-                                  reason="needs make all and lcm-logger")
 
 
 def test_success_needs_capture_hold_and_no_collision():
@@ -44,8 +42,9 @@ def test_bad_arguments_are_named(tmp_path, capsys):
         flight_eval.fly(tmp_path / "f", policy=bad, controller="pd-ik")
 
 
-@needs_flight
 def test_shipped_checkpoint_flies_and_nothing_is_overwritten(tmp_path):
+    # make test-training builds the node and the runtime first; a missing one is a failure, not a skip
+    assert (ROOT / "build/bin/ffsim-node").exists() and shutil.which("lcm-logger"), "needs make all and lcm-logger"
     out = tmp_path / "eval"
     flight_eval.main(["--policy", f"shipped={ROOT / 'runtime/policy/default_policy.pt'}", "--noise", "off", "--seeds", "1",
                       "--out", str(out), "--no-progress"])

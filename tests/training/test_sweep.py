@@ -194,7 +194,7 @@ def test_toml_values():
 @pytest.fixture(scope="module")
 def local_ray():
     """One local Ray for the module (its start-up is several seconds on 2 cores); sweep.main uses it."""
-    ray = pytest.importorskip("ray")
+    import ray   # a declared dependency (tools/deps.sh): missing is a failure, not a skip
     # The flights need the simulator node and the flight runtime (make test-training builds only the libraries).
     env = {k: v for k, v in os.environ.items() if k not in ("MAKEFLAGS", "MFLAGS", "MAKELEVEL")}
     subprocess.run(["make", "-s", "build/bin/ffsim-node", "build/bin/ffm-flight"], cwd=REPO, env=env, check=True)
