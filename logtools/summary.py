@@ -9,6 +9,7 @@ from __future__ import annotations
 import argparse
 import json
 import math
+import re
 import sys
 
 import numpy as np
@@ -52,6 +53,13 @@ def metrics(log: flightlog.FlightLog, episode: int | None = None) -> dict:
             "policy_hash": f"0x{h.policy_hash & 0xffffffff:08x}",
         })
     out["mode_transitions"] = [m.text for m in events]
+    # Who flew: the runtime names its controller in its start event ("start, controller NAME (...)").
+    # Logs from before controllers existed have no name: the field is absent, not guessed.
+    for text in out["mode_transitions"]:
+        found = re.search(r"start, controller ([A-Za-z0-9_-]+)", text)
+        if found:
+            out["controller"] = found.group(1)
+            break
     out["log_warnings"] = list(log.warnings)
     return out
 
@@ -78,6 +86,8 @@ def table(m: dict) -> str:
         ("compute time max / p99", f"{fmt(m.get('compute_time_max_us'), '', 1)} / {fmt(m.get('compute_time_p99_us'), ' us', 0)}"),
         ("policy crc32", fmt(m.get("policy_hash"))),
     ]
+    if "controller" in m:
+        rows.append(("controller", m["controller"]))
     w = max(len(k) for k, _ in rows)
     return "\n".join(f"  {k:<{w}}  {v}" for k, v in rows)
 

@@ -49,6 +49,7 @@ def check_clean_flight(log, controller):
     applied = np.array([s.applied_torque for s in log.messages("FFM_STATE")])
     assert np.all(np.abs(applied) <= BOUNDS)
     assert f"start, controller {controller} (" in m["mode_transitions"][0], m["mode_transitions"]
+    assert m["controller"] == controller                # logtools' summary reads it from that event
     assert m["policy_hash"] != SHIPPED_POLICY_CRC      # health carries the controller's identity, not the policy's
     return m
 
