@@ -99,7 +99,8 @@ def success(r: dict) -> bool:
             and r.get("self_collisions", 1) == 0 and r.get("min_obstacle_clearance_m", -1.0) > 0.0)
 
 
-def _stats(vals):
+def stats(vals):
+    """mean, min, max and count of the values that are not None or NaN (None if there are none)."""
     vals = [v for v in vals if v is not None and not (isinstance(v, float) and math.isnan(v))]
     if not vals:
         return None
@@ -112,7 +113,8 @@ METRICS = [("min_distance_m", "min d (m)", "{:.3f}"), ("min_orientation_error_de
            ("self_collisions", "self-coll.", "{:.0f}"), ("cycle_slips", "slips", "{:.0f}")]
 
 
-def _fmt(st, fmt):
+def format_stats(st, fmt):
+    """'mean (min-max)' with fmt, the mean alone when all are equal, '-' when there is nothing."""
     if st is None:
         return "-"
     if st["n"] == 1 or st["min"] == st["max"]:
@@ -138,7 +140,7 @@ def table(results: list[dict]) -> str:
     for (name, noise), rs in groups.items():
         row = [name, noise, str(len(rs)), f"{sum(r['success'] for r in rs)}/{len(rs)}"]
         for key, _, fmt in METRICS:
-            row.append(_fmt(_stats([r.get(key) for r in rs]), fmt))
+            row.append(format_stats(stats([r.get(key) for r in rs]), fmt))
         lines.append("| " + " | ".join(row) + " |")
     return "\n".join(lines) + "\n"
 

@@ -66,6 +66,8 @@ import time
 import tomllib
 from pathlib import Path
 
+from training import flight_eval
+
 REPO = Path(__file__).resolve().parent.parent
 CONFIGS = REPO / "training" / "configs"
 ALGOS = ("dagger", "ddpg", "td3")
@@ -356,7 +358,6 @@ def training_cost(p: dict, run_dir: Path, wall_s: float) -> dict:
 def run_point(p: dict, out: str, evaluation: dict, train_timeout_s: float | None = None) -> list[dict]:
     """One grid point: train, then fly the checkpoint for every eval noise x seed. Never raises for a
     failed training or flight: those are rows with an `error`. (Ray runs this as the task.)"""
-    from training import flight_eval
     t0 = time.time()
     base = {**point_fields(p), "node": socket.gethostname(), "error": None}
     pdir = Path(out) / "points" / p["name"]
@@ -412,24 +413,8 @@ def run_point(p: dict, out: str, evaluation: dict, train_timeout_s: float | None
 # --------------------------------------------------------------------------------------- the outputs
 
 
-def _stats(vals):
-    vals = [v for v in vals if v is not None and not (isinstance(v, float) and math.isnan(v))]
-    if not vals:
-        return None
-    return {"mean": sum(vals) / len(vals), "min": min(vals), "max": max(vals), "n": len(vals)}
-
-
-def _fmt(st, fmt):
-    if st is None:
-        return "-"
-    if st["n"] == 1 or st["min"] == st["max"]:
-        return fmt.format(st["mean"])
-    return f"{fmt.format(st['mean'])} ({fmt.format(st['min'])}-{fmt.format(st['max'])})"
-
-
-TABLE_METRICS = [("min_distance_m", "min d (m)", "{:.3f}"), ("min_orientation_error_deg", "min theta (deg)", "{:.2f}"),
-                 ("time_to_capture_s", "capture (s)", "{:.2f}"), ("capture_hold_fraction", "held", "{:.0%}"),
-                 ("peak_joint_speed_sq", "peak sum qd^2", "{:.2f}")]
+# the flight columns of flight_eval.table, up to the smoothness
+TABLE_METRICS = flight_eval.METRICS[:5]
 
 
 def _sets_text(s: dict) -> str:
@@ -447,11 +432,11 @@ def _group_rows(head, groups, label):
         flown = [r for r in rs if "eval_noise" in r and not r.get("error")]
         errors = [r for r in rs if r.get("error")]
         row = label(key, rs) + [str(len(flown)), f"{sum(bool(r.get('success')) for r in flown)}/{len(flown)}" if flown else "-"]
-        row += [_fmt(_stats([r.get(k) for r in flown]), f) for k, _, f in TABLE_METRICS]
-        row += [_fmt(_stats([r.get("train_wall_s") for r in rs]), "{:.0f}"),
-                _fmt(_stats([r.get("train_env_steps") for r in rs]), "{:.0f}")]
+        row += [flight_eval.format_stats(flight_eval.stats([r.get(k) for r in flown]), f) for k, _, f in TABLE_METRICS]
+        row += [flight_eval.format_stats(flight_eval.stats([r.get("train_wall_s") for r in rs]), "{:.0f}"),
+                flight_eval.format_stats(flight_eval.stats([r.get("train_env_steps") for r in rs]), "{:.0f}")]
         if any(r["algo"] != "dagger" for r in rs):
-            row.append(_fmt(_stats([r.get("first_held_env_steps") for r in rs]), "{:.0f}"))
+            row.append(flight_eval.format_stats(flight_eval.stats([r.get("first_held_env_steps") for r in rs]), "{:.0f}"))
         else:
             row.append("-")
         row.append(_short(errors[0]["error"]) + (f" (+{len(errors) - 1})" if len(errors) > 1 else "") if errors else "")

@@ -20,6 +20,22 @@ def pytest_sessionstart(session):
                                 "(tools/netns_run.sh) does that")
 
 
+def publish_state(lc, seq, episode=0, **override):
+    """A hand-made robot state (the paper's start pose and scenario) on FFM_STATE; override sets fields."""
+    from ffm import robot_state_t
+    m = robot_state_t()
+    m.seq, m.episode, m.sim_time = seq, episode, 0.025 * seq
+    m.ee_pos = [0.0, 0.0, 2.675]
+    m.ee_quat = [1.0, 0.0, 0.0, 0.0]
+    m.base_quat = [1.0, 0.0, 0.0, 0.0]
+    m.target_pos = [0.8, 0.0, 1.6]
+    m.target_quat = [0.7071067811865476, 0.0, 0.7071067811865476, 0.0]
+    m.obstacle_pos = [1.5, 0.0, 1.0]
+    for k, v in override.items():
+        setattr(m, k, v)
+    lc.publish("FFM_STATE", m.encode())
+
+
 class Procs:
     def __init__(self, tmp: Path):
         self.tmp = tmp

@@ -8,10 +8,10 @@ from pathlib import Path
 import lcm
 import numpy as np
 import pytest
-from conftest import BIN, URL
+from conftest import BIN, URL, publish_state
 
 from logtools import flightlog, summary
-from ffm import joint_command_t, robot_state_t
+from ffm import joint_command_t
 
 BOUNDS = np.array([6.0, 6.0, 6.0, 3.0, 3.0, 3.0])
 # the CRC of the weights compiled into ffm-flight, read from the shipped header (it changes with the policy)
@@ -73,20 +73,6 @@ def test_pd_ik_flies_without_faults(procs, tmp_path):
     out = procs.output("runtime")
     assert out.count("pd-ik goal q*") == 1, out        # one IK per episode
     assert "IK residual" in out
-
-
-def publish_state(lc, seq, episode=0, **override):
-    m = robot_state_t()
-    m.seq, m.episode, m.sim_time = seq, episode, 0.025 * seq
-    m.ee_pos = [0.0, 0.0, 2.675]
-    m.ee_quat = [1.0, 0.0, 0.0, 0.0]
-    m.base_quat = [1.0, 0.0, 0.0, 0.0]
-    m.target_pos = [0.8, 0.0, 1.6]
-    m.target_quat = [0.7071067811865476, 0.0, 0.7071067811865476, 0.0]
-    m.obstacle_pos = [1.5, 0.0, 1.0]
-    for k, v in override.items():
-        setattr(m, k, v)
-    lc.publish("FFM_STATE", m.encode())
 
 
 @pytest.mark.parametrize("controller", ["pd-ik", "resolved-rate"])

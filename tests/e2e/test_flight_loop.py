@@ -5,7 +5,7 @@ import time
 import lcm
 import numpy as np
 import pytest
-from conftest import BIN, URL
+from conftest import BIN, URL, publish_state
 
 from logtools import flightlog, summary
 from ffm import joint_command_t, robot_state_t
@@ -110,20 +110,6 @@ def test_stopped_runtime_makes_the_node_hold_zero_torque(procs, tmp_path):
     assert np.all(applied[-20:] == 0.0), "the node kept a torque after the runtime stopped"
     end = [e for e in log.messages("FFM_EPISODE") if e.kind == 1][-1]
     assert end.command_timeouts >= 20
-
-
-def publish_state(lc, seq, episode=0, **override):
-    m = robot_state_t()
-    m.seq, m.episode, m.sim_time = seq, episode, 0.025 * seq
-    m.ee_pos = [0.0, 0.0, 2.675]
-    m.ee_quat = [1.0, 0.0, 0.0, 0.0]
-    m.base_quat = [1.0, 0.0, 0.0, 0.0]
-    m.target_pos = [0.8, 0.0, 1.6]
-    m.target_quat = [0.7071067811865476, 0.0, 0.7071067811865476, 0.0]
-    m.obstacle_pos = [1.5, 0.0, 1.0]
-    for k, v in override.items():
-        setattr(m, k, v)
-    lc.publish("FFM_STATE", m.encode())
 
 
 def test_nan_state_gives_safe_mode_and_never_a_nonfinite_command(procs, tmp_path):
