@@ -38,8 +38,7 @@ ifeq ($(SAN),1)
   SAN_PY_ENV = LD_PRELOAD="$$($(CC) -print-file-name=libasan.so) $$($(CC) -print-file-name=libubsan.so)" ASAN_OPTIONS=detect_leaks=0
 endif
 
-# Python parts import each other from the tree, no install step.
-export PYTHONPATH := $(CURDIR)/sim_ode/python:$(CURDIR)/runtime/python:$(CURDIR)/export:$(CURDIR)
+# The Python parts are one installed package, `ffm` (pyproject.toml), installed editable by `make deps`.
 
 ALL     :=
 TESTS   :=

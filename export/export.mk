@@ -6,7 +6,7 @@ TESTS += test-export
 
 export: $(RT_PYLIB) | $(DEPS_STAMP)
 	@[ -n "$(CKPT)" ] && [ -n "$(OUT)" ] || { echo "usage: make export CKPT=checkpoint.pt OUT=policy.h [ONNX=actor.onnx]"; exit 2; }
-	$(PY) export/ffm_export.py "$(CKPT)" -o "$(OUT)" --obs-lib $(RT_PYLIB) $(if $(ONNX),--onnx "$(ONNX)")
+	$(PY) -m ffm.export.ffm_export "$(CKPT)" -o "$(OUT)" --obs-lib $(RT_PYLIB) $(if $(ONNX),--onnx "$(ONNX)")
 
 test-export: $(RT_PYLIB) | $(DEPS_STAMP)
 	$(RT_PYENV) $(PY) -m pytest -q tests/export

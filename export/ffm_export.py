@@ -20,10 +20,8 @@ from pathlib import Path
 import numpy as np
 
 HERE = Path(__file__).resolve().parent
-sys.path.insert(0, str(HERE))
-sys.path.insert(0, str(HERE.parent / "runtime" / "python"))
 
-import ffm_checkpoint  # noqa: E402
+from ffm.export import ffm_checkpoint  # noqa: E402
 
 HEADER_FORMAT_VERSION = 1
 RUNTIME_HIDDEN = (400, 300)   # the core's FFM_HIDDEN1/2 (runtime/core/ffm_policy.h)
@@ -32,7 +30,7 @@ RUNTIME_ACT_DIM = 6
 
 def runtime_layout(obs_lib=None):
     """(version, hash, dim) of the runtime's observation layout, from libffm_obs.so."""
-    import ffm_obs
+    from ffm import obs as ffm_obs
     lay = ffm_obs.ObsLayout(obs_lib)
     return lay.version, lay.hash, lay.dim
 

@@ -9,11 +9,9 @@ from pathlib import Path
 import torch
 
 HERE = Path(__file__).resolve().parent
-sys.path.insert(0, str(HERE))
-sys.path.insert(0, str(HERE.parent / "runtime" / "python"))
 
-import ffm_checkpoint  # noqa: E402
-import ffm_obs  # noqa: E402
+from ffm.export import ffm_checkpoint  # noqa: E402
+from ffm import obs as ffm_obs  # noqa: E402
 
 
 def main(argv=None):

@@ -1,12 +1,12 @@
 """Inspect an ffm flight log (an LCM event log written by lcm-logger in `make run`).
 
-  python -m logtools summary LOG [--json OUT]     channels, counts, rates, duration, sequence gaps and drops,
+  python -m ffm.logtools summary LOG [--json OUT]     channels, counts, rates, duration, sequence gaps and drops,
                                                   safe-mode intervals, cycle slips, the run's metrics
-  python -m logtools export LOG [-o DIR]          CSV and NPZ per channel, time in s from the episode start
-  python -m logtools plot LOG [-o DIR]            PNG figures (pose error, torques, sum(qdot^2), base drift,
+  python -m ffm.logtools export LOG [-o DIR]          CSV and NPZ per channel, time in s from the episode start
+  python -m ffm.logtools plot LOG [-o DIR]            PNG figures (pose error, torques, sum(qdot^2), base drift,
                                                   runtime compute time and tick period, 3D snapshots)
-  python -m logtools compare LOG_A LOG_B [-o DIR] the same curves of two flights on one figure
-  python -m logtools all LOG [-o DIR]             summary (text and JSON), export and plot into DIR
+  python -m ffm.logtools compare LOG_A LOG_B [-o DIR] the same curves of two flights on one figure
+  python -m ffm.logtools all LOG [-o DIR]             summary (text and JSON), export and plot into DIR
 
 Exit status: 0 when the log was read (warnings go to stderr: a truncated log, corrupt records, unknown
 channels), 2 when it cannot be read at all (missing, empty, not an LCM log) or the arguments are wrong;
@@ -18,13 +18,13 @@ import json
 import sys
 from pathlib import Path
 
-from logtools import flightlog
+from ffm.logtools import flightlog
 
-PROG = "python -m logtools"
+PROG = "python -m ffm.logtools"
 
 
 def _read(path, progress=False):
-    from logtools.export import progress_printer
+    from ffm.logtools.export import progress_printer
     reading, _ = progress_printer(progress)
     log = flightlog.read(path, progress=reading)
     for w in log.warnings:
@@ -37,7 +37,7 @@ def _progress(args):
 
 
 def cmd_summary(args):
-    from logtools import report, summary
+    from ffm.logtools import report, summary
     log = _read(args.log)
     rep = report.report(log, args.episode)
     print(report.text(rep))
@@ -47,7 +47,7 @@ def cmd_summary(args):
 
 
 def cmd_export(args):
-    from logtools import export
+    from ffm.logtools import export
     prog = _progress(args)
     log = _read(args.log, prog)
     out = Path(args.out or Path(args.log).with_suffix("").as_posix() + "-export")
@@ -60,7 +60,7 @@ def cmd_export(args):
 
 def cmd_plot(args):
     log = _read(args.log)
-    from logtools import plot
+    from ffm.logtools import plot
     out = Path(args.out or Path(args.log).parent / "plots")
     f = plot.load(log, args.label, args.episode)
     paths = plot.plot_all(f, out, only=args.only, warn=lambda m: print(f"warning: {m}", file=sys.stderr))
@@ -71,7 +71,7 @@ def cmd_plot(args):
 
 def cmd_compare(args):
     la, lb = _read(args.log_a), _read(args.log_b)
-    from logtools import plot
+    from ffm.logtools import plot
     labels = args.label or []
     a = plot.load(la, labels[0] if len(labels) > 0 else _default_label(args.log_a, args.log_b, 0))
     b = plot.load(lb, labels[1] if len(labels) > 1 else _default_label(args.log_a, args.log_b, 1))
@@ -90,7 +90,7 @@ def _default_label(a, b, i):
 def cmd_all(args):
     prog = _progress(args)
     log = _read(args.log, prog)
-    from logtools import export, plot, report, summary
+    from ffm.logtools import export, plot, report, summary
     out = Path(args.out or Path(args.log).parent / "inspect")
     out.mkdir(parents=True, exist_ok=True)
     rep = report.report(log, args.episode)

@@ -10,7 +10,7 @@ from pathlib import Path
 
 import numpy as np
 
-from logtools import flightlog
+from ffm.logtools import flightlog
 
 
 def _fmt(v):

@@ -19,18 +19,10 @@ from pathlib import Path
 
 import numpy as np
 
-REPO = Path(__file__).resolve().parents[1]
-GEN_PY = Path(os.environ.get("FFM_LCM_PY", REPO / "build" / "gen" / "lcm" / "python"))
-if str(GEN_PY) not in sys.path:
-    sys.path.insert(0, str(GEN_PY))
-
 import lcm  # noqa: E402
 
-try:
-    from ffm import (episode_event_t, joint_command_t, robot_state_t, runtime_event_t,  # noqa: E402
-                     runtime_health_t)
-except ImportError as e:  # pragma: no cover - a build step missing, said plainly
-    raise ImportError(f"generated LCM types not found in {GEN_PY}: run `make` first ({e})")
+from ffm.lcmtypes import (episode_event_t, joint_command_t, robot_state_t, runtime_event_t,  # noqa: E402
+                          runtime_health_t)
 
 CHANNELS = {
     "FFM_STATE": robot_state_t,

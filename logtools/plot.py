@@ -24,7 +24,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 import matplotlib.ticker  # noqa: E402
 import numpy as np  # noqa: E402
 
-from logtools import flightlog, summary  # noqa: E402
+from ffm.logtools import flightlog, summary  # noqa: E402
 
 D0_M, THETA0_DEG = 0.2, 30.0              # capture region (paper; ffsim's default config)
 EFFORT_LIMITS = np.array([6, 6, 6, 3, 3, 3], dtype=float)
@@ -35,7 +35,7 @@ COLORS = ["tab:blue", "tab:orange"]
 JOINT_COLORS = plt.get_cmap("tab10").colors
 
 try:  # the capture thresholds from the simulator's own defaults, where the binding is importable
-    import ffsim as _ffsim
+    from ffm import sim as _ffsim
     _cfg = _ffsim.default_config()
     D0_M, THETA0_DEG = float(_cfg.capture_d0), float(_cfg.capture_theta0_deg)
 except Exception:  # noqa: BLE001 - the figures do not need the simulator, only the snapshots do

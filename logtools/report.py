@@ -7,8 +7,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from logtools import flightlog, summary
-from logtools.flightlog import joint_command_t, runtime_event_t
+from ffm.logtools import flightlog, summary
+from ffm.logtools.flightlog import joint_command_t, runtime_event_t
 
 NOMINAL_PERIOD_S = 0.025     # the control step (SPEC section 9: 40 Hz)
 MODE_NAME = {joint_command_t.MODE_NOMINAL: "NOMINAL", joint_command_t.MODE_SAFE: "SAFE"}

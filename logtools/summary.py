@@ -1,6 +1,6 @@
 """The run's metrics from a flight log, with the definitions summary.json uses.
 
-    python -m logtools.summary LOG [--json OUT] [--policy-hash 0x...]
+    python -m ffm.logtools.summary LOG [--json OUT] [--policy-hash 0x...]
 
 The episode's result is the simulator node's own (its END event, computed from the truth every step);
 the runtime's counters are the last health message; the rest is recomputed from the states."""
@@ -14,7 +14,7 @@ import sys
 
 import numpy as np
 
-from logtools import flightlog
+from ffm.logtools import flightlog
 
 
 def quat_angle_deg(a, b):

@@ -13,12 +13,12 @@ RT_CORE_OBJ := $(addprefix $(RT_OBJ)/,$(addsuffix .o,$(RT_CORE)))
 RT_HDRS   := $(wildcard $(RT_DIR)/*.h)
 
 # Python loads this one: always without sanitizers (an ASan .so cannot be dlopen'ed into python),
-# at the same path whatever SAN says, which is where runtime/python/ffm_obs.py looks.
+# at the same path whatever SAN says, which is where python/ffm/obs.py looks.
 RT_PYLIB  := build/lib/libffm_obs.so
 # The compiled-in policy: the shipped trained header once it exists, else a seeded random init made here.
 RT_SHIPPED_POLICY := runtime/policy/default_policy.h
 RT_POLICY := $(if $(wildcard $(RT_SHIPPED_POLICY)),$(RT_SHIPPED_POLICY),$(GEN)/default_policy.h)
-RT_EXPORT := export/ffm_export.py export/ffm_checkpoint.py
+RT_EXPORT := export/ffm_export.py export/ffm_checkpoint.py python/ffm/obs.py python/ffm/fileio.py
 RT_PYENV  := FFM_OBS_LIB=$(RT_PYLIB)
 
 ALL     += $(RT_PYLIB) $(BIN)/ffm-act
@@ -39,10 +39,10 @@ $(RT_PYLIB): $(RT_DIR)/ffm_obs.c $(RT_HDRS)
 # ---- policies -------------------------------------------------------------------------------------------
 $(GEN)/init_checkpoint.pt: export/make_init_checkpoint.py export/ffm_checkpoint.py $(RT_PYLIB) | $(DEPS_STAMP)
 	@mkdir -p $(dir $@)
-	$(RT_PYENV) $(PY) export/make_init_checkpoint.py --seed 0 --out $@
+	$(RT_PYENV) $(PY) -m ffm.export.make_init_checkpoint --seed 0 --out $@
 
 $(GEN)/default_policy.h: $(GEN)/init_checkpoint.pt $(RT_EXPORT) $(RT_PYLIB)
-	$(PY) export/ffm_export.py $< -o $@ --obs-lib $(RT_PYLIB)
+	$(PY) -m ffm.export.ffm_export $< -o $@ --obs-lib $(RT_PYLIB)
 
 # Policy binding objects: one per header; the #error checks of ffm_policy_compiled.c run here.
 $(RT_OBJ)/policy_default.o: $(RT_DIR)/ffm_policy_compiled.c $(RT_POLICY) $(RT_HDRS)

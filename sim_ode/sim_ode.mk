@@ -33,7 +33,7 @@ test-sim: $(SIM_LIB) $(BIN)/ffsim-rollout $(BIN)/reference-dynamics-test | $(DEP
 	$(SAN_PY_ENV) FFSIM_LIB=$(CURDIR)/$(SIM_LIB) FFSIM_ROLLOUT=$(CURDIR)/$(BIN)/ffsim-rollout $(PY) -m pytest -q tests/sim
 
 bench-sim: $(SIM_LIB) | $(DEPS_STAMP)
-	$(PY) sim_ode/studies/bench.py
+	$(PY) -m ffm.sim.studies.bench
 
 TESTS += test-sim
 BENCHES += bench-sim

@@ -41,9 +41,12 @@ assert ray.__version__ == '2.60.0'" 2>/dev/null; then
   .venv/bin/pip install -q --upgrade pip
   .venv/bin/pip install -q "${PY_PACKAGES[@]}"
 fi
-# The Python parts import each other from the tree: put them on the venv's path, so that the direct
-# commands in the README (python -m training.train, python -m logtools, ...) work without PYTHONPATH.
+# The Python parts are one package, `ffm` (pyproject.toml), installed editable: imports and the console
+# scripts (ffm-fly, ffm-train, ...) resolve to the tree's files. No sys.path or PYTHONPATH anywhere.
 site=$(.venv/bin/python -c 'import sysconfig; print(sysconfig.get_paths()["purelib"])')
-root=$(pwd)
-printf '%s\n' "$root" "$root/sim_ode/python" "$root/runtime/python" "$root/export" > "$site/ffm-repo.pth"
+rm -f "$site/ffm-repo.pth"   # the path file of earlier versions of this script
+if ! .venv/bin/python -c "import importlib.util as u, ffm; assert u.find_spec('ffm.training') and ffm.REPO.samefile('.')" 2>/dev/null; then
+  echo "deps: installing the ffm package (editable)"
+  .venv/bin/pip install -q --no-deps --no-build-isolation -e . || .venv/bin/pip install -q --no-deps -e .
+fi
 echo "deps: ok"

@@ -36,7 +36,7 @@ if [ -n "$POLICY" ]; then
   header=$POLICY
   case "$POLICY" in
     *.pt) header=$RUN_DIR/policy.h
-          "$PY" export/ffm_export.py "$POLICY" -o "$header" >&2 ;;
+          "$PY" -m ffm.export.ffm_export "$POLICY" -o "$header" >&2 ;;
     *.h) ;;
     *) echo "flight_run: POLICY must be an exported header (.h) or a checkpoint (.pt), got '$POLICY'" >&2; exit 2;;
   esac
@@ -61,4 +61,4 @@ tools/netns_run.sh bash -c '
 
 tail -n 14 "$RUN_DIR/runtime.out" >&2
 echo >&2
-PYTHONPATH=. "$PY" -m logtools.summary "$RUN_DIR/flight.lcmlog" --json "$RUN_DIR/summary.json"
+"$PY" -m ffm.logtools.summary "$RUN_DIR/flight.lcmlog" --json "$RUN_DIR/summary.json"

@@ -14,7 +14,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-import ffsim
+from ffm import sim as ffsim
 
 TORQUE_BOUNDS = np.array([6.0, 6.0, 6.0, 3.0, 3.0, 3.0])
 

@@ -1,4 +1,4 @@
-"""Where one training step's time goes: `python -m training.bench` (make bench-train).
+"""Where one training step's time goes: `python -m ffm.training.bench` (make bench-train).
 
 Runs a few hundred steps of the real training step (env step on n simulators + actor forward + replay
 add + gradient updates) for several settings and prints milliseconds per ENVIRONMENT step per phase and
@@ -17,10 +17,10 @@ import time
 import numpy as np
 import torch
 
-import ffsim
-from training import config as config_mod
-from training.ddpg import DDPG, ExplorationNoise, ReplayBuffer
-from training.env import FFMBatchEnv
+from ffm import sim as ffsim
+from ffm.training import config as config_mod
+from ffm.training.ddpg import DDPG, ExplorationNoise, ReplayBuffer
+from ffm.training.env import FFMBatchEnv
 
 PHASES = ["sim_step", "state_read", "obs_build", "reward_and_stats", "policy", "replay_add", "update"]
 
@@ -70,7 +70,7 @@ def measure(cfg, n_envs, substep, torch_threads, updates_per_step, steps):
 
 
 def main(argv=None):
-    p = argparse.ArgumentParser(prog="python -m training.bench", description=__doc__,
+    p = argparse.ArgumentParser(prog="python -m ffm.training.bench", description=__doc__,
                                 formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--config", default="training/configs/case1.toml")
     p.add_argument("--steps", type=int, default=400, help="environment steps per setting (default 400)")

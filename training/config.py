@@ -15,7 +15,7 @@ import typing
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from training.reward import RewardConfig
+from ffm.training.reward import RewardConfig
 
 
 class ConfigError(ValueError):
@@ -113,10 +113,10 @@ class Config:
 
 def agent_class(algo: str):
     if algo == "ddpg":
-        from training.ddpg import DDPGConfig
+        from ffm.training.ddpg import DDPGConfig
         return DDPGConfig
     if algo == "td3":
-        from training.td3 import TD3Config
+        from ffm.training.td3 import TD3Config
         return TD3Config
     raise ConfigError(f"[run] algo = {algo!r}: must be \"ddpg\" or \"td3\"")
 

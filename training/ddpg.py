@@ -21,7 +21,7 @@ import numpy as np
 import torch
 from torch import nn
 
-import ffm_checkpoint
+from ffm.export import ffm_checkpoint
 
 
 @dataclass

@@ -19,10 +19,10 @@ import time
 import gymnasium as gym
 import numpy as np
 
-import ffm_obs
-import ffsim
-from training.config import Config, EnvConfig, RandomScenarioConfig
-from training.reward import RewardConfig, pose_error, reward_terms
+from ffm import obs as ffm_obs
+from ffm import sim as ffsim
+from ffm.training.config import Config, EnvConfig, RandomScenarioConfig
+from ffm.training.reward import RewardConfig, pose_error, reward_terms
 
 _LAYOUT = None
 

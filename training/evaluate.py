@@ -1,4 +1,4 @@
-"""Evaluate a checkpoint: `python -m training.evaluate CKPT [--config C] [--noise on|off] [--seeds N] --out DIR`.
+"""Evaluate a checkpoint: `python -m ffm.training.evaluate CKPT [--config C] [--noise on|off] [--seeds N] --out DIR`.
 
 Runs the greedy actor (no exploration noise) for N seeds at the FLIGHT-DEFAULT substep (ffsim
 default_substep(), 0.025 ms), whatever substep the policy was trained at, all N simulators in one
@@ -25,11 +25,11 @@ from pathlib import Path
 import numpy as np
 import torch
 
-import ffm_checkpoint
-import ffsim
-from training import config as config_mod
-from training.env import FFMBatchEnv, captured_and_held, obs_layout
-from training.plots import episode_figure
+from ffm.export import ffm_checkpoint
+from ffm import sim as ffsim
+from ffm.training import config as config_mod
+from ffm.training.env import FFMBatchEnv, captured_and_held, obs_layout
+from ffm.training.plots import episode_figure
 
 TABLE = [("seed", "{:>6}"), ("return", "{:>8.1f}"), ("min_d", "{:>7.3f}"), ("min_theta_deg", "{:>9.2f}"),
          ("time_to_capture_s", "{:>8.2f}"), ("capture_fraction_after_entry", "{:>6.2f}"),
@@ -106,7 +106,7 @@ def _json_safe(x):
 
 
 def main(argv=None):
-    p = argparse.ArgumentParser(prog="python -m training.evaluate", description=__doc__,
+    p = argparse.ArgumentParser(prog="python -m ffm.training.evaluate", description=__doc__,
                                 formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("checkpoint", help="an ffm checkpoint (.pt), e.g. runs/case1-seed0/best.pt")
     p.add_argument("--config", help="TOML config for the environment and reward (default: the checkpoint's own)")

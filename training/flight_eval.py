@@ -5,7 +5,7 @@ the simulator node and the runtime talking LCM inside a private network namespac
 and the metrics recomputed from the log (logtools.summary). Nothing is evaluated in Python: what this
 reports is what the flight runtime did.
 
-    python -m training.flight_eval --policy dagger=runtime/policy/default_policy.pt \
+    python -m ffm.training.flight_eval --policy dagger=runtime/policy/default_policy.pt \
         --controller resolved-rate --noise off,on --seeds 1,2,3 --out runs/eval-cases
 
 Writes into --out: one folder per flight (flight.lcmlog, summary.json, the processes' output),
@@ -85,7 +85,7 @@ def export_header(checkpoint: Path, run_dir: Path) -> Path:
     into build/policy/<header name>/, so flights running at once (a sweep) must not share a name."""
     tag = "".join(c if c.isalnum() or c in "-_" else "_" for c in run_dir.resolve().as_posix().strip("/"))[-80:]
     header = run_dir / f"policy-{tag}.h"
-    p = subprocess.run([sys.executable, str(REPO / "export/ffm_export.py"), str(checkpoint), "-o", str(header)],
+    p = subprocess.run([sys.executable, "-m", "ffm.export.ffm_export", str(checkpoint), "-o", str(header)],
                        cwd=REPO, capture_output=True, text=True)
     if p.returncode != 0:
         raise FlightError(f"export of {checkpoint} failed (exit {p.returncode}): {p.stderr.strip()[-1000:]}")
@@ -163,7 +163,7 @@ def parse_entry(text: str, kind: str) -> tuple[str, str, Path | None]:
 
 
 def main(argv=None):
-    ap = argparse.ArgumentParser(prog="python -m training.flight_eval", description=__doc__,
+    ap = argparse.ArgumentParser(prog="python -m ffm.training.flight_eval", description=__doc__,
                                  formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--policy", action="append", default=[], metavar="NAME=CKPT",
                     help="an actor to fly (checkpoint .pt or header .h); repeatable")

@@ -8,7 +8,7 @@ teacher does; DAgger (Ross et al. 2011) labels the states the student itself vis
 recover from its own mistakes. The result is an ordinary checkpoint (export/ffm_checkpoint.py) that
 exports to the flight header. (Fine-tuning it with DDPG, warm-starting the actor, is the next step: not done yet.)
 
-    python -m training.imitation --out runs/dagger-case1 [--config training/configs/case1.toml] [--iterations 6]
+    python -m ffm.training.imitation --out runs/dagger-case1 [--config training/configs/case1.toml] [--iterations 6]
                                  [--episodes 16] [--seed 0]
 """
 from __future__ import annotations
@@ -23,10 +23,10 @@ import numpy as np
 import torch
 from tqdm import tqdm
 
-import ffm_checkpoint
-import ffsim
-from training.baselines import TORQUE_BOUNDS, ResolvedRate
-from training.env import obs_layout, _state_index
+from ffm.export import ffm_checkpoint
+from ffm import sim as ffsim
+from ffm.training.baselines import TORQUE_BOUNDS, ResolvedRate
+from ffm.training.env import obs_layout, _state_index
 
 
 class Rollouts:
@@ -133,7 +133,7 @@ def main(argv=None):
     if args.noise_fraction is None:
         args.noise_fraction = 0.5
         if args.config is not None:
-            from training import config as config_mod
+            from ffm.training import config as config_mod
             try:
                 args.noise_fraction = 1.0 if config_mod.load(args.config).env.noise_on else 0.0
             except (OSError, config_mod.ConfigError) as e:

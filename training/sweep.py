@@ -1,6 +1,6 @@
 """Seed and scenario sweeps as Ray tasks: train every grid point, fly it through the C loop, tabulate.
 
-    python -m training.sweep training/sweeps/cases_seeds.toml --out runs/sweep-x [--num-cpus N]
+    python -m ffm.training.sweep training/sweeps/cases_seeds.toml --out runs/sweep-x [--num-cpus N]
     make sweep [GRID=training/sweeps/cases_seeds.toml] [OUT=runs/sweep-<date>] [ARGS="--num-cpus 2"]
 
 A grid file (TOML) names the algorithm, the cases and the training seeds, optionally a training budget and a
@@ -20,7 +20,7 @@ cartesian product of overrides, and how to evaluate each trained policy:
     checkpoint = "best"              # optional, ddpg/td3: best (best.pt, default) | last (checkpoint.pt)
 
 Each grid point (case x seed x override combination) is one Ray task (num_cpus=1): it trains in a
-subprocess (`python -m training.train ... --no-progress` or `python -m training.imitation ...`), then flies
+subprocess (`python -m ffm.training.train ... --no-progress` or `python -m ffm.training.imitation ...`), then flies
 the checkpoint through training.flight_eval.fly (the real C runtime over LCM, in a private network
 namespace) once per evaluation noise x seed, and returns one row per flight with the grid point, what the
 training cost (wall time, env steps, episodes; for train.py the first captured-and-held evaluation from its
@@ -66,7 +66,7 @@ import time
 import tomllib
 from pathlib import Path
 
-from training import flight_eval
+from ffm.training import flight_eval
 
 REPO = Path(__file__).resolve().parent.parent
 CONFIGS = REPO / "training" / "configs"
@@ -237,7 +237,7 @@ def load_grid(path) -> dict:
          "set": overrides, "evaluation": {"noise": noise, "seeds": eval_seeds, "mode": mode, "checkpoint": checkpoint}}
     if algo != "dagger":
         # Every combination must make a valid config: the config's own checks name the section and key.
-        from training import config as config_mod
+        from ffm.training import config as config_mod
         for p in points(g):
             try:
                 config_mod.load(CONFIGS / f"case{p['case']}.toml", train_overrides(p))
@@ -319,8 +319,6 @@ def _train_env() -> dict:
     env = dict(os.environ)
     env.setdefault("FFSIM_LIB", str(REPO / "build/lib/libffsim.so"))
     env.setdefault("FFM_OBS_LIB", str(REPO / "build/lib/libffm_obs.so"))
-    paths = [str(REPO / "sim_ode/python"), str(REPO / "runtime/python"), str(REPO / "export"), str(REPO)]
-    env["PYTHONPATH"] = os.pathsep.join(paths + [p for p in env.get("PYTHONPATH", "").split(os.pathsep) if p])
     return env
 
 
@@ -538,7 +536,7 @@ def default_out() -> Path:
 
 
 def parse_args(argv):
-    ap = argparse.ArgumentParser(prog="python -m training.sweep", description=__doc__,
+    ap = argparse.ArgumentParser(prog="python -m ffm.training.sweep", description=__doc__,
                                  formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("grid", type=Path, help="grid file (TOML), e.g. training/sweeps/cases_seeds.toml")
     ap.add_argument("--out", type=Path, default=None,

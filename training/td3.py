@@ -14,7 +14,7 @@ from dataclasses import dataclass
 
 import torch
 
-from training.ddpg import DDPG, Critic, DDPGConfig, adam, frozen, init_final_layer, soft_update
+from ffm.training.ddpg import DDPG, Critic, DDPGConfig, adam, frozen, init_final_layer, soft_update
 
 
 @dataclass

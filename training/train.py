@@ -1,4 +1,4 @@
-"""Train a policy: `python -m training.train --config training/configs/case1.toml --out runs/case1-seed0`.
+"""Train a policy: `python -m ffm.training.train --config training/configs/case1.toml --out runs/case1-seed0`.
 
 Writes into --out:
   metrics.csv      one row per training episode (return, min d, min theta, time in capture region,
@@ -28,12 +28,12 @@ import numpy as np
 import torch
 from tqdm import tqdm
 
-import ffm_checkpoint
-import ffsim
-from training import config as config_mod
-from training.ddpg import DDPG, ExplorationNoise, ReplayBuffer
-from training.env import FFMBatchEnv, captured_and_held
-from training.plots import training_curve
+from ffm.export import ffm_checkpoint
+from ffm import sim as ffsim
+from ffm.training import config as config_mod
+from ffm.training.ddpg import DDPG, ExplorationNoise, ReplayBuffer
+from ffm.training.env import FFMBatchEnv, captured_and_held
+from ffm.training.plots import training_curve
 
 METRIC_FIELDS = ["episode", "global_step", "wall_s", "return", "min_d", "min_theta_deg", "time_in_capture_s",
                  "time_to_capture_s", "capture_fraction_after_entry", "collision_steps", "self_collision_steps",
@@ -52,7 +52,7 @@ def episode_seed(run_seed: int, episode: int) -> int:
 
 def make_agent(cfg, obs_dim):
     if cfg.run.algo == "td3":
-        from training.td3 import TD3
+        from ffm.training.td3 import TD3
         return TD3(obs_dim, 6, cfg.agent)
     return DDPG(obs_dim, 6, cfg.agent)
 
@@ -110,7 +110,7 @@ def better(a: dict | None, b: dict) -> bool:
 
 
 def parse_args(argv=None):
-    p = argparse.ArgumentParser(prog="python -m training.train", description=__doc__,
+    p = argparse.ArgumentParser(prog="python -m ffm.training.train", description=__doc__,
                                 formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--config", help="TOML config (training/configs/case1.toml ...); with --resume the config "
                    "stored in the run's resume.pt is used (plus any --set) and this is ignored")

@@ -51,7 +51,7 @@ TESTS += test-flight
 FLIGHT_BENCH_TICKS ?= 2000
 .PHONY: bench-flight
 bench-flight: $(BIN)/ffm-flight $(BIN)/ffsim-node $(LCM_STAMP) | $(DEPS_STAMP)
-	FFM_BIN=$(CURDIR)/$(BIN) tools/netns_run.sh $(PY) runtime/flight/bench_flight.py --ticks $(FLIGHT_BENCH_TICKS)
+	FFM_BIN=$(CURDIR)/$(BIN) tools/netns_run.sh $(PY) -m ffm.flight.bench --ticks $(FLIGHT_BENCH_TICKS)
 
 BENCHES += bench-flight
 

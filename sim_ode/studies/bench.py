@@ -2,7 +2,7 @@
 each substep costs over a 10 s episode of aggressive torques, and the speed-up of stepping two
 simulators at once. Ratios are measured in this one run; absolute numbers depend on the machine.
 
-    .venv/bin/python sim_ode/studies/bench.py [--steps N]
+    .venv/bin/python -m ffm.sim.studies.bench [--steps N]
 """
 import argparse
 import sys
@@ -11,10 +11,8 @@ from pathlib import Path
 
 import numpy as np
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "python"))
-sys.path.insert(0, str(Path(__file__).resolve().parent))
-import ffsim  # noqa: E402
-from profiles import sinusoids  # noqa: E402
+from ffm import sim as ffsim  # noqa: E402
+from ffm.sim.studies.profiles import sinusoids  # noqa: E402
 
 
 def main():

@@ -1,6 +1,6 @@
 """Convergence study: the ODE simulator at several substeps against the independent RK4 reference.
 
-    .venv/bin/python sim_ode/studies/convergence.py [--out docs/convergence.json] [--plot docs/img/convergence.png]
+    .venv/bin/python -m ffm.sim.studies.convergence [--out docs/convergence.json] [--plot docs/img/convergence.png]
 
 For each substep: the largest end-effector position error over the 10 s episode, each joint's largest
 angle error as a share of that joint's motion (max - min of the reference angle), the angular momentum
@@ -17,10 +17,8 @@ from pathlib import Path
 
 import numpy as np
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "python"))
-sys.path.insert(0, str(Path(__file__).resolve().parent))
-import ffsim  # noqa: E402
-from profiles import sinusoids  # noqa: E402
+from ffm import sim as ffsim  # noqa: E402
+from ffm.sim.studies.profiles import sinusoids  # noqa: E402
 
 SUBSTEPS = [1e-3, 5e-4, 2e-4, 1e-4, 5e-5, 2.5e-5]
 

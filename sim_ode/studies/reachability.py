@@ -1,6 +1,6 @@
 """Reachability of the paper's target pose for candidate joint layouts (SPEC section 4).
 
-    .venv/bin/python sim_ode/studies/reachability.py [--out docs/reachability.json] [--plot docs/img/reachability.png]
+    .venv/bin/python -m ffm.sim.studies.reachability [--out docs/reachability.json] [--plot docs/img/reachability.png]
 
 For each layout: inverse kinematics of the target pose from many starts (fixed base, as the SPEC's rough
 estimate), the per-joint bang-bang time 2 sqrt(|dq| M_jj / u_max) with M_jj from the fixed-base and from
@@ -19,8 +19,7 @@ from pathlib import Path
 
 import numpy as np
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "python"))
-import ffsim  # noqa: E402
+from ffm import sim as ffsim  # noqa: E402
 
 URDF = Path(__file__).resolve().parents[1] / "robot" / "ffm_arm.urdf"
 LAYOUTS = {

@@ -16,8 +16,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-import ffsim
-from training.baselines import TORQUE_BOUNDS, ResolvedRate
+from ffm import sim as ffsim
+from ffm.training.baselines import TORQUE_BOUNDS, ResolvedRate
 
 REPO = Path(__file__).resolve().parents[2]
 LIB_PATH = Path(os.environ.get("FFM_BASELINES_LIB") or REPO / "build" / "lib" / "libffm_baselines.so")

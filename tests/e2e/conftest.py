@@ -11,7 +11,6 @@ import pytest
 REPO = Path(__file__).resolve().parents[2]
 BIN = Path(os.environ.get("FFM_BIN", REPO / "build" / "bin"))
 URL = "udpm://239.255.76.67:7667?ttl=0"
-sys.path.insert(0, str(REPO))
 
 
 def pytest_sessionstart(session):
@@ -22,7 +21,7 @@ def pytest_sessionstart(session):
 
 def publish_state(lc, seq, episode=0, **override):
     """A hand-made robot state (the paper's start pose and scenario) on FFM_STATE; override sets fields."""
-    from ffm import robot_state_t
+    from ffm.lcmtypes import robot_state_t
     m = robot_state_t()
     m.seq, m.episode, m.sim_time = seq, episode, 0.025 * seq
     m.ee_pos = [0.0, 0.0, 2.675]
@@ -54,7 +53,7 @@ class Procs:
 
     def finish(self, logger, log_path, *running):
         """SIGTERM the processes still running (clean exit, summary), then close the log and read it."""
-        from logtools import flightlog
+        from ffm.logtools import flightlog
         for p in running:
             if p.poll() is None:
                 p.send_signal(15)

@@ -10,8 +10,8 @@ import numpy as np
 import pytest
 from conftest import BIN, URL, publish_state
 
-from logtools import flightlog, summary
-from ffm import joint_command_t
+from ffm.logtools import flightlog, summary
+from ffm.lcmtypes import joint_command_t
 
 BOUNDS = np.array([6.0, 6.0, 6.0, 3.0, 3.0, 3.0])
 # the CRC of the weights compiled into ffm-flight, read from the shipped header (it changes with the policy)

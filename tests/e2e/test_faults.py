@@ -1,4 +1,4 @@
-"""Fault injection on the LCM loop (tools/lcm_fault_proxy.py between node and runtime, real time): the
+"""Fault injection on the LCM loop (ffm.flight.fault_proxy between node and runtime, real time): the
 runtime's and the node's counters account for every injected fault, safe mode comes and goes as
 specified, and no command is ever non-finite. The table in docs/reliability.md comes from these runs."""
 import json
@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 from conftest import BIN, REPO
 
-from logtools import flightlog
+from ffm.logtools import flightlog
 
 STEPS = 160  # 4 s of real time per run
 
@@ -20,7 +20,7 @@ def faulty_flight(procs, tmp_path, proxy_args, steps=STEPS, during=None):
     log_path = tmp_path / "flight.lcmlog"
     report = tmp_path / "faults.json"
     logger = procs.logger(log_path)
-    proxy = procs.start("proxy", sys.executable, REPO / "tools" / "lcm_fault_proxy.py", "--report", report, "--seed", "3", *proxy_args)
+    proxy = procs.start("proxy", sys.executable, "-m", "ffm.flight.fault_proxy", "--report", report, "--seed", "3", *proxy_args)
     runtime = procs.start("runtime", BIN / "ffm-flight", "--mode", "realtime", "--command-channel", "RT_COMMAND")
     time.sleep(0.5)
     node = procs.start("node", BIN / "ffsim-node", "--mode", "realtime", "--quiet", "--substep", "2e-4", "--steps", str(steps),

@@ -7,8 +7,8 @@ import numpy as np
 import pytest
 from conftest import BIN, URL, publish_state
 
-from logtools import flightlog, summary
-from ffm import joint_command_t, robot_state_t
+from ffm.logtools import flightlog, summary
+from ffm.lcmtypes import joint_command_t, robot_state_t
 
 
 def lockstep_flight(procs, tmp_path, noise=0, seed=0):

@@ -9,9 +9,9 @@ import numpy as np
 import pytest
 import torch
 
-import ffm_checkpoint
-import ffm_export
-import ffm_obs
+from ffm.export import ffm_checkpoint
+from ffm.export import ffm_export
+from ffm import obs as ffm_obs
 
 ROOT = Path(__file__).resolve().parents[2]
 EXPORT = [sys.executable, str(ROOT / "export" / "ffm_export.py")]

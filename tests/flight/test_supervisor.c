@@ -123,6 +123,210 @@ static void compute_time_percentiles(void **unused)
     assert_int_equal(h->bins[0], 1);
 }
 
+/* ---- the bus is not an authority (issue 13): forged, replayed and absurd states ---------------------- */
+
+/* A stream of episode `ep` from seq `from` to `to`, each state acted on in its own tick; 1 when all fresh. */
+static int fly(flight_supervisor *s, int32_t ep, int64_t from, int64_t to)
+{
+    int64_t q;
+    for (q = from; q <= to; q++) {
+        flight_state_class c = flight_supervisor_offer(s, ep, q);
+        flight_supervisor_tick(s, FLIGHT_STATE_IS_FRESH(c), 0);
+        if (!FLIGHT_STATE_IS_FRESH(c)) return 0;
+    }
+    return 1;
+}
+
+static void a_forged_seq_of_ten_to_the_twelve_is_rejected_counted_and_never_adopted(void **unused)
+{
+    flight_supervisor s = sup(2);
+    (void)unused;
+    assert_true(fly(&s, 0, 0, 10));
+    assert_int_equal(flight_supervisor_offer(&s, 0, 1000000000000LL), FLIGHT_STATE_INVALID);
+    assert_int_equal(s.newest_seq, 10);                        /* not adopted */
+    assert_int_equal(s.c.sequence_jumps, 1);
+    assert_int_equal(s.c.rejected_states, 1);
+    assert_int_equal(s.c.sequence_gaps, 0);
+    assert_int_equal(flight_supervisor_offer(&s, 0, 11), FLIGHT_STATE_ACCEPTED);   /* the real stream goes on */
+    flight_supervisor_tick(&s, 1, 0);
+    assert_int_equal(s.mode, FLIGHT_MODE_NOMINAL);
+    assert_int_equal(s.newest_seq, 11);
+}
+
+static void a_forged_seq_of_ten_to_the_twelve_is_not_adopted_as_the_first_state_either(void **unused)
+{
+    flight_supervisor s = sup(2);
+    (void)unused;
+    assert_int_equal(flight_supervisor_offer(&s, 0, 1000000000000LL), FLIGHT_STATE_INVALID);
+    assert_false(s.have_stream);
+    assert_int_equal(flight_supervisor_offer(&s, 0, 3), FLIGHT_STATE_RESTART);
+    assert_int_equal(s.c.stream_restarts, 0);
+}
+
+static void a_forward_jump_beyond_the_bound_is_rejected_and_counted(void **unused)
+{
+    flight_supervisor s = sup(2);
+    (void)unused;
+    assert_true(fly(&s, 2, 0, 5));
+    assert_int_equal(flight_supervisor_offer(&s, 2, 5 + FLIGHT_MAX_SEQ_JUMP + 1), FLIGHT_STATE_JUMP);
+    assert_int_equal(flight_supervisor_offer(&s, 2, FLIGHT_SEQ_MAX + 1), FLIGHT_STATE_INVALID);
+    assert_int_equal(s.c.sequence_jumps, 2);
+    assert_int_equal(s.c.rejected_states, 2);
+    assert_int_equal(s.newest_seq, 5);
+    /* the largest jump the bound allows is a gap, as before */
+    assert_int_equal(flight_supervisor_offer(&s, 2, 5 + FLIGHT_MAX_SEQ_JUMP), FLIGHT_STATE_ACCEPTED);
+    assert_int_equal(s.c.sequence_gaps, FLIGHT_MAX_SEQ_JUMP - 1);
+}
+
+static void a_negative_seq_or_episode_is_rejected(void **unused)
+{
+    flight_supervisor s = sup(2);
+    (void)unused;
+    assert_int_equal(flight_supervisor_offer(&s, 0, -1), FLIGHT_STATE_INVALID);      /* not even as a first state */
+    assert_int_equal(flight_supervisor_offer(&s, -1, 0), FLIGHT_STATE_INVALID);
+    assert_false(s.have_stream);
+    assert_true(fly(&s, 0, 0, 3));
+    assert_int_equal(flight_supervisor_offer(&s, 0, -5), FLIGHT_STATE_INVALID);
+    assert_int_equal(flight_supervisor_offer(&s, -2, 4), FLIGHT_STATE_INVALID);
+    assert_int_equal(flight_supervisor_offer(&s, INT32_MIN, 0), FLIGHT_STATE_INVALID);
+    assert_int_equal(flight_supervisor_offer(&s, 0, INT64_MIN), FLIGHT_STATE_INVALID);
+    assert_int_equal(s.c.rejected_states, 6);
+    assert_int_equal(s.episode, 0);
+    assert_int_equal(s.newest_seq, 3);
+}
+
+static void another_episode_is_a_restart_only_by_the_rules(void **unused)
+{
+    flight_supervisor s = sup(2);
+    (void)unused;
+    assert_true(fly(&s, 3, 0, 50));
+    /* a replay of an older episode, a far future episode, an episode skipped, the next one far in: rejected */
+    assert_int_equal(flight_supervisor_offer(&s, 1, 30), FLIGHT_STATE_OTHER_EPISODE);
+    assert_int_equal(flight_supervisor_offer(&s, 2, 0), FLIGHT_STATE_OTHER_EPISODE);
+    assert_int_equal(flight_supervisor_offer(&s, 2147483647, 0), FLIGHT_STATE_OTHER_EPISODE);
+    assert_int_equal(flight_supervisor_offer(&s, 5, 0), FLIGHT_STATE_OTHER_EPISODE);
+    assert_int_equal(flight_supervisor_offer(&s, 4, FLIGHT_MAX_SEQ_JUMP + 1), FLIGHT_STATE_OTHER_EPISODE);
+    assert_int_equal(s.c.other_episode_states, 5);
+    assert_int_equal(s.c.rejected_states, 5);
+    assert_int_equal(s.c.stream_restarts, 0);
+    assert_int_equal(s.episode, 3);
+    assert_int_equal(flight_supervisor_offer(&s, 3, 51), FLIGHT_STATE_ACCEPTED);
+    /* the next episode (its first states may be lost in real time), and a restarted node (episode 0, seq 0) */
+    assert_int_equal(flight_supervisor_offer(&s, 4, 0), FLIGHT_STATE_RESTART);
+    assert_int_equal(flight_supervisor_offer(&s, 5, 2), FLIGHT_STATE_RESTART);
+    assert_int_equal(flight_supervisor_offer(&s, 0, 0), FLIGHT_STATE_RESTART);
+    assert_int_equal(s.c.stream_restarts, 3);
+}
+
+static void a_forgery_interleaved_with_the_real_stream_never_leaves_nominal(void **unused)
+{
+    flight_supervisor s = sup(2);
+    int64_t q;
+    (void)unused;
+    assert_true(fly(&s, 0, 0, 10));
+    for (q = 11; q < 200; q++) {
+        /* a coherent forged stream of a replayed episode, an absurd seq and a far jump, each tick */
+        assert_false(FLIGHT_STATE_IS_FRESH(flight_supervisor_offer(&s, 7, q)));
+        assert_false(FLIGHT_STATE_IS_FRESH(flight_supervisor_offer(&s, 0, 1000000000000LL + q)));
+        assert_false(FLIGHT_STATE_IS_FRESH(flight_supervisor_offer(&s, 0, q + 5000)));
+        assert_int_equal(flight_supervisor_offer(&s, 0, q), FLIGHT_STATE_ACCEPTED);
+        assert_false(flight_supervisor_tick(&s, 1, 0).changed);
+        assert_int_equal(s.mode, FLIGHT_MODE_NOMINAL);
+    }
+    assert_int_equal(s.c.rejected_states, 3 * 189);
+    assert_int_equal(s.c.safe_mode_entries, 0);
+    assert_int_equal(s.c.resyncs, 0);
+}
+
+/* A forged restart that the rules cannot tell from a restarted node (episode 0, seq 0) is adopted; the real
+ * stream, now rejected, takes over again once the forged stream is stale: safe for a few ticks, then NOMINAL. */
+static void an_adopted_forgery_is_undone_when_the_real_stream_continues(void **unused)
+{
+    flight_supervisor s = sup(2);
+    flight_transition t;
+    int64_t q;
+    int recovered_at = -1;
+    (void)unused;
+    assert_true(fly(&s, 3, 0, 50));
+    assert_int_equal(flight_supervisor_offer(&s, 0, 0), FLIGHT_STATE_RESTART);   /* forged */
+    flight_supervisor_tick(&s, 1, 0);
+    for (q = 51; q < 60; q++) {
+        flight_state_class c = flight_supervisor_offer(&s, 3, q);
+        t = flight_supervisor_tick(&s, FLIGHT_STATE_IS_FRESH(c), 0);
+        if (q < 54) assert_int_equal(c, FLIGHT_STATE_OTHER_EPISODE);
+        if (q == 53) {                    /* 3 ticks without fresh > 2: safe, and it says states were rejected */
+            assert_true(t.changed);
+            assert_int_equal(t.to_mode, FLIGHT_MODE_SAFE);
+            assert_int_equal(t.reason, FLIGHT_REASON_STALE | FLIGHT_REASON_INVALID);
+        }
+        if (c == FLIGHT_STATE_RESTART && recovered_at < 0) {
+            recovered_at = (int)q;
+            assert_true(t.changed);
+            assert_int_equal(t.to_mode, FLIGHT_MODE_NOMINAL);
+        }
+        if (q > 54) assert_int_equal(c, FLIGHT_STATE_ACCEPTED);
+    }
+    assert_int_equal(recovered_at, 54);
+    assert_int_equal(s.episode, 3);
+    assert_int_equal(s.newest_seq, 59);
+    assert_int_equal(s.c.resyncs, 1);
+    assert_int_equal(s.mode, FLIGHT_MODE_NOMINAL);
+}
+
+/* The same with a forged jump inside the bound, and in lockstep, where the node re-sends one seq while it
+ * waits for its answer: the re-sent state counts towards the resync, and a flood of one-off forgeries
+ * between them cannot evict it. */
+static void a_lockstep_node_locked_out_by_an_adopted_jump_takes_over_again(void **unused)
+{
+    flight_supervisor s = sup(2);
+    int i, adopted = 0;
+    (void)unused;
+    assert_true(fly(&s, 0, 0, 20));
+    assert_int_equal(flight_supervisor_offer(&s, 0, 900), FLIGHT_STATE_ACCEPTED);   /* forged, within the bound */
+    flight_supervisor_tick(&s, 1, 0);
+    for (i = 0; i < 12 && !adopted; i++) {
+        flight_state_class c;
+        int k;
+        for (k = 0; k < 8; k++) flight_supervisor_offer(&s, 100 + i * 8 + k, 5 + k);   /* one-off junk */
+        c = flight_supervisor_offer(&s, 0, 21);                                        /* the node re-sends 21 */
+        adopted = c == FLIGHT_STATE_RESTART;
+        if (!adopted) { flight_supervisor_tick(&s, 0, 0); flight_supervisor_tick(&s, 0, 0); }   /* idle polls */
+    }
+    assert_true(adopted);
+    assert_int_equal(s.newest_seq, 21);
+    assert_int_equal(flight_supervisor_tick(&s, 1, 0).to_mode, FLIGHT_MODE_NOMINAL);
+    assert_int_equal(flight_supervisor_offer(&s, 0, 22), FLIGHT_STATE_ACCEPTED);
+}
+
+/* A stream that stays fresh is never taken over by a resync, however long the forgery goes on. */
+static void a_coherent_forged_stream_cannot_take_over_a_fresh_one(void **unused)
+{
+    flight_supervisor s = sup(0);
+    int64_t q;
+    (void)unused;
+    assert_true(fly(&s, 1, 0, 5));
+    for (q = 6; q < 400; q++) {
+        flight_supervisor_offer(&s, 1, q + 2000);     /* its own coherent stream, beyond the jump bound */
+        flight_supervisor_offer(&s, 1, q - 3);        /* a replay of our own recent states */
+        assert_int_equal(flight_supervisor_offer(&s, 1, q), FLIGHT_STATE_ACCEPTED);
+        flight_supervisor_tick(&s, 1, 0);
+    }
+    assert_int_equal(s.c.resyncs, 0);
+    assert_int_equal(s.c.safe_mode_entries, 0);
+}
+
+static void a_silent_stale_entry_says_stale_only(void **unused)
+{
+    flight_supervisor s = sup(1);
+    flight_transition t;
+    (void)unused;
+    assert_true(fly(&s, 0, 0, 3));
+    flight_supervisor_tick(&s, 0, 0);
+    t = flight_supervisor_tick(&s, 0, 0);
+    assert_int_equal(t.to_mode, FLIGHT_MODE_SAFE);
+    assert_int_equal(t.reason, FLIGHT_REASON_STALE);
+}
+
 int main(void)
 {
     const struct CMUnitTest tests[] = {
@@ -132,6 +336,16 @@ int main(void)
         cmocka_unit_test(out_of_order_and_duplicates_are_classified_and_counted),
         cmocka_unit_test(stale_limit_zero_means_every_missing_state_is_safe),
         cmocka_unit_test(compute_time_percentiles),
+        cmocka_unit_test(a_forged_seq_of_ten_to_the_twelve_is_rejected_counted_and_never_adopted),
+        cmocka_unit_test(a_forged_seq_of_ten_to_the_twelve_is_not_adopted_as_the_first_state_either),
+        cmocka_unit_test(a_forward_jump_beyond_the_bound_is_rejected_and_counted),
+        cmocka_unit_test(a_negative_seq_or_episode_is_rejected),
+        cmocka_unit_test(another_episode_is_a_restart_only_by_the_rules),
+        cmocka_unit_test(a_forgery_interleaved_with_the_real_stream_never_leaves_nominal),
+        cmocka_unit_test(an_adopted_forgery_is_undone_when_the_real_stream_continues),
+        cmocka_unit_test(a_lockstep_node_locked_out_by_an_adopted_jump_takes_over_again),
+        cmocka_unit_test(a_coherent_forged_stream_cannot_take_over_a_fresh_one),
+        cmocka_unit_test(a_silent_stale_entry_says_stale_only),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);
 }

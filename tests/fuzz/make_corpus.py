@@ -5,8 +5,7 @@ import sys
 from pathlib import Path
 
 HERE = Path(__file__).resolve().parent
-sys.path.insert(0, str(HERE.parents[1] / "build" / "gen" / "lcm" / "python"))
-from ffm import episode_event_t, joint_command_t, robot_state_t, runtime_event_t, runtime_health_t  # noqa: E402
+from ffm.lcmtypes import episode_event_t, joint_command_t, robot_state_t, runtime_event_t, runtime_health_t  # noqa: E402
 
 
 def state(seq, **kw):

@@ -10,24 +10,21 @@ import pytest
 
 REPO = Path(__file__).resolve().parents[2]
 BIN = Path(os.environ.get("FFM_BIN", REPO / "build" / "bin"))
-sys.path.insert(0, str(REPO))
-sys.path.insert(0, str(REPO / "sim_ode" / "python"))
 
-from logtools import flightlog  # noqa: E402
-from logtools.flightlog import episode_event_t, joint_command_t, robot_state_t, runtime_event_t, runtime_health_t  # noqa: E402,F401
+from ffm.logtools import flightlog  # noqa: E402
+from ffm.logtools.flightlog import episode_event_t, joint_command_t, robot_state_t, runtime_event_t, runtime_health_t  # noqa: E402,F401
 
 import lcm  # noqa: E402
 
 
 def env():
     e = dict(os.environ)
-    e["PYTHONPATH"] = os.pathsep.join([str(REPO), str(REPO / "sim_ode" / "python"), e.get("PYTHONPATH", "")])
     e["MPLBACKEND"] = "Agg"
     return e
 
 
 def cli(*args, check=None):
-    """Run `python -m logtools ARGS`; returns the CompletedProcess."""
+    """Run `python -m ffm.logtools ARGS`; returns the CompletedProcess."""
     p = subprocess.run([sys.executable, "-m", "logtools", *map(str, args)], capture_output=True, text=True,
                        env=env(), cwd=REPO, timeout=120)
     if check is not None:

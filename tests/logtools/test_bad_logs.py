@@ -5,7 +5,7 @@ import json
 import pytest
 from conftest import cli, write_log
 
-from logtools import flightlog, report
+from ffm.logtools import flightlog, report
 
 HEADER = 4 + 8 + 8 + 4 + 4
 
@@ -137,7 +137,7 @@ def test_unreadable_log_is_a_clear_error_and_exit_2(tmp_path, kind, sub):
     args = [a.format(tmp=tmp_path) for a in SUBCOMMANDS[sub]]
     p = cli(args[0], path, *args[1:])
     assert p.returncode == 2, (p.stdout, p.stderr)
-    assert f"python -m logtools {args[0]}: error: " in p.stderr and msg in p.stderr and str(path) in p.stderr
+    assert f"python -m ffm.logtools {args[0]}: error: " in p.stderr and msg in p.stderr and str(path) in p.stderr
     assert "Traceback" not in p.stderr and p.stdout == ""
     assert not (tmp_path / "e").exists() and not (tmp_path / "p").exists() and not (tmp_path / "a").exists()
 

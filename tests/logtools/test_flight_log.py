@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 from conftest import cli
 
-from logtools import flightlog, report, summary
+from ffm.logtools import flightlog, report, summary
 
 
 @pytest.fixture(scope="session")
@@ -104,7 +104,7 @@ def test_plot_writes_every_figure(flight_log, tmp_path):
 
 
 def test_plot_series_match_the_metrics(flight, flight_log):
-    from logtools import plot
+    from ffm.logtools import plot
     f = plot.load(flight_log)
     m = flight[1]
     assert f.d.min() == pytest.approx(m["min_distance_m"], abs=1e-12)           # noise off: measured = truth

@@ -15,10 +15,8 @@ import numpy as np
 import torch
 
 ROOT = Path(__file__).resolve().parents[2]
-sys.path.insert(0, str(ROOT / "export"))
-sys.path.insert(0, str(ROOT / "runtime" / "python"))
-import ffm_checkpoint  # noqa: E402
-import ffm_obs  # noqa: E402
+from ffm.export import ffm_checkpoint  # noqa: E402
+from ffm import obs as ffm_obs  # noqa: E402
 
 
 def unit_quats(rng, n):

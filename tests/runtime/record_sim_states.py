@@ -11,12 +11,9 @@ from pathlib import Path
 import numpy as np
 
 ROOT = Path(__file__).resolve().parents[2]
-sys.path.insert(0, str(ROOT / "sim_ode" / "python"))
-sys.path.insert(0, str(ROOT / "sim_ode" / "studies"))
-sys.path.insert(0, str(ROOT / "runtime" / "python"))
-import ffm_obs  # noqa: E402
-import ffsim  # noqa: E402
-from profiles import random_bounded, sinusoids  # noqa: E402
+from ffm import obs as ffm_obs  # noqa: E402
+from ffm import sim as ffsim  # noqa: E402
+from ffm.sim.studies.profiles import random_bounded, sinusoids  # noqa: E402
 
 
 def main():

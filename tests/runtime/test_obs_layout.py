@@ -7,7 +7,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-import ffm_obs
+from ffm import obs as ffm_obs
 
 ROOT = Path(__file__).resolve().parents[2]
 FFM_ACT = ROOT / "build" / "bin" / "ffm-act"
@@ -29,8 +29,8 @@ def scenario(lay):
 
 
 def test_python_module_defines_no_layout():
-    """ffm_obs.py must not carry its own field list: no string literal there names a field."""
-    src = (ROOT / "runtime" / "python" / "ffm_obs.py").read_text()
+    """ffm/obs.py must not carry its own field list: no string literal there names a field."""
+    src = (ROOT / "python" / "ffm" / "obs.py").read_text()
     names = {n.value for n in ast.walk(ast.parse(src)) if isinstance(n, ast.Constant) and isinstance(n.value, str)}
     for field in ("joint_pos", "ee_quat", "target_pos", "obstacle_pos", "theta"):
         assert field not in names, f"ffm_obs.py hard-codes field {field!r}"

@@ -18,10 +18,10 @@ $(RTT_BIN)/test_runtime_core: $(RTT_DIR)/test_core.c $(RT_CORE_OBJS_DEFAULT) $(R
 # ---- parity fixture: a seeded checkpoint with saturating weights and non-trivial normalization ----
 $(GEN)/parity_checkpoint.pt: export/make_init_checkpoint.py export/ffm_checkpoint.py $(RT_PYLIB) | $(DEPS_STAMP)
 	@mkdir -p $(dir $@)
-	$(RT_PYENV) $(PY) export/make_init_checkpoint.py --seed 1 --gain 3 --norm ranges --out $@
+	$(RT_PYENV) $(PY) -m ffm.export.make_init_checkpoint --seed 1 --gain 3 --norm ranges --out $@
 
 $(GEN)/parity_policy.h: $(GEN)/parity_checkpoint.pt $(RT_EXPORT) $(RT_PYLIB)
-	$(PY) export/ffm_export.py $< -o $@ --obs-lib $(RT_PYLIB)
+	$(PY) -m ffm.export.ffm_export $< -o $@ --obs-lib $(RT_PYLIB)
 
 # States recorded from the simulator (noisy episodes), so parity also covers what a flight sees.
 $(GEN)/recorded_states.npy: $(RTT_DIR)/record_sim_states.py $(SIM_LIB) $(RT_PYLIB)

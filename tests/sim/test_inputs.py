@@ -6,7 +6,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-import ffsim
+from ffm import sim as ffsim
 
 REPO = Path(__file__).resolve().parents[2]
 URDF = REPO / "sim_ode" / "robot" / "ffm_arm.urdf"

@@ -6,9 +6,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[2] / "sim_ode" / "studies"))
-import ffsim  # noqa: E402
-from profiles import BOUNDS, random_bounded, sinusoids  # noqa: E402
+from ffm import sim as ffsim  # noqa: E402
+from ffm.sim.studies.profiles import BOUNDS, random_bounded, sinusoids  # noqa: E402
 
 
 def rollout(sim, torques, record=("ee_pos", "joint_pos")):

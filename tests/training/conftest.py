@@ -4,16 +4,13 @@ from pathlib import Path
 import pytest
 
 ROOT = Path(__file__).resolve().parents[2]
-for p in (ROOT / "sim_ode" / "python", ROOT / "runtime" / "python", ROOT / "export", ROOT):
-    if str(p) not in sys.path:
-        sys.path.insert(0, str(p))
 
 CONFIGS = ROOT / "training" / "configs"
 
 
 @pytest.fixture(scope="session")
 def case1():
-    from training import config
+    from ffm.training import config
     return config.load(CONFIGS / "case1.toml")
 
 

@@ -2,7 +2,7 @@
 import numpy as np
 import torch
 
-from training.ddpg import DDPG, DDPGConfig
+from ffm.training.ddpg import DDPG, DDPGConfig
 
 
 def batch(n=64, rng=np.random.default_rng(0)):

@@ -1,7 +1,7 @@
 """Configs: shipped cases carry the paper's values; bad files get an error naming the key."""
 import pytest
 
-from training import config
+from ffm.training import config
 from conftest import CONFIGS
 
 

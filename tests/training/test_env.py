@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 from gymnasium.utils.env_checker import check_env
 
-from training.env import FFMBatchEnv, FFMEnv
+from ffm.training.env import FFMBatchEnv, FFMEnv
 
 
 def coarse(cfg, **env):

@@ -5,7 +5,7 @@ import shutil
 
 import pytest
 
-from training import flight_eval
+from ffm.training import flight_eval
 
 ROOT = flight_eval.REPO
 

@@ -5,10 +5,10 @@ from pathlib import Path
 
 import numpy as np
 
-import ffm_checkpoint
-import ffsim
-from training import imitation
-from training.baselines import TORQUE_BOUNDS, ResolvedRate
+from ffm.export import ffm_checkpoint
+from ffm import sim as ffsim
+from ffm.training import imitation
+from ffm.training.baselines import TORQUE_BOUNDS, ResolvedRate
 
 REPO = Path(__file__).resolve().parents[2]
 

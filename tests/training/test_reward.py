@@ -4,7 +4,7 @@ import math
 import numpy as np
 import pytest
 
-from training.reward import RewardConfig, pose_error, reward_terms
+from ffm.training.reward import RewardConfig, pose_error, reward_terms
 
 PAPER = RewardConfig(K_d=0.1, K_theta=0.001, d0=0.2, theta0_deg=30, r1=1, r2=2, p_l=1.0, self_safety_distance=0.02,
                      p_Ob=0.5, d_Ob=0.3, p_j=0.005)
@@ -102,8 +102,8 @@ def test_batched_terms_match_scalar():
 def test_reward_in_env_uses_truth_and_obs_uses_sensor_model(case1):
     """With noise on, the observation's target differs from the truth, the reward's d is the true one."""
     import dataclasses
-    from training.env import FFMBatchEnv
-    import ffsim
+    from ffm.training.env import FFMBatchEnv
+    from ffm import sim as ffsim
     env_cfg = dataclasses.replace(case1.env, noise_on=True, max_substep=1e-3)
     env = FFMBatchEnv(env_cfg, case1.reward, n=1)
     env.reset([3])

@@ -1,7 +1,7 @@
 """Users bring their own algorithms: the environment runs under stable-baselines3's TD3."""
 import dataclasses
 
-from training.env import FFMEnv
+from ffm.training.env import FFMEnv
 
 
 def test_stable_baselines3_td3_runs_a_few_hundred_steps(case1):

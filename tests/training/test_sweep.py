@@ -8,7 +8,7 @@ from pathlib import Path
 
 import pytest
 
-from training import sweep
+from ffm.training import sweep
 
 REPO = Path(__file__).resolve().parents[2]
 SWEEPS = REPO / "training" / "sweeps"
@@ -180,7 +180,7 @@ def test_dry_run_lists_the_points(tmp_path, monkeypatch, capsys):
     monkeypatch.setattr(sweep, "start_ray", _no_ray)
     assert sweep.main([str(write(tmp_path, VALID)), "--dry-run"]) == 0
     out = capsys.readouterr().out
-    assert "4 grid points, 16 flights" in out and "p003-case3-seed0-reward.p_j=0.005: python -m training.train" in out
+    assert "4 grid points, 16 flights" in out and "p003-case3-seed0-reward.p_j=0.005: python -m ffm.training.train" in out
 
 
 def test_toml_values():

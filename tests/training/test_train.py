@@ -8,9 +8,9 @@ import numpy as np
 import pytest
 import torch
 
-import ffm_checkpoint
+from ffm.export import ffm_checkpoint
 from conftest import CONFIGS, ROOT
-from training import evaluate, train
+from ffm.training import evaluate, train
 
 FAST = ["--set", "env.max_substep=1e-3", "--set", "run.n_envs=2", "--set", "agent.learning_starts=200",
         "--set", "agent.batch_size=32", "--no-progress"]
@@ -58,8 +58,8 @@ def test_exported_actor_equals_the_trained_one(short_run):
     """The checkpoint's actor (normalization included) reproduces the training actor's actions."""
     ck = ffm_checkpoint.load(short_run / "checkpoint.pt")
     resume = torch.load(short_run / "resume.pt", weights_only=False)
-    from training.ddpg import DDPG
-    from training import config
+    from ffm.training.ddpg import DDPG
+    from ffm.training import config
     cfg = config.from_checkpoint_dict(ck["config"])
     agent = DDPG(43, 6, cfg.agent)
     agent.load_state_dict(resume["agent"])

@@ -14,10 +14,8 @@ import numpy as np
 import torch
 
 ROOT = Path(__file__).resolve().parents[2]
-sys.path.insert(0, str(ROOT / "export"))
-sys.path.insert(0, str(ROOT / "runtime" / "python"))
-import ffm_checkpoint  # noqa: E402
-import ffm_export  # noqa: E402
+from ffm.export import ffm_checkpoint  # noqa: E402
+from ffm.export import ffm_export  # noqa: E402
 
 
 def timeit(fn, calls=5000, warmup=500):

@@ -1,7 +1,7 @@
 """pd-ik's loop gains against what they do: the paper's scenario flown in-process (ffsim at the flight
 substep, the C controller from libffm_baselines.so, the same code ffm-flight links), one row per (wn, zeta).
 
-    .venv/bin/python runtime/baselines/pd_ik_sweep.py [--wn 0.6,0.8,1.0,1.2,1.6] [--zeta 1,1.5,2] [--substep S]
+    .venv/bin/python -m ffm.flight.pd_ik_sweep [--wn 0.6,0.8,1.0,1.2,1.6] [--zeta 1,1.5,2] [--substep S]
 
 docs/baselines.md shows the table and why the shipped gains (1.2 rad/s, critically damped) stay.
 """
@@ -13,9 +13,9 @@ from pathlib import Path
 
 import numpy as np
 
-import ffsim
+from ffm import sim as ffsim
 
-REPO = Path(__file__).resolve().parents[2]
+REPO = Path(__file__).resolve().parents[3]
 INPUT_FIELDS = ("base_pos", "base_quat", "joint_pos", "joint_vel", "ee_pos", "ee_quat", "target_pos", "target_quat")
 PD_IK = 1
 

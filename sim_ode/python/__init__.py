@@ -20,7 +20,7 @@ import numpy as np
 NUM_JOINTS = 6
 NUM_LINKS = 7
 NUM_SELF_PAIRS = 15
-REPO = Path(__file__).resolve().parents[3]
+REPO = Path(__file__).resolve().parents[2]
 
 
 def _find_library() -> Path:

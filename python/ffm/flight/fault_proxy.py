@@ -4,7 +4,7 @@ channels, dropping, duplicating or reordering a chosen fraction of each, or free
 while. Every injected fault is counted, and the counts are written as JSON on exit (SIGINT/SIGTERM), so
 a test can hold the runtime's and the node's counters to them.
 
-    python tools/lcm_fault_proxy.py --drop-states 0.05 --report faults.json [--seed 1] ...
+    python -m ffm.flight.fault_proxy --drop-states 0.05 --report faults.json [--seed 1] ...
 
 Run it inside the flight's private network namespace (tools/netns_run.sh); ttl=0 is enforced.
 """

@@ -3,7 +3,7 @@ bench-flight` does). Real time for N ticks: the runtime's tick-period deviation 
 state-to-command latency over LCM (p50, p99), cycle slips on both sides; then the wall time of one
 lockstep episode. Everything is measured in this one run.
 
-    tools/netns_run.sh .venv/bin/python runtime/flight/bench_flight.py [--ticks 2000]
+    tools/netns_run.sh .venv/bin/python -m ffm.flight.bench [--ticks 2000]
 """
 import argparse
 import os
@@ -15,9 +15,8 @@ from pathlib import Path
 
 import numpy as np
 
-REPO = Path(__file__).resolve().parents[2]
-sys.path.insert(0, str(REPO))
-from logtools import flightlog  # noqa: E402
+REPO = Path(__file__).resolve().parents[3]
+from ffm.logtools import flightlog  # noqa: E402
 
 BIN = Path(os.environ.get("FFM_BIN", REPO / "build" / "bin"))
 URL = "udpm://239.255.76.67:7667?ttl=0"
