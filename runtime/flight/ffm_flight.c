@@ -177,7 +177,7 @@ static void on_state(const lcm_recv_buf_t *rbuf, const char *channel, void *user
         return;
     }
     cls = flight_supervisor_offer(&f->sup, msg.episode, msg.seq);
-    if (cls == FLIGHT_STATE_ACCEPTED || cls == FLIGHT_STATE_RESTART) {
+    if (flight_state_is_fresh(cls)) {       /* a rejected state is neither acted on nor answered */
         f->newest = msg;
         f->have_fresh = 1;
         if (cls == FLIGHT_STATE_RESTART) f->new_stream = 1;

@@ -8,19 +8,53 @@
 
 enum { FLIGHT_MODE_NOMINAL = 0, FLIGHT_MODE_SAFE = 1 };   /* = joint_command_t.MODE_* */
 
-/* reasons, = runtime_event_t.REASON_* */
+/* reasons, = runtime_event_t.REASON_* (bits; checked at compile time in flight_constants.c).
+ * STALE: nothing fresh for more than the stale limit; with INVALID too when states did arrive in that time
+ * but were rejected (a forgery, a replay, a stream not adopted yet). START: the event main publishes. */
 #define FLIGHT_REASON_STALE      1
 #define FLIGHT_REASON_INVALID    2
 #define FLIGHT_REASON_CORE_FAULT 4
 #define FLIGHT_REASON_RECOVERED  8
 #define FLIGHT_REASON_START      16
 
+/* The bus is not an authority: any process on the host can publish a state, so a state is adopted only by
+ * the rules below (the node's contract, sim_ode/ffsim_node.cpp: episodes counted from 0, seq 0..steps each
+ * episode, steps <= 1e6), and a rejected state is counted, never answered, never adopted.
+ *
+ * FLIGHT_SEQ_MAX: the node's --steps maximum; a seq above it (or a negative one, or a negative episode)
+ * cannot come from the node and is rejected whatever the stream.
+ * FLIGHT_MAX_SEQ_JUMP: the largest forward jump within a stream that is taken as lost states (a gap). 1200
+ * steps = 30 s at 40 Hz: three default episodes (400 steps), far more than any loss or freeze the tests
+ * make (1 s). A larger jump is rejected and counted as a sequence jump. The bound only chooses the path, it
+ * cannot lock anyone out: a forged jump below it that is adopted turns the real states into rejected
+ * ones, and a real stream that is rejected for whatever reason takes over by the resync rule below.
+ * FLIGHT_RESYNC_STATES: resync. When the adopted stream has been stale for more than the stale limit (the
+ * runtime is in safe mode, or about to be), a rejected stream that has kept coming, FLIGHT_RESYNC_STATES
+ * states of one episode with non-decreasing seq (a lockstep node re-sends one seq while it waits), is
+ * adopted as a restart. A forgery can thus never hold the runtime in safe mode for longer than the stale
+ * limit plus a few states of the real stream; and it cannot take over a stream that stays fresh. */
+#define FLIGHT_SEQ_MAX        1000000
+#define FLIGHT_MAX_SEQ_JUMP   1200
+#define FLIGHT_RESYNC_STATES  3
+#define FLIGHT_RESYNC_SLOTS   8   /* rejected streams tracked at once; the least seen (then the least recently
+                                   * seen) is replaced: one-off forgeries between two real states evict only
+                                   * each other, though a flood of many can delay a resync until it stops */
+
 typedef enum {
-    FLIGHT_STATE_ACCEPTED = 0,   /* fresh: the next seq (or a gap forward) of the current stream */
-    FLIGHT_STATE_RESTART,        /* a new episode or a restarted simulator (seq 0): accepted, stream reset */
+    FLIGHT_STATE_ACCEPTED = 0,   /* fresh: the next seq (or a gap forward of at most FLIGHT_MAX_SEQ_JUMP) */
+    FLIGHT_STATE_RESTART,        /* by the rules: accepted, stream reset. The first state; seq 0 of the current
+                                  * episode (a restarted simulator); seq 0 of episode 0 (a restarted node counts
+                                  * from 0 again); the next episode (current + 1) at seq <= FLIGHT_MAX_SEQ_JUMP;
+                                  * or a resync (see above) */
     FLIGHT_STATE_DUPLICATE,      /* the seq already answered: answer it again (lockstep retransmission) */
-    FLIGHT_STATE_OUT_OF_ORDER    /* older than the newest accepted: rejected */
+    FLIGHT_STATE_OUT_OF_ORDER,   /* older than the newest accepted: rejected */
+    FLIGHT_STATE_JUMP,           /* more than FLIGHT_MAX_SEQ_JUMP ahead of the newest: rejected */
+    FLIGHT_STATE_OTHER_EPISODE,  /* another episode, not a restart by the rules (a replay, a forgery): rejected */
+    FLIGHT_STATE_INVALID         /* negative seq or episode, or seq > FLIGHT_SEQ_MAX: rejected */
 } flight_state_class;
+
+/* 1 when the class is adopted (acted on), 0 when it must be neither acted on nor answered. */
+int flight_state_is_fresh(flight_state_class cls);
 
 /* Histogram of durations: 1 us bins up to FLIGHT_HIST_BINS us, one overflow bin. */
 #define FLIGHT_HIST_BINS 5000
@@ -36,7 +70,7 @@ typedef struct {
     int64_t cycle_slips;        /* ticks whose work ended after the next release */
     int64_t states_received;
     int64_t states_accepted;
-    int64_t rejected_states;    /* out of order or invalid */
+    int64_t rejected_states;    /* every rejected state: out of order, jump, other episode, invalid, undecodable */
     int64_t duplicate_states;
     int64_t stream_restarts;
     int64_t stale_ticks;        /* ticks with no fresh state */
@@ -44,9 +78,20 @@ typedef struct {
     int64_t safe_mode_entries;
     int64_t core_faults;        /* ticks whose state the core refused */
     int64_t sequence_gaps;      /* states skipped forward (lost or not yet seen) */
+    int64_t sequence_jumps;     /* rejected: forward jumps beyond FLIGHT_MAX_SEQ_JUMP or seq beyond FLIGHT_SEQ_MAX
+                                 * (also in rejected_states; runtime_health_t has no field of its own yet) */
+    int64_t other_episode_states; /* rejected: another episode, not a restart by the rules (also in rejected_states) */
+    int64_t resyncs;            /* restarts by the resync rule (also in stream_restarts) */
     flight_histogram compute;   /* core time per tick (observation, guards, forward pass) */
     flight_histogram jitter;    /* |tick period - nominal period|, real time only */
 } flight_counters;
+
+typedef struct {              /* a rejected stream, tracked for the resync rule */
+    int32_t episode;
+    int64_t seq;                /* newest seq seen of it */
+    int64_t seen;               /* states of it seen (0: slot unused) */
+    int64_t last;               /* states_received when it was last seen */
+} flight_candidate;
 
 typedef struct {
     int mode;
@@ -55,6 +100,8 @@ typedef struct {
     int32_t episode;
     int64_t newest_seq;         /* newest accepted seq of the current stream */
     int64_t ticks_since_fresh;
+    int64_t rejected_since_fresh;   /* states rejected since the last fresh one: a stale entry is also INVALID */
+    flight_candidate cand[FLIGHT_RESYNC_SLOTS];
     flight_counters c;
 } flight_supervisor;
 
@@ -66,7 +113,8 @@ typedef struct {                /* what a tick did to the mode */
 
 void flight_supervisor_init(flight_supervisor *s, int stale_limit_ticks);
 
-/* Classify an incoming state by (episode, seq); updates the stream and the counters. */
+/* Classify an incoming state by (episode, seq); updates the stream and the counters. Only the classes of
+ * FLIGHT_STATE_IS_FRESH are adopted; every rejected one is counted in rejected_states. */
 flight_state_class flight_supervisor_offer(flight_supervisor *s, int32_t episode, int64_t seq);
 
 /* End of a tick. fresh: a state accepted this tick was acted on; core_faults: the core's fault bits for it

@@ -131,8 +131,8 @@ static int fly(flight_supervisor *s, int32_t ep, int64_t from, int64_t to)
     int64_t q;
     for (q = from; q <= to; q++) {
         flight_state_class c = flight_supervisor_offer(s, ep, q);
-        flight_supervisor_tick(s, FLIGHT_STATE_IS_FRESH(c), 0);
-        if (!FLIGHT_STATE_IS_FRESH(c)) return 0;
+        flight_supervisor_tick(s, flight_state_is_fresh(c), 0);
+        if (!flight_state_is_fresh(c)) return 0;
     }
     return 1;
 }
@@ -226,9 +226,9 @@ static void a_forgery_interleaved_with_the_real_stream_never_leaves_nominal(void
     assert_true(fly(&s, 0, 0, 10));
     for (q = 11; q < 200; q++) {
         /* a coherent forged stream of a replayed episode, an absurd seq and a far jump, each tick */
-        assert_false(FLIGHT_STATE_IS_FRESH(flight_supervisor_offer(&s, 7, q)));
-        assert_false(FLIGHT_STATE_IS_FRESH(flight_supervisor_offer(&s, 0, 1000000000000LL + q)));
-        assert_false(FLIGHT_STATE_IS_FRESH(flight_supervisor_offer(&s, 0, q + 5000)));
+        assert_false(flight_state_is_fresh(flight_supervisor_offer(&s, 7, q)));
+        assert_false(flight_state_is_fresh(flight_supervisor_offer(&s, 0, 1000000000000LL + q)));
+        assert_false(flight_state_is_fresh(flight_supervisor_offer(&s, 0, q + 5000)));
         assert_int_equal(flight_supervisor_offer(&s, 0, q), FLIGHT_STATE_ACCEPTED);
         assert_false(flight_supervisor_tick(&s, 1, 0).changed);
         assert_int_equal(s.mode, FLIGHT_MODE_NOMINAL);
@@ -252,7 +252,7 @@ static void an_adopted_forgery_is_undone_when_the_real_stream_continues(void **u
     flight_supervisor_tick(&s, 1, 0);
     for (q = 51; q < 60; q++) {
         flight_state_class c = flight_supervisor_offer(&s, 3, q);
-        t = flight_supervisor_tick(&s, FLIGHT_STATE_IS_FRESH(c), 0);
+        t = flight_supervisor_tick(&s, flight_state_is_fresh(c), 0);
         if (q < 54) assert_int_equal(c, FLIGHT_STATE_OTHER_EPISODE);
         if (q == 53) {                    /* 3 ticks without fresh > 2: safe, and it says states were rejected */
             assert_true(t.changed);
@@ -274,8 +274,8 @@ static void an_adopted_forgery_is_undone_when_the_real_stream_continues(void **u
 }
 
 /* The same with a forged jump inside the bound, and in lockstep, where the node re-sends one seq while it
- * waits for its answer: the re-sent state counts towards the resync, and a flood of one-off forgeries
- * between them cannot evict it. */
+ * waits for its answer: the re-sent state counts towards the resync, and one-off forgeries between the
+ * re-sends (fewer than the slots) cannot evict it. */
 static void a_lockstep_node_locked_out_by_an_adopted_jump_takes_over_again(void **unused)
 {
     flight_supervisor s = sup(2);
@@ -287,7 +287,7 @@ static void a_lockstep_node_locked_out_by_an_adopted_jump_takes_over_again(void 
     for (i = 0; i < 12 && !adopted; i++) {
         flight_state_class c;
         int k;
-        for (k = 0; k < 8; k++) flight_supervisor_offer(&s, 100 + i * 8 + k, 5 + k);   /* one-off junk */
+        for (k = 0; k < FLIGHT_RESYNC_SLOTS - 1; k++) flight_supervisor_offer(&s, 100 + i * 8 + k, 5 + k);   /* one-offs */
         c = flight_supervisor_offer(&s, 0, 21);                                        /* the node re-sends 21 */
         adopted = c == FLIGHT_STATE_RESTART;
         if (!adopted) { flight_supervisor_tick(&s, 0, 0); flight_supervisor_tick(&s, 0, 0); }   /* idle polls */
@@ -296,6 +296,27 @@ static void a_lockstep_node_locked_out_by_an_adopted_jump_takes_over_again(void 
     assert_int_equal(s.newest_seq, 21);
     assert_int_equal(flight_supervisor_tick(&s, 1, 0).to_mode, FLIGHT_MODE_NOMINAL);
     assert_int_equal(flight_supervisor_offer(&s, 0, 22), FLIGHT_STATE_ACCEPTED);
+}
+
+/* A flood of one-offs can delay a resync, but once it stops the real stream takes over within a few states. */
+static void after_a_flood_the_real_stream_takes_over(void **unused)
+{
+    flight_supervisor s = sup(2);
+    int i, k;
+    (void)unused;
+    assert_true(fly(&s, 0, 0, 20));
+    assert_int_equal(flight_supervisor_offer(&s, 1, 0), FLIGHT_STATE_RESTART);   /* a forged next episode */
+    flight_supervisor_tick(&s, 1, 0);
+    for (i = 0; i < 20; i++) {
+        for (k = 0; k < 50; k++) assert_false(flight_state_is_fresh(flight_supervisor_offer(&s, 200 + k, i)));
+        assert_false(flight_state_is_fresh(flight_supervisor_offer(&s, 0, 21 + i)));
+        flight_supervisor_tick(&s, 0, 0);
+    }
+    assert_int_equal(s.mode, FLIGHT_MODE_SAFE);
+    for (i = 20; i < 30 && !flight_state_is_fresh(flight_supervisor_offer(&s, 0, 21 + i)); i++) flight_supervisor_tick(&s, 0, 0);
+    assert_true(i < 20 + FLIGHT_RESYNC_STATES);
+    assert_int_equal(flight_supervisor_tick(&s, 1, 0).to_mode, FLIGHT_MODE_NOMINAL);
+    assert_int_equal(s.episode, 0);
 }
 
 /* A stream that stays fresh is never taken over by a resync, however long the forgery goes on. */
@@ -344,6 +365,7 @@ int main(void)
         cmocka_unit_test(a_forgery_interleaved_with_the_real_stream_never_leaves_nominal),
         cmocka_unit_test(an_adopted_forgery_is_undone_when_the_real_stream_continues),
         cmocka_unit_test(a_lockstep_node_locked_out_by_an_adopted_jump_takes_over_again),
+        cmocka_unit_test(after_a_flood_the_real_stream_takes_over),
         cmocka_unit_test(a_coherent_forged_stream_cannot_take_over_a_fresh_one),
         cmocka_unit_test(a_silent_stale_entry_says_stale_only),
     };
