@@ -6,6 +6,8 @@ LCM_STAMP   := $(LCM_GEN_DIR)/.stamp
 LCM_C_SRCS   = $(patsubst lcmtypes/%.lcm,$(LCM_GEN_DIR)/c/ffm_%.c,$(LCM_DEFS))
 LCM_CFLAGS   = -I$(LCM_GEN_DIR)/c -I$(LCM_GEN_DIR)/cpp $(shell pkg-config --cflags lcm 2>/dev/null)
 LCM_LIBS     = $(shell pkg-config --libs lcm 2>/dev/null || echo -llcm)
+# The one LCM URL check (ffm_lcm_url.h, header-only C99/C++): ffm-flight and ffsim-node add this to their flags.
+LCM_URL_CFLAGS := -Ilcmtypes
 
 $(LCM_STAMP): $(LCM_DEFS) lcmtypes/lcmtypes.mk | $(DEPS_STAMP)
 	@rm -rf $(LCM_GEN_DIR) && mkdir -p $(LCM_GEN_DIR)/c $(LCM_GEN_DIR)/cpp $(LCM_GEN_DIR)/python

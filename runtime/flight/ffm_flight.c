@@ -28,6 +28,7 @@
 #include "ffm_runtime_event_t.h"
 #include "ffm_runtime_health_t.h"
 #include "ffm_baselines.h"
+#include "ffm_lcm_url.h"
 #include "ffm_policy.h"
 #include "flight_input.h"
 #include "flight_supervisor.h"
@@ -52,7 +53,9 @@ static const char *usage =
     "  --stale-ticks N           more than N ticks without a fresh state -> safe mode (default 2)\n"
     "  --health-hz HZ            health telemetry rate (default 4)\n"
     "  --episodes N              exit after N episode END events from the simulator (default 0: run until stopped)\n"
-    "  --lcm-url URL             (default udpm://239.255.76.67:7667?ttl=0: never leaves the host)\n"
+    "  --lcm-url URL             (default udpm://239.255.76.67:7667?ttl=0: never leaves the host). udpm:// only\n"
+    "                            as udpm://A.B.C.D:PORT?ttl=0 (a multicast group, exactly ttl=0); or memq://,\n"
+    "                            file://PATH (no datagram); anything else is refused (lcmtypes/ffm_lcm_url.h)\n"
     "  --state-channel NAME      channel of robot states in (default FFM_STATE)\n"
     "  --command-channel NAME    channel of joint commands out (default FFM_COMMAND)\n"
     "  --rt-priority N           run the rate group at SCHED_FIFO priority N (1-99) with memory locked\n"
@@ -160,7 +163,13 @@ static options parse_options(int argc, char **argv)
         else if (!strcmp(a, "--command-channel")) o.command_channel = v;
         else die("unknown option (see --help): ", a);
     }
-    if (!strncmp(o.url, "udpm://", 7) && !strstr(o.url, "ttl=0")) die("--lcm-url must keep ttl=0 so that no datagram leaves this host: ", o.url);
+    {
+        char why[128];
+        if (ffm_lcm_url_check(o.url, NULL, why, sizeof why) != 0) {
+            fprintf(stderr, "ffm-flight: --lcm-url %s: %s\n", o.url, why);
+            exit(2);
+        }
+    }
     return o;
 }
 

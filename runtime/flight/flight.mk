@@ -1,13 +1,13 @@
 # The flight runtime: the LCM adapter (ffm-flight) around the core, and the supervisor's cmocka tests.
 FL_DIR    := runtime/flight
 include runtime/baselines/baselines.mk
-FL_CFLAGS  = $(CFLAGS) -std=c99 $(WARN) -I$(RT_DIR) -I$(FL_DIR) -I$(BL_DIR) $(LCM_CFLAGS)
+FL_CFLAGS  = $(CFLAGS) -std=c99 $(WARN) -I$(RT_DIR) -I$(FL_DIR) -I$(BL_DIR) $(LCM_CFLAGS) $(LCM_URL_CFLAGS)
 
 $(RT_OBJ)/flight/flight_supervisor.o: $(FL_DIR)/flight_supervisor.c $(FL_DIR)/flight_supervisor.h
 	@mkdir -p $(dir $@)
 	$(CC) $(CFLAGS) -std=c99 -pedantic $(WARN) -c $< -o $@
 
-$(RT_OBJ)/flight/%.o: $(FL_DIR)/%.c $(wildcard $(FL_DIR)/*.h) $(RT_HDRS) $(BL_HDRS) $(LCM_STAMP) | $(DEPS_STAMP)
+$(RT_OBJ)/flight/%.o: $(FL_DIR)/%.c $(wildcard $(FL_DIR)/*.h) lcmtypes/ffm_lcm_url.h $(RT_HDRS) $(BL_HDRS) $(LCM_STAMP) | $(DEPS_STAMP)
 	@mkdir -p $(dir $@)
 	$(CC) $(FL_CFLAGS) -c $< -o $@
 
@@ -41,9 +41,14 @@ $(BIN)/tests/test_flight_supervisor: tests/flight/test_supervisor.c $(RT_OBJ)/fl
 	@mkdir -p $(dir $@)
 	$(CC) $(CFLAGS) -std=c99 $(WARN) -I$(FL_DIR) $< $(RT_OBJ)/flight/flight_supervisor.o $(LDFLAGS) -lcmocka -o $@
 
+$(BIN)/tests/test_lcm_url: tests/flight/test_lcm_url.c lcmtypes/ffm_lcm_url.h
+	@mkdir -p $(dir $@)
+	$(CC) $(CFLAGS) -std=c99 -pedantic $(WARN) $(LCM_URL_CFLAGS) $< $(LDFLAGS) -lcmocka -o $@
+
 .PHONY: test-flight
-test-flight: $(BIN)/tests/test_flight_supervisor $(BIN)/tests/test_baselines
+test-flight: $(BIN)/tests/test_flight_supervisor $(BIN)/tests/test_lcm_url $(BIN)/tests/test_baselines
 	$(BIN)/tests/test_flight_supervisor
+	$(BIN)/tests/test_lcm_url
 	$(BIN)/tests/test_baselines
 
 TESTS += test-flight
