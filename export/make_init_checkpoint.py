@@ -1,6 +1,6 @@
 #!/usr/bin/env python3
-"""Write a seeded, untrained checkpoint: the build's stand-in default policy until a trained one ships at
-runtime/policy/default_policy.h, and the parity tests' fixture. Deterministic: same arguments, same tensors,
+"""Write a seeded, untrained checkpoint: the source of build/gen/init_policy.h (the bench's policy) and of
+the parity tests' fixture. Deterministic: same arguments, same tensors,
 fixed provenance date (so the exported header is byte-identical build after build)."""
 import argparse
 import sys

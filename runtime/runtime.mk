@@ -15,13 +15,17 @@ RT_HDRS   := $(wildcard $(RT_DIR)/*.h)
 # Python loads this one: always without sanitizers (an ASan .so cannot be dlopen'ed into python),
 # at the same path whatever SAN says, which is where python/ffm/obs.py looks.
 RT_PYLIB  := build/lib/libffm_obs.so
-# The compiled-in policy: the shipped trained header once it exists, else a seeded random init made here.
-RT_SHIPPED_POLICY := runtime/policy/default_policy.h
-RT_POLICY := $(if $(wildcard $(RT_SHIPPED_POLICY)),$(RT_SHIPPED_POLICY),$(GEN)/default_policy.h)
+# The compiled-in policy: exported at build time from the shipped checkpoint (the checkpoint is the source;
+# the 2.5 MB header is generated, never committed). `make` leaves it at $(RT_POLICY) for embedded users.
+# Exported every time by the same deterministic exporter, it is byte-identical from build to build.
+RT_SHIPPED_CKPT := runtime/policy/default_policy.pt
+RT_POLICY := $(GEN)/default_policy.h
+# Tests and tools that need "the header compiled into ffm-flight" read it from here.
+export FFM_POLICY_HEADER := $(abspath $(RT_POLICY))
 RT_EXPORT := export/ffm_export.py export/ffm_checkpoint.py python/ffm/obs.py python/ffm/fileio.py
 RT_PYENV  := FFM_OBS_LIB=$(RT_PYLIB)
 
-ALL     += $(RT_PYLIB) $(BIN)/ffm-act
+ALL     += $(RT_PYLIB) $(BIN)/ffm-act $(RT_POLICY)
 TESTS   += test-runtime
 BENCHES += bench-runtime
 
@@ -41,7 +45,11 @@ $(GEN)/init_checkpoint.pt: export/make_init_checkpoint.py export/ffm_checkpoint.
 	@mkdir -p $(dir $@)
 	$(RT_PYENV) $(PY) -m ffm.export.make_init_checkpoint --seed 0 --out $@
 
-$(GEN)/default_policy.h: $(GEN)/init_checkpoint.pt $(RT_EXPORT) $(RT_PYLIB)
+$(GEN)/init_policy.h: $(GEN)/init_checkpoint.pt $(RT_EXPORT) $(RT_PYLIB)
+	$(PY) -m ffm.export.ffm_export $< -o $@ --obs-lib $(RT_PYLIB)
+
+$(RT_POLICY): $(RT_SHIPPED_CKPT) $(RT_EXPORT) $(RT_PYLIB) | $(DEPS_STAMP)
+	@mkdir -p $(dir $@)
 	$(PY) -m ffm.export.ffm_export $< -o $@ --obs-lib $(RT_PYLIB)
 
 # Policy binding objects: one per header; the #error checks of ffm_policy_compiled.c run here.

@@ -1,5 +1,6 @@
 """The classical baselines flown by ffm-flight itself (--controller pd-ik | resolved-rate): the same LCM loop,
 supervisor and logs as the policy, lockstep. docs/baselines.md has what they are and how they fly."""
+import os
 import re
 import subprocess
 import time
@@ -16,7 +17,7 @@ from ffm.lcmtypes import joint_command_t
 BOUNDS = np.array([6.0, 6.0, 6.0, 3.0, 3.0, 3.0])
 # the CRC of the weights compiled into ffm-flight, read from the shipped header (it changes with the policy)
 SHIPPED_POLICY_CRC = re.search(r"#define FFM_POLICY_CRC32 (0x[0-9a-f]+)u",
-                               (Path(__file__).resolve().parents[2] / "runtime/policy/default_policy.h").read_text()).group(1)
+                               Path(os.environ.get("FFM_POLICY_HEADER", Path(__file__).resolve().parents[2] / "build/gen/default_policy.h")).read_text()).group(1)
 
 
 def baseline_flight(procs, tmp_path, controller, noise=0, seed=0):

@@ -53,9 +53,8 @@ def test_guarded_input_gives_safe_action():
 
 
 def test_policy_file_matches_compiled_and_detects_tampering(tmp_path):
-    # the header compiled into ffm-act: the shipped one when it exists, else the generated random init
-    shipped = GEN.parents[1] / "runtime" / "policy" / "default_policy.h"
-    hdr = Path(os.environ.get("FFM_POLICY_HEADER", shipped if shipped.exists() else GEN / "default_policy.h"))
+    # the header compiled into ffm-act: exported at build time from the shipped checkpoint (runtime.mk)
+    hdr = Path(os.environ.get("FFM_POLICY_HEADER", GEN / "default_policy.h"))
     assert hdr.exists(), hdr
     assert run(["--policy", str(hdr)], OBS + "\n").stdout == run([], OBS + "\n").stdout
     text = hdr.read_text()

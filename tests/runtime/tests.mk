@@ -113,8 +113,8 @@ cross: $(RT_POLICY)
 	@echo "cross: a linked image (core + newlib-nano libm + a main that runs one tick):"
 	@$(ARM_NONE_SIZE) $(BUILD)/cross/ffm_m7.elf
 
-test-runtime-py: $(RT_PYLIB) $(BIN)/ffm-act $(GEN)/default_policy.h $(RT_POLICY) | $(DEPS_STAMP)
-	$(RT_PYENV) FFM_POLICY_HEADER=$(abspath $(RT_POLICY)) $(PY) -m pytest -q $(RTT_DIR)
+test-runtime-py: $(RT_PYLIB) $(BIN)/ffm-act $(RT_POLICY) | $(DEPS_STAMP)
+	$(RT_PYENV) $(PY) -m pytest -q $(RTT_DIR)
 
 test-runtime: test-runtime-core test-runtime-parity test-runtime-noalloc test-runtime-strict test-runtime-layout \
 		test-runtime-py test-runtime-arm $(BIN)/ffm-act

@@ -1,7 +1,9 @@
 """training/flight_eval.py: flights through the real C loop, the success rule, and bad arguments."""
 import json
+import os
 import re
 import shutil
+from pathlib import Path
 
 import pytest
 
@@ -50,7 +52,7 @@ def test_shipped_checkpoint_flies_and_nothing_is_overwritten(tmp_path):
                       "--out", str(out), "--no-progress"])
     (r,) = json.loads((out / "results.json").read_text())
     assert r["success"] and r["min_distance_m"] < 0.2 and r["cycle_slips"] == 0
-    shipped = re.search(r"#define FFM_POLICY_CRC32 (0x[0-9a-f]+)u", (ROOT / "runtime/policy/default_policy.h").read_text())
+    shipped = re.search(r"#define FFM_POLICY_CRC32 (0x[0-9a-f]+)u", Path(os.environ.get("FFM_POLICY_HEADER", ROOT / "build/gen/default_policy.h")).read_text())
     assert r["policy_hash"] == shipped.group(1)     # the exported header is the shipped policy's
     assert "| shipped | off | 1 | 1/1 |" in (out / "table.md").read_text()
     with pytest.raises(SystemExit):
