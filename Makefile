@@ -56,14 +56,13 @@ deps:
 
 include lcmtypes/lcmtypes.mk
 include sim_ode/sim_ode.mk
--include runtime/runtime.mk
--include runtime/flight/flight.mk
--include export/export.mk
--include training/training.mk
--include tests/tests.mk
--include tests/e2e/e2e.mk
--include logtools/logtools.mk
--include tests/fuzz/fuzz.mk
+include runtime/runtime.mk
+include runtime/flight/flight.mk
+include export/export.mk
+include training/training.mk
+include tests/e2e/e2e.mk
+include logtools/logtools.mk
+include tests/fuzz/fuzz.mk
 
 .PHONY: all test bench clean help run test-san
 all: $(ALL)

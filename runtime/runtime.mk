@@ -70,5 +70,5 @@ $(BIN)/ffm-act: $(RT_OBJ)/tools/ffm_act.o $(RT_OBJ)/tools/policy_file.o $(RT_OBJ
 	@mkdir -p $(dir $@)
 	$(CC) $(CFLAGS) $(LDFLAGS) $^ -o $@ -lm
 
--include tests/runtime/tests.mk
--include runtime/bench/bench.mk
+include tests/runtime/tests.mk
+include runtime/bench/bench.mk

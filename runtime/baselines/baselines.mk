@@ -18,8 +18,9 @@ BL_CORE_OBJS := $(RT_OBJ)/ffm_obs.o $(RT_OBJ)/ffm_crc32.o
 # Python loads this one (tests/baselines/): always without sanitizers, like libffm_obs.so.
 BL_PYLIB    := build/lib/libffm_baselines.so
 
-# The generator parses the URDF with the simulator's parser, so both read the same robot.
-$(BL_GEN_TOOL): $(BL_DIR)/gen_robot_model.cpp $(OBJ)/sim_ode/robot_model.o sim_ode/robot_model.hpp | $(DEPS_STAMP)
+# The generator (beside the robot model it reads, sim_ode/robot/) parses the URDF with the simulator's
+# parser, so both read the same robot.
+$(BL_GEN_TOOL): sim_ode/robot/gen_robot_model.cpp $(OBJ)/sim_ode/robot_model.o sim_ode/robot_model.hpp | $(DEPS_STAMP)
 	@mkdir -p $(dir $@)
 	$(CXX) $(SIM_CXXFLAGS) -Isim_ode $(LDFLAGS) $< $(OBJ)/sim_ode/robot_model.o $(SIM_LIBS) -o $@
 
@@ -37,4 +38,4 @@ $(BL_PYLIB): $(BL_SRC) $(RT_DIR)/ffm_obs.c $(RT_DIR)/ffm_crc32.c $(BL_HDRS) $(RT
 
 ALL += $(BL_MODEL_H) $(BL_PYLIB)
 
--include tests/baselines/tests.mk
+include tests/baselines/tests.mk
