@@ -24,9 +24,12 @@ $(BIN)/ffm-flight: $(RT_OBJ)/flight/ffm_flight.o $(FL_CORE_OBJS) $(RT_OBJ)/polic
 	$(CC) $(LDFLAGS) $^ $(LCM_LIBS) -lm -o $@
 
 # A flight runtime with another policy header compiled in: make flight-policy POLICY_HEADER=path.h
-# -> $(BUILD)/policy/<name>/ffm-flight (a header is compile-time; this is how POLICY= flies it).
+# -> $(BUILD)/policy/<name>/ffm-flight (a header is compile-time; this is how POLICY= flies it), or into
+# FLIGHT_POLICY_DIR=dir when given: the launcher (ffm.flight.launcher) builds each run's runtime into that
+# run's own folder, so two runs of headers with the same name never fly each other's policy.
 POLICY_HEADER ?=
-FL_CUSTOM_DIR = $(BUILD)/policy/$(basename $(notdir $(POLICY_HEADER)))
+FLIGHT_POLICY_DIR ?=
+FL_CUSTOM_DIR = $(or $(FLIGHT_POLICY_DIR),$(BUILD)/policy/$(basename $(notdir $(POLICY_HEADER))))
 .PHONY: flight-policy
 flight-policy: $(FL_CORE_OBJS) $(FL_LCM_OBJS) $(RT_OBJ)/flight/ffm_flight.o
 	@test -n "$(POLICY_HEADER)" || { echo "flight-policy: set POLICY_HEADER=path/to/policy.h" >&2; exit 2; }
