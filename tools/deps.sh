@@ -47,6 +47,9 @@ site=$(.venv/bin/python -c 'import sysconfig; print(sysconfig.get_paths()["purel
 rm -f "$site/ffm-repo.pth"   # the path file of earlier versions of this script
 if ! .venv/bin/python -c "import importlib.util as u, ffm; assert u.find_spec('ffm.training') and ffm.REPO.samefile('.')" 2>/dev/null; then
   echo "deps: installing the ffm package (editable)"
-  .venv/bin/pip install -q --no-deps --no-build-isolation -e . || .venv/bin/pip install -q --no-deps -e .
+  mkdir -p build
+  if ! .venv/bin/pip install --no-deps -e . > build/pip-ffm.log 2>&1; then
+    cat build/pip-ffm.log >&2; echo "deps: the ffm package did not install (log above: build/pip-ffm.log)" >&2; exit 1
+  fi
 fi
 echo "deps: ok"
