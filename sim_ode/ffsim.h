@@ -15,7 +15,7 @@ extern "C" {
 #define FFSIM_NUM_JOINTS 6
 #define FFSIM_NUM_LINKS 7          /* base + 6 arm links */
 #define FFSIM_NUM_SELF_PAIRS 15    /* non-adjacent link pairs */
-#define FFSIM_ABI_VERSION 1
+#define FFSIM_ABI_VERSION 2         /* 2: the verdict in ffsim_episode_result */
 
 enum { FFSIM_OK = 0, FFSIM_EINVAL = -1, FFSIM_EMODEL = -2, FFSIM_EINTERNAL = -3 };
 
@@ -27,8 +27,8 @@ typedef struct {
   int32_t noise_on;         /* sensor noise (paper case 3), default 0 */
   double noise_amplitude;   /* R ~ U[-a, a], default 0.1 */
   int32_t noise_ee_relative;/* 1: noise on EE-relative vectors (default), 0: on inertial values */
-  double capture_d0;        /* m, capture region for the episode result, default 0.2 (paper d0) */
-  double capture_theta0_deg;/* deg, default 30 (paper theta0) */
+  double capture_d0;        /* m, paper capture region of the verdict, default capture_d0_m of verdict.conf */
+  double capture_theta0_deg;/* deg, default capture_theta0_deg of verdict.conf */
 } ffsim_config;
 
 typedef struct {
@@ -80,7 +80,30 @@ typedef struct {
   double target_per_link[FFSIM_NUM_LINKS];
 } ffsim_clearances;
 
-/* The episode's result, accumulated from the truth at reset and after every step (episode_metrics.hpp). */
+/* The verdict's thresholds. Their one home is sim_ode/verdict.conf, compiled in at build time
+ * (ffsim_default_verdict_config); a handle's paper region comes from its ffsim_config (capture_d0,
+ * capture_theta0_deg, which default to the same file), the strict rule from the file alone. */
+typedef struct {
+  double capture_d0_m;       /* paper capture: inside when d < capture_d0_m and theta < capture_theta0_deg */
+  double capture_theta0_deg;
+  double strict_d_m;         /* strict docking capture: inside when d <= strict_d_m and theta <= strict_theta_deg */
+  double strict_theta_deg;
+  double strict_hold_s;      /* ... held without a break for at least this long */
+} ffsim_verdict_config;
+
+/* The one named verdict of an episode (ffsim_episode_result.verdict). Collision wins over everything;
+ * verdict >= FFSIM_VERDICT_CAPTURED <=> paper_success; == FFSIM_VERDICT_DOCKED <=> paper and strict success.
+ * A zeroed result reads as a failure. */
+enum {
+  FFSIM_VERDICT_NO_CAPTURE = 0,   /* never entered the paper region, no collision */
+  FFSIM_VERDICT_LEFT_REGION = 1,  /* entered the paper region, then left it, no collision */
+  FFSIM_VERDICT_COLLISION = 2,    /* a step with a self-collision or an obstacle collision */
+  FFSIM_VERDICT_CAPTURED = 3,     /* paper capture (entered and stayed in until the end), no collision */
+  FFSIM_VERDICT_DOCKED = 4        /* paper capture and strict docking capture, no collision */
+};
+
+/* The episode's result and verdict, accumulated from the truth at reset and after every step
+ * (episode_metrics.hpp). A hold is the time from the first to the last of consecutive steps inside. */
 typedef struct {
   int64_t steps;
   double min_distance_m;
@@ -97,6 +120,17 @@ typedef struct {
   double peak_joint_speed_sq;       /* max of sum(qdot^2), rad^2/s^2 */
   double final_distance_m;
   double final_orientation_error_deg;
+  /* the verdict (ABI 2) */
+  int32_t collision;                /* self_collisions > 0 or obstacle_collisions > 0 */
+  int32_t paper_captured;           /* entered the paper region: time_to_capture_s >= 0 */
+  int32_t paper_held;               /* entered it and inside at every step since, to the episode's end */
+  int32_t paper_success;            /* paper_held and no collision */
+  double paper_longest_hold_s;      /* longest continuous stay in the paper region */
+  double strict_time_to_capture_s;  /* first time inside the strict region; -1 when never */
+  double strict_longest_hold_s;     /* longest continuous stay in the strict region */
+  int32_t strict_success;           /* strict_longest_hold_s >= strict_hold_s and no collision */
+  int32_t verdict;                  /* FFSIM_VERDICT_* */
+  ffsim_verdict_config thresholds;  /* the thresholds this result was judged by */
 } ffsim_episode_result;
 
 typedef struct {
@@ -108,6 +142,9 @@ int ffsim_abi_version(void);
 double ffsim_default_substep(void);
 void ffsim_default_config(ffsim_config* out);
 void ffsim_default_scenario(ffsim_scenario* out);   /* the paper's (SPEC section 4) */
+void ffsim_default_verdict_config(ffsim_verdict_config* out);   /* sim_ode/verdict.conf, as built */
+/* "NO_CAPTURE", "LEFT_REGION", "COLLISION", "CAPTURED", "DOCKED"; NULL for any other value. */
+const char* ffsim_verdict_name(int verdict);
 
 /* urdf_path NULL: the model installed beside the library (sim_ode/robot/ffm_arm.urdf). On failure
  * returns NULL and writes the reason into err (when non-NULL). */
@@ -136,7 +173,8 @@ int64_t ffsim_nonfinite_torques(const ffsim* sim);
 double ffsim_effort_limit(const ffsim* sim, int joint);
 
 /* sizeof of each ABI struct, so a binding can refuse a layout it does not match. */
-size_t ffsim_sizeof(const char* struct_name);   /* "config", "scenario", "state", "clearances", "episode_result", "capsule"; 0 if unknown */
+size_t ffsim_sizeof(const char* struct_name);   /* "config", "scenario", "state", "clearances", "episode_result", "capsule",
+                                                  "verdict_config"; 0 if unknown */
 
 int ffsim_state_num_fields(void);
 int ffsim_state_field(int index, const char** name, int* offset_doubles, int* count);

@@ -18,6 +18,13 @@
 
 using ffm::Joints;
 
+// The C enum mirrors ffm::Verdict: one definition of the numbers, checked here.
+static_assert(static_cast<int>(ffm::Verdict::kNoCapture) == FFSIM_VERDICT_NO_CAPTURE, "verdict mirror");
+static_assert(static_cast<int>(ffm::Verdict::kLeftRegion) == FFSIM_VERDICT_LEFT_REGION, "verdict mirror");
+static_assert(static_cast<int>(ffm::Verdict::kCollision) == FFSIM_VERDICT_COLLISION, "verdict mirror");
+static_assert(static_cast<int>(ffm::Verdict::kCaptured) == FFSIM_VERDICT_CAPTURED, "verdict mirror");
+static_assert(static_cast<int>(ffm::Verdict::kDocked) == FFSIM_VERDICT_DOCKED, "verdict mirror");
+
 namespace {
 
 void write_err(char* err, size_t len, const std::string& msg) {
@@ -103,9 +110,30 @@ void ffsim_default_config(ffsim_config* out) {
   out->noise_on = d.sensor.noise_on;
   out->noise_amplitude = d.sensor.noise_amplitude;
   out->noise_ee_relative = d.sensor.ee_relative;
-  const ffm::CaptureRegion region;
-  out->capture_d0 = region.d0;
-  out->capture_theta0_deg = region.theta0_deg;
+  const ffm::VerdictThresholds t;
+  out->capture_d0 = t.capture_d0_m;
+  out->capture_theta0_deg = t.capture_theta0_deg;
+}
+
+void ffsim_default_verdict_config(ffsim_verdict_config* out) {
+  if (!out) return;
+  const ffm::VerdictThresholds t;
+  out->capture_d0_m = t.capture_d0_m;
+  out->capture_theta0_deg = t.capture_theta0_deg;
+  out->strict_d_m = t.strict_d_m;
+  out->strict_theta_deg = t.strict_theta_deg;
+  out->strict_hold_s = t.strict_hold_s;
+}
+
+const char* ffsim_verdict_name(int verdict) {
+  switch (verdict) {
+    case FFSIM_VERDICT_NO_CAPTURE: return "NO_CAPTURE";
+    case FFSIM_VERDICT_LEFT_REGION: return "LEFT_REGION";
+    case FFSIM_VERDICT_COLLISION: return "COLLISION";
+    case FFSIM_VERDICT_CAPTURED: return "CAPTURED";
+    case FFSIM_VERDICT_DOCKED: return "DOCKED";
+    default: return nullptr;
+  }
 }
 
 void ffsim_default_scenario(ffsim_scenario* out) {
@@ -120,11 +148,14 @@ ffsim* ffsim_create(const char* urdf_path, const ffsim_config* config, char* err
     const std::string path = urdf_path ? urdf_path : default_urdf_path();
     auto sim = std::make_unique<ffsim>();
     sim->model = ffm::load_urdf(path);
-    if (!(c.capture_d0 > 0.0) || !(c.capture_theta0_deg > 0.0) || !(c.capture_theta0_deg <= 180.0)) {
-      throw std::invalid_argument("config capture_d0 must be > 0 and capture_theta0_deg in (0, 180]");
+    if (!(c.capture_d0 > 0.0) || !(c.capture_d0 <= 10.0) || !(c.capture_theta0_deg > 0.0) || !(c.capture_theta0_deg <= 180.0)) {
+      throw std::invalid_argument("config capture_d0 must be in (0, 10] m and capture_theta0_deg in (0, 180]");
     }
     sim->sim = std::make_unique<ffm::Simulator>(sim->model, ffsim_to_config(c));
-    sim->metrics = ffm::EpisodeMetrics(ffm::CaptureRegion{c.capture_d0, c.capture_theta0_deg});
+    ffm::VerdictThresholds t;
+    t.capture_d0_m = c.capture_d0;
+    t.capture_theta0_deg = c.capture_theta0_deg;
+    sim->metrics = ffm::EpisodeMetrics(t);
     sim->metrics.observe(*sim->sim);
     return sim.release();
   } catch (const std::exception& e) {
@@ -265,6 +296,17 @@ int ffsim_get_episode_result(const ffsim* sim, ffsim_episode_result* out) {
   out->peak_joint_speed_sq = r.peak_joint_speed_sq;
   out->final_distance_m = r.final_distance_m;
   out->final_orientation_error_deg = r.final_orientation_error_deg;
+  out->collision = r.collision;
+  out->paper_captured = r.captured();
+  out->paper_held = r.paper_held;
+  out->paper_success = r.paper_success;
+  out->paper_longest_hold_s = r.paper.longest_s;
+  out->strict_time_to_capture_s = r.strict.first_entry_s;
+  out->strict_longest_hold_s = r.strict.longest_s;
+  out->strict_success = r.strict_success;
+  out->verdict = static_cast<int32_t>(r.verdict);
+  const ffm::VerdictThresholds& t = sim->metrics.thresholds();
+  out->thresholds = ffsim_verdict_config{t.capture_d0_m, t.capture_theta0_deg, t.strict_d_m, t.strict_theta_deg, t.strict_hold_s};
   return FFSIM_OK;
 }
 
@@ -277,6 +319,7 @@ size_t ffsim_sizeof(const char* name) {
   if (n == "clearances") return sizeof(ffsim_clearances);
   if (n == "episode_result") return sizeof(ffsim_episode_result);
   if (n == "capsule") return sizeof(ffsim_capsule);
+  if (n == "verdict_config") return sizeof(ffsim_verdict_config);
   return 0;
 }
 

@@ -1,9 +1,12 @@
 // ffsim-node: the simulator as an LCM node. Publishes the robot state every control step (target and
-// obstacle as the sensor model measured them), applies the newest joint command as a zero-order hold,
-// holds zero torque when commands stop, and publishes episode start/end events with the result.
+// obstacle as the sensor model measured them), applies the joint command answering its state as a
+// zero-order hold, holds zero torque when commands stop, and publishes one start and one end event per
+// episode with the result and verdict (computed once, by the simulator, from the truth). Commands are
+// judged against what this node published (sim_ode/command_inbox.hpp): the bus is not an authority.
 // Lockstep: waits for the command answering each state (deterministic, as fast as possible).
 // Real time: 40 Hz on the wall clock from absolute deadlines; the newest command is used.
 #include <errno.h>
+#include <fcntl.h>
 #include <signal.h>
 #include <sys/signalfd.h>
 #include <time.h>
@@ -14,10 +17,14 @@
 #include <cstdlib>
 #include <cstring>
 #include <string>
+#include <vector>
 
 #include <lcm/lcm-cpp.hpp>
 
+#include "checked_write.hpp"
+#include "command_inbox.hpp"
 #include "ffm/episode_event_t.hpp"
+#include "ffm_lcm_url.h"
 #include "ffm/joint_command_t.hpp"
 #include "ffm/robot_state_t.hpp"
 #include "ffsim.h"
@@ -44,11 +51,26 @@ const char* kUsage =
     "  --hold-steps N             realtime: hold the newest command at most N steps, then zero torque (default 3)\n"
     "  --command-timeout-ms MS    lockstep: wait this long for an answer, then step with zero torque (default 500)\n"
     "  --startup-timeout-s S      lockstep: wait this long for the first command of an episode (default 20)\n"
-    "  --lcm-url URL              (default udpm://239.255.76.67:7667?ttl=0: never leaves the host)\n"
+    "  --lcm-url URL              (default udpm://239.255.76.67:7667?ttl=0: never leaves the host); parsed by\n"
+    "                             lcmtypes/ffm_lcm_url.h: udpm:// only with a multicast group and exactly\n"
+    "                             ?ttl=0 (ttl=05 is refused), or memq:// or file://\n"
     "  --state-channel NAME       channel of robot states out (default FFM_STATE)\n"
     "  --command-channel NAME     channel of joint commands in (default FFM_COMMAND)\n"
+    "  --result-json PATH         after each episode, write every episode's END fields so far as a JSON list\n"
+    "                             of objects (one per episode) to PATH, atomically (PATH.partial, fsync,\n"
+    "                             rename); '[]' is written at start-up. PATH must be absent or a regular\n"
+    "                             file. A launcher should trust this file, not the bus, for the verdict\n"
+    "  --ready-fd N               write the line 'ready' to file descriptor N (then close it) once the node\n"
+    "                             has subscribed and is about to publish its first state: wait on this\n"
+    "                             instead of sleeping\n"
     "  --quiet                    no progress line (the per-episode result line stays)\n"
-    "  -h, --help                 this text\n";
+    "  -h, --help                 this text\n"
+    "\n"
+    "A command is applied only when it answers a state this node published in the current episode and has\n"
+    "not stepped past (lockstep: exactly the state it waits on; real time: within --hold-steps, never older\n"
+    "than the newest taken), with finite torques within the joint bounds; every other command is counted\n"
+    "by reason (from_future, stale, wrong_episode, non_finite, out_of_range) in the END event and the end line.\n"
+    "Exit status: 0 when every episode ran (whatever its verdict), 2 on a bad option or a failure.\n";
 
 [[noreturn]] void die(const std::string& msg) {
   std::fprintf(stderr, "ffsim-node: %s\n", msg.c_str());
@@ -83,6 +105,8 @@ struct Options {
   std::string url = "udpm://239.255.76.67:7667?ttl=0";
   std::string state_channel = "FFM_STATE", command_channel = "FFM_COMMAND";
   bool quiet = false;
+  std::string result_json;
+  int ready_fd = -1;
 };
 
 long parse_long(const std::string& opt, const std::string& v, long lo, long hi) {
@@ -126,40 +150,37 @@ Options parse(int argc, char** argv) {
       if (!(o.noise_amplitude >= 0.0 && o.noise_amplitude < 1.0)) die("--noise-amplitude must be in [0, 1)");
     }
     else if (a == "--scenario") o.scenario = value();
-    else if (a == "--substep") o.substep = parse_double(a, value());
+    else if (a == "--substep") {
+      o.substep = parse_double(a, value());
+      if (!(o.substep > 0.0)) die("--substep must be > 0 s");
+    }
     else if (a == "--steps") o.steps = static_cast<int>(parse_long(a, value(), 1, 1000000));
     else if (a == "--hold-steps") o.hold_steps = static_cast<int>(parse_long(a, value(), 0, 1000));
     else if (a == "--command-timeout-ms") o.command_timeout_ms = static_cast<int>(parse_long(a, value(), 1, 600000));
-    else if (a == "--startup-timeout-s") o.startup_timeout_s = parse_double(a, value());
+    else if (a == "--startup-timeout-s") {
+      o.startup_timeout_s = parse_double(a, value());
+      if (!(o.startup_timeout_s > 0.0 && o.startup_timeout_s <= 3600.0)) die("--startup-timeout-s must be in (0, 3600]");
+    }
     else if (a == "--lcm-url") o.url = value();
     else if (a == "--state-channel") o.state_channel = value();
     else if (a == "--command-channel") o.command_channel = value();
     else if (a == "--quiet") o.quiet = true;
+    else if (a == "--result-json") {
+      o.result_json = value();
+      if (o.result_json.empty()) die("--result-json needs a path");
+      const std::string why = ffm_io::refuse_target(o.result_json);
+      if (!why.empty()) die("--result-json: " + why);
+    }
+    else if (a == "--ready-fd") {
+      o.ready_fd = static_cast<int>(parse_long(a, value(), 0, 1 << 20));
+      if (fcntl(o.ready_fd, F_GETFD) == -1) die("--ready-fd " + std::to_string(o.ready_fd) + " is not an open file descriptor");
+    }
     else die("unknown option '" + a + "' (see --help)");
   }
-  if (o.url.find("ttl=0") == std::string::npos && o.url.rfind("udpm://", 0) == 0) {
-    die("--lcm-url must keep ttl=0 so that no datagram leaves this host");
-  }
+  char why[256] = "";
+  if (ffm_lcm_url_check(o.url.c_str(), nullptr, why, sizeof why) != 0) die(std::string("--lcm-url: ") + why);
   return o;
 }
-
-// Newest command for the current episode, and how commands arrived.
-struct CommandInbox {
-  int32_t episode = -1;
-  bool have = false;
-  ffm::joint_command_t newest{};
-  int64_t received = 0;
-  int64_t rejected = 0;        // wrong episode, from the future, non-finite
-
-  void on_command(const lcm::ReceiveBuffer*, const std::string&, const ffm::joint_command_t* msg) {
-    ++received;
-    bool finite = true;
-    for (double u : msg->torque) finite = finite && std::isfinite(u);
-    if (msg->episode != episode || !finite) { ++rejected; return; }
-    // the same seq may be answered again (a safe-mode zero after a nominal command): the later one wins
-    if (!have || msg->state_seq >= newest.state_seq) { newest = *msg; have = true; }
-  }
-};
 
 void fill_state(const ffsim_state& m, int32_t episode, int64_t seq, ffm::robot_state_t* out) {
   out->utime = wall_us();
@@ -195,11 +216,104 @@ bool stop_requested(int sfd) {
   return read(sfd, &info, sizeof info) == static_cast<ssize_t>(sizeof info);
 }
 
+// The END event's fields, once: the JSON result file is written from this list, so it carries every
+// field of the event (kind and the constants aside) under the event's own names.
+#define FFSIM_NODE_END_FIELDS(X)                                                                      \
+  X(utime) X(episode) X(sim_time) X(steps) X(seed) X(noise_on)                                         \
+  X(min_distance_m) X(min_orientation_error_deg) X(time_to_capture_s) X(capture_hold_fraction)         \
+  X(min_obstacle_clearance_m) X(self_collisions) X(command_timeouts) X(peak_joint_speed_sq)            \
+  X(obstacle_collisions) X(min_self_clearance_m) X(min_target_clearance_m) X(final_distance_m)         \
+  X(final_orientation_error_deg) X(collision) X(paper_captured) X(paper_held) X(paper_success)         \
+  X(paper_longest_hold_s) X(strict_time_to_capture_s) X(strict_longest_hold_s) X(strict_success)       \
+  X(verdict) X(stopped) X(capture_d0_m) X(capture_theta0_deg) X(strict_d_m) X(strict_theta_deg)        \
+  X(strict_hold_s) X(commands_received) X(commands_rejected_from_future) X(commands_rejected_stale)    \
+  X(commands_rejected_wrong_episode) X(commands_rejected_non_finite) X(commands_rejected_out_of_range)
+
+void json_value(std::string* out, double v) {
+  if (!std::isfinite(v)) { *out += "null"; return; }  // JSON has no inf/nan: a reader sees a missing number
+  char buf[40];
+  std::snprintf(buf, sizeof buf, "%.17g", v);
+  *out += buf;
+}
+void json_value(std::string* out, int64_t v) { *out += std::to_string(v); }
+void json_value(std::string* out, int32_t v) { *out += std::to_string(v); }
+void json_value(std::string* out, int8_t v) { *out += std::to_string(static_cast<int>(v)); }
+
+std::string episode_json(const ffm::episode_event_t& e) {
+  std::string out = "  {";
+  const char* sep = "";
+#define FFSIM_NODE_JSON_FIELD(name)   \
+  out += sep;                         \
+  out += "\"" #name "\": ";          \
+  json_value(&out, e.name);           \
+  sep = ", ";
+  FFSIM_NODE_END_FIELDS(FFSIM_NODE_JSON_FIELD)
+#undef FFSIM_NODE_JSON_FIELD
+  out += ", \"verdict_name\": \"";
+  const char* name = ffsim_verdict_name(e.verdict);
+  out += name ? name : "UNKNOWN";
+  out += "\"}";
+  return out;
+}
+
+void write_results(const std::string& path, const std::vector<std::string>& episodes) {
+  if (path.empty()) return;
+  std::string text = "[";
+  for (size_t i = 0; i < episodes.size(); ++i) text += (i ? ",\n" : "\n") + episodes[i];
+  text += episodes.empty() ? "]\n" : "\n]\n";
+  std::string why;
+  if (!ffm_io::write_file_atomic(path, text, &why)) die("--result-json: " + why);
+}
+
+void fill_end(const ffsim_episode_result& r, const ffm_node::InboxCounts& c, ffm::episode_event_t* ev) {
+  ev->steps = r.steps;
+  ev->min_distance_m = r.min_distance_m;
+  ev->min_orientation_error_deg = r.min_orientation_error_deg;
+  ev->time_to_capture_s = r.time_to_capture_s;
+  ev->capture_hold_fraction = r.capture_hold_fraction;
+  ev->min_obstacle_clearance_m = r.min_obstacle_clearance_m;
+  ev->self_collisions = static_cast<int32_t>(r.self_collisions);
+  ev->peak_joint_speed_sq = r.peak_joint_speed_sq;
+  ev->obstacle_collisions = r.obstacle_collisions;
+  ev->min_self_clearance_m = r.min_self_clearance_m;
+  ev->min_target_clearance_m = r.min_target_clearance_m;
+  ev->final_distance_m = r.final_distance_m;
+  ev->final_orientation_error_deg = r.final_orientation_error_deg;
+  ev->collision = static_cast<int8_t>(r.collision != 0);
+  ev->paper_captured = static_cast<int8_t>(r.paper_captured != 0);
+  ev->paper_held = static_cast<int8_t>(r.paper_held != 0);
+  ev->paper_success = static_cast<int8_t>(r.paper_success != 0);
+  ev->paper_longest_hold_s = r.paper_longest_hold_s;
+  ev->strict_time_to_capture_s = r.strict_time_to_capture_s;
+  ev->strict_longest_hold_s = r.strict_longest_hold_s;
+  ev->strict_success = static_cast<int8_t>(r.strict_success != 0);
+  ev->verdict = static_cast<int8_t>(r.verdict);
+  ev->capture_d0_m = r.thresholds.capture_d0_m;
+  ev->capture_theta0_deg = r.thresholds.capture_theta0_deg;
+  ev->strict_d_m = r.thresholds.strict_d_m;
+  ev->strict_theta_deg = r.thresholds.strict_theta_deg;
+  ev->strict_hold_s = r.thresholds.strict_hold_s;
+  ev->commands_received = c.received;
+  ev->commands_rejected_from_future = c.from_future;
+  ev->commands_rejected_stale = c.stale;
+  ev->commands_rejected_wrong_episode = c.wrong_episode;
+  ev->commands_rejected_non_finite = c.non_finite;
+  ev->commands_rejected_out_of_range = c.out_of_range;
+}
+
+static_assert(ffm::episode_event_t::VERDICT_NO_CAPTURE == FFSIM_VERDICT_NO_CAPTURE &&
+                  ffm::episode_event_t::VERDICT_LEFT_REGION == FFSIM_VERDICT_LEFT_REGION &&
+                  ffm::episode_event_t::VERDICT_COLLISION == FFSIM_VERDICT_COLLISION &&
+                  ffm::episode_event_t::VERDICT_CAPTURED == FFSIM_VERDICT_CAPTURED &&
+                  ffm::episode_event_t::VERDICT_DOCKED == FFSIM_VERDICT_DOCKED,
+              "episode_event_t.lcm's VERDICT_* must be ffsim.h's FFSIM_VERDICT_*");
+
 }  // namespace
 
 int main(int argc, char** argv) {
   const Options opt = parse(argc, argv);
   const int sfd = open_signal_fd();
+  signal(SIGPIPE, SIG_IGN);  // a launcher that closed the ready pipe gets EPIPE, checked, not a silent death
 
   ffsim_config cfg;
   ffsim_default_config(&cfg);
@@ -213,21 +327,31 @@ int main(int argc, char** argv) {
   ffsim_scenario scenario;
   ffsim_default_scenario(&scenario);
   if (!opt.scenario.empty() && ffsim_load_scenario_file(opt.scenario.c_str(), &scenario, err, sizeof err) != FFSIM_OK) die(err);
+  double limits[6];
+  for (int j = 0; j < 6; ++j) limits[j] = ffsim_effort_limit(sim, j);
+
+  std::vector<std::string> results;
+  write_results(opt.result_json, results);  // fail fast: the path is writable before any flight
 
   lcm::LCM lcm(opt.url);
   if (!lcm.good()) die("cannot open LCM at " + opt.url + " (is there a multicast route on lo? see README)");
-  CommandInbox inbox;
-  lcm.subscribe(opt.command_channel, &CommandInbox::on_command, &inbox);
+  ffm_node::CommandInbox inbox(!opt.realtime, opt.hold_steps, limits);
+  lcm.subscribe(opt.command_channel, &ffm_node::CommandInbox::on_command, &inbox);
+  if (opt.ready_fd >= 0) {
+    static const char kReady[] = "ready\n";
+    if (!ffm_io::write_all(opt.ready_fd, kReady, sizeof kReady - 1)) die(std::string("--ready-fd: cannot write: ") + std::strerror(errno));
+    if (close(opt.ready_fd) != 0) die(std::string("--ready-fd: cannot close: ") + std::strerror(errno));
+  }
 
   const double dt = cfg.control_dt;
   const int64_t period_ns = static_cast<int64_t>(std::llround(dt * 1e9));
   int64_t total_timeouts = 0, total_slips = 0;
+  ffm_node::InboxCounts total;
   bool stopped = false;
   for (int ep = 0; (opt.episodes == 0 || ep < opt.episodes) && !stopped; ++ep) {
     const uint64_t seed = opt.seed + static_cast<uint64_t>(ep);
     if (ffsim_reset(sim, &scenario, seed) != FFSIM_OK) die(ffsim_last_error(sim));
-    inbox.episode = ep;
-    inbox.have = false;
+    inbox.start_episode(ep);
     ffm::episode_event_t ev{};
     ev.utime = wall_us(); ev.episode = ep; ev.kind = ffm::episode_event_t::START; ev.seed = static_cast<int64_t>(seed);
     ev.noise_on = opt.noise;
@@ -241,6 +365,7 @@ int main(int argc, char** argv) {
       ffsim_get_measured(sim, &meas);
       fill_state(meas, ep, seq, &msg);
       lcm.publish(opt.state_channel, &msg);
+      inbox.published(seq);
       if (seq >= opt.steps) break;  // the final state is published, then the episode ends
 
       double torque[6] = {0, 0, 0, 0, 0, 0};
@@ -258,11 +383,7 @@ int main(int argc, char** argv) {
           ++slips;
           next_release = mono_ns();
         }
-        if (inbox.have && seq - inbox.newest.state_seq <= opt.hold_steps) {
-          std::memcpy(torque, inbox.newest.torque, sizeof torque);
-        } else {
-          ++timeouts;  // no command fresh enough: hold zero torque
-        }
+        if (!inbox.torque_for_step(torque)) ++timeouts;  // no command fresh enough: hold zero torque
       } else {
         // Lockstep: wait for the answer to this seq; re-send the state while waiting (a runtime that
         // started late, or a lost datagram), and give up after the timeout with zero torque.
@@ -272,7 +393,7 @@ int main(int argc, char** argv) {
         bool answered = false;
         while (!answered && mono_ns() < give_up) {
           lcm.handleTimeout(20);
-          answered = inbox.have && inbox.newest.state_seq == seq;
+          answered = inbox.answered();
           if (stop_requested(sfd)) { stopped = true; break; }
           if (!answered && mono_ns() > resend_at) {
             msg.utime = wall_us();
@@ -281,8 +402,7 @@ int main(int argc, char** argv) {
           }
         }
         if (stopped) break;
-        if (answered) {
-          std::memcpy(torque, inbox.newest.torque, sizeof torque);
+        if (answered && inbox.torque_for_step(torque)) {
           last_answered = seq;
         } else {
           ++timeouts;
@@ -295,31 +415,34 @@ int main(int argc, char** argv) {
       }
     }
     ffsim_episode_result r;
-    ffsim_get_episode_result(sim, &r);
+    if (ffsim_get_episode_result(sim, &r) != FFSIM_OK) die(ffsim_last_error(sim));
+    const ffm_node::InboxCounts& c = inbox.counts();
     ev = ffm::episode_event_t{};
     ev.utime = wall_us(); ev.episode = ep; ev.kind = ffm::episode_event_t::END;
     ev.seed = static_cast<int64_t>(seed); ev.noise_on = opt.noise;
-    ev.sim_time = r.steps * dt; ev.steps = r.steps;
-    ev.min_distance_m = r.min_distance_m;
-    ev.min_orientation_error_deg = r.min_orientation_error_deg;
-    ev.time_to_capture_s = r.time_to_capture_s;
-    ev.capture_hold_fraction = r.capture_hold_fraction;
-    ev.min_obstacle_clearance_m = r.min_obstacle_clearance_m;
-    ev.self_collisions = static_cast<int32_t>(r.self_collisions);
+    ev.sim_time = r.steps * dt;
     ev.command_timeouts = timeouts;
-    ev.peak_joint_speed_sq = r.peak_joint_speed_sq;
-    lcm.publish("FFM_EPISODE", &ev);
+    ev.stopped = stopped;
+    fill_end(r, c, &ev);
+    // the verdict file first: a launcher that trusts it never sees a verdict the bus has not been told
+    results.push_back(episode_json(ev));
+    write_results(opt.result_json, results);
+    lcm.publish("FFM_EPISODE", &ev);  // exactly one END per episode
     total_timeouts += timeouts;
     total_slips += slips;
-    {
-      std::fprintf(stderr, "\rffsim-node: episode %d done: min d %.3f m, min theta %.2f deg, capture %s, %lld command timeouts%s\n",
-                   ep, r.min_distance_m, r.min_orientation_error_deg,
-                   r.time_to_capture_s >= 0 ? (std::to_string(r.time_to_capture_s) + " s").c_str() : "never",
-                   static_cast<long long>(timeouts), stopped ? " (stopped)" : "");
-    }
+    total.add(c);
+    const char* vname = ffsim_verdict_name(r.verdict);
+    std::fprintf(stderr, "\rffsim-node: episode %d done: %s, min d %.3f m, min theta %.2f deg, capture %s, strict hold %.2f s, %lld command timeouts%s\n",
+                 ep, vname ? vname : "UNKNOWN", r.min_distance_m, r.min_orientation_error_deg,
+                 r.time_to_capture_s >= 0 ? (std::to_string(r.time_to_capture_s) + " s").c_str() : "never",
+                 r.strict_longest_hold_s, static_cast<long long>(timeouts), stopped ? " (stopped)" : "");
   }
-  std::fprintf(stderr, "ffsim-node: %lld commands received, %lld rejected, %lld command timeouts, %lld slips\n",
-               static_cast<long long>(inbox.received), static_cast<long long>(inbox.rejected),
+  std::fprintf(stderr,
+               "ffsim-node: %lld commands received, %lld accepted, %lld rejected (from_future %lld, stale %lld, wrong_episode %lld, "
+               "non_finite %lld, out_of_range %lld), %lld command timeouts, %lld slips\n",
+               static_cast<long long>(total.received), static_cast<long long>(total.accepted), static_cast<long long>(total.rejected()),
+               static_cast<long long>(total.from_future), static_cast<long long>(total.stale), static_cast<long long>(total.wrong_episode),
+               static_cast<long long>(total.non_finite), static_cast<long long>(total.out_of_range),
                static_cast<long long>(total_timeouts), static_cast<long long>(total_slips));
   ffsim_destroy(sim);
   return 0;
