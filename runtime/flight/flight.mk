@@ -3,9 +3,10 @@ FL_DIR    := runtime/flight
 include runtime/baselines/baselines.mk
 FL_CFLAGS  = $(CFLAGS) -std=c99 $(WARN) -I$(RT_DIR) -I$(FL_DIR) -I$(BL_DIR) $(LCM_CFLAGS) $(LCM_URL_CFLAGS)
 
-$(RT_OBJ)/flight/flight_supervisor.o: $(FL_DIR)/flight_supervisor.c $(FL_DIR)/flight_supervisor.h
+# The supervisor is pure logic: libc and the generated health field list only (no LCM library).
+$(RT_OBJ)/flight/flight_supervisor.o: $(FL_DIR)/flight_supervisor.c $(FL_DIR)/flight_supervisor.h $(LCM_STAMP)
 	@mkdir -p $(dir $@)
-	$(CC) $(CFLAGS) -std=c99 -pedantic $(WARN) -c $< -o $@
+	$(CC) $(CFLAGS) -std=c99 -pedantic $(WARN) $(LCM_FIELDS_CFLAGS) -c $< -o $@
 
 $(RT_OBJ)/flight/%.o: $(FL_DIR)/%.c $(wildcard $(FL_DIR)/*.h) lcmtypes/ffm_lcm_url.h $(RT_HDRS) $(BL_HDRS) $(LCM_STAMP) | $(DEPS_STAMP)
 	@mkdir -p $(dir $@)
@@ -18,8 +19,11 @@ $(RT_OBJ)/lcm/%.o: $(LCM_GEN_DIR)/c/%.c $(LCM_STAMP)
 
 FL_LCM_OBJS = $(patsubst $(LCM_GEN_DIR)/c/%.c,$(RT_OBJ)/lcm/%.o,$(LCM_C_SRCS))
 FL_CORE_OBJS = $(RT_CORE_OBJ) $(RT_OBJ)/flight/flight_supervisor.o $(RT_OBJ)/flight/flight_input.o $(BL_OBJS)
+# ffm-flight's own parts: main and options, the loop, the LCM adapter, the controller table and controllers.
+FL_CONTROLLERS := controller controller_mlp controller_baseline controller_pd_ik controller_resolved_rate
+FL_APP_OBJS = $(addprefix $(RT_OBJ)/flight/,ffm_flight.o flight_loop.o flight_lcm.o $(addsuffix .o,$(FL_CONTROLLERS)))
 
-$(BIN)/ffm-flight: $(RT_OBJ)/flight/ffm_flight.o $(FL_CORE_OBJS) $(RT_OBJ)/policy_default.o $(FL_LCM_OBJS)
+$(BIN)/ffm-flight: $(FL_APP_OBJS) $(FL_CORE_OBJS) $(RT_OBJ)/policy_default.o $(FL_LCM_OBJS)
 	@mkdir -p $(dir $@)
 	$(CC) $(LDFLAGS) $^ $(LCM_LIBS) -lm -o $@
 
@@ -31,27 +35,32 @@ POLICY_HEADER ?=
 FLIGHT_POLICY_DIR ?=
 FL_CUSTOM_DIR = $(or $(FLIGHT_POLICY_DIR),$(BUILD)/policy/$(basename $(notdir $(POLICY_HEADER))))
 .PHONY: flight-policy
-flight-policy: $(FL_CORE_OBJS) $(FL_LCM_OBJS) $(RT_OBJ)/flight/ffm_flight.o
+flight-policy: $(FL_CORE_OBJS) $(FL_LCM_OBJS) $(FL_APP_OBJS)
 	@test -n "$(POLICY_HEADER)" || { echo "flight-policy: set POLICY_HEADER=path/to/policy.h" >&2; exit 2; }
 	@mkdir -p $(FL_CUSTOM_DIR)
 	$(CC) $(RT_CFLAGS) -DFFM_POLICY_HEADER='"$(abspath $(POLICY_HEADER))"' -c $(RT_DIR)/ffm_policy_compiled.c -o $(FL_CUSTOM_DIR)/policy.o
-	$(CC) $(LDFLAGS) $(RT_OBJ)/flight/ffm_flight.o $(FL_CORE_OBJS) $(FL_CUSTOM_DIR)/policy.o $(FL_LCM_OBJS) $(LCM_LIBS) -lm -o $(FL_CUSTOM_DIR)/ffm-flight
+	$(CC) $(LDFLAGS) $(FL_APP_OBJS) $(FL_CORE_OBJS) $(FL_CUSTOM_DIR)/policy.o $(FL_LCM_OBJS) $(LCM_LIBS) -lm -o $(FL_CUSTOM_DIR)/ffm-flight.tmp
+	@# fail fast: a header whose weights do not match its CRC-32 (or layout, shape) is refused here, not mid-flight
+	@$(FL_CUSTOM_DIR)/ffm-flight.tmp --check >/dev/null || { rm -f $(FL_CUSTOM_DIR)/ffm-flight.tmp; \
+	  echo "flight-policy: $(POLICY_HEADER) fails the start-up checks: not built" >&2; exit 3; }
+	@mv -f $(FL_CUSTOM_DIR)/ffm-flight.tmp $(FL_CUSTOM_DIR)/ffm-flight
 	@echo $(FL_CUSTOM_DIR)/ffm-flight
 
 ALL += $(BIN)/ffm-flight
 
 $(BIN)/tests/test_flight_supervisor: tests/flight/test_supervisor.c $(RT_OBJ)/flight/flight_supervisor.o $(FL_DIR)/flight_supervisor.h
 	@mkdir -p $(dir $@)
-	$(CC) $(CFLAGS) -std=c99 $(WARN) -I$(FL_DIR) $< $(RT_OBJ)/flight/flight_supervisor.o $(LDFLAGS) -lcmocka -o $@
+	$(CC) $(CFLAGS) -std=c99 $(WARN) -I$(FL_DIR) $(LCM_FIELDS_CFLAGS) $< $(RT_OBJ)/flight/flight_supervisor.o $(LDFLAGS) -lcmocka -o $@
 
 $(BIN)/tests/test_lcm_url: tests/flight/test_lcm_url.c lcmtypes/ffm_lcm_url.h
 	@mkdir -p $(dir $@)
 	$(CC) $(CFLAGS) -std=c99 -pedantic $(WARN) $(LCM_URL_CFLAGS) $< $(LDFLAGS) -lcmocka -o $@
 
 .PHONY: test-flight
-test-flight: $(BIN)/tests/test_flight_supervisor $(BIN)/tests/test_lcm_url $(BIN)/tests/test_baselines
+test-flight: $(BIN)/tests/test_flight_supervisor $(BIN)/tests/test_lcm_url $(BIN)/tests/test_baselines $(BIN)/ffm-flight $(BIN)/ffm-act
 	$(BIN)/tests/test_flight_supervisor
 	$(BIN)/tests/test_lcm_url
+	FL_BUILD=$(BUILD) tests/flight/test_policy_integrity.sh
 	$(BIN)/tests/test_baselines
 
 TESTS += test-flight
@@ -66,9 +75,10 @@ BENCHES += bench-flight
 # Static analysis of the C core and the flight adapter. The weights header (ffm_policy_compiled.c) is
 # data, not code, and left out: 150 k floats only slow the analyzers down.
 LINT_SRCS := $(RT_DIR)/ffm_obs.c $(RT_DIR)/ffm_mlp.c $(RT_DIR)/ffm_crc32.c $(RT_DIR)/ffm_policy.c \
-             $(FL_DIR)/flight_supervisor.c $(FL_DIR)/flight_input.c $(FL_DIR)/ffm_flight.c $(BL_SRC)
+             $(FL_DIR)/flight_supervisor.c $(FL_DIR)/flight_input.c $(FL_DIR)/ffm_flight.c $(FL_DIR)/flight_loop.c \
+             $(FL_DIR)/flight_lcm.c $(addprefix $(FL_DIR)/,$(addsuffix .c,$(FL_CONTROLLERS))) $(BL_SRC)
 CPPCHECK_FLAGS := --enable=warning,style,performance,portability --std=c99 --inline-suppr --error-exitcode=1 -q \
-                  -I$(RT_DIR) -I$(FL_DIR) -I$(BL_DIR) -I$(BL_GEN) -I$(LCM_GEN_DIR)/c --suppress=missingIncludeSystem
+                  -I$(RT_DIR) -I$(FL_DIR) -I$(BL_DIR) -I$(BL_GEN) -I$(LCM_GEN_DIR)/c -I$(LCM_FIELDS_DIR) $(LCM_URL_CFLAGS) --suppress=missingIncludeSystem
 # reserved-identifier: defining _POSIX_C_SOURCE is how POSIX asks for its declarations
 TIDY_CHECKS := -*,bugprone-*,cert-*,clang-analyzer-*,misc-*,-misc-unused-parameters,-bugprone-easily-swappable-parameters,-cert-err33-c,-bugprone-reserved-identifier,-cert-dcl37-c,-cert-dcl51-cpp
 .PHONY: lint
@@ -77,7 +87,7 @@ lint: $(LCM_STAMP) $(BL_MODEL_H) | $(DEPS_STAMP)
 	@if clang-tidy --quiet -checks='$(TIDY_CHECKS)' --warnings-as-errors='*' tests/lint/planted_bug.c -- -std=c99 >/dev/null 2>&1; then \
 	  echo "lint: clang-tidy missed the planted bug"; exit 1; fi
 	cppcheck $(CPPCHECK_FLAGS) $(LINT_SRCS)
-	clang-tidy --quiet -checks='$(TIDY_CHECKS)' --warnings-as-errors='*' $(LINT_SRCS) -- -std=c99 -D_POSIX_C_SOURCE=200809L -I$(RT_DIR) -I$(FL_DIR) $(BL_INC) $(LCM_CFLAGS) 2>&1 | grep -v "warnings generated" ; test $${PIPESTATUS[0]} -eq 0
+	clang-tidy --quiet -checks='$(TIDY_CHECKS)' --warnings-as-errors='*' $(LINT_SRCS) -- -std=c99 -D_POSIX_C_SOURCE=200809L -I$(RT_DIR) -I$(FL_DIR) $(BL_INC) $(LCM_CFLAGS) $(LCM_URL_CFLAGS) 2>&1 | grep -v "warnings generated" ; test $${PIPESTATUS[0]} -eq 0
 	@echo "lint: cppcheck and clang-tidy clean on $(words $(LINT_SRCS)) files"
 
 TESTS += lint

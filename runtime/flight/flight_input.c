@@ -3,6 +3,27 @@
 #include <limits.h>
 #include <string.h>
 
+#include "ffm_robot_state_t_fields.h"   /* generated from lcmtypes/robot_state_t.lcm (lcmtypes/gen_fields.py) */
+#include "flight_assert.h"
+
+/* The message's field counts, from its one definition. */
+enum {
+#define FLIGHT_X(type, name, n) FLIGHT_RS_N_##name = (n),
+    FFM_ROBOT_STATE_T_FIELDS(FLIGHT_X)
+#undef FLIGHT_X
+    FLIGHT_RS_N_end_
+};
+
+/* Every field of the core's state (FFM_STATE_FIELDS, its one list) is a double field of the message with as
+ * many components, and the list covers all of ffm_state: the copy below cannot drift from either side. */
+#define FLIGHT_X(name, n, lo, hi, q) \
+    FLIGHT_STATIC_ASSERT(FLIGHT_RS_N_##name == (n) && sizeof(((ffm_robot_state_t *)0)->name) == (n) * sizeof(double), core_##name);
+FFM_STATE_FIELDS(FLIGHT_X)
+#undef FLIGHT_X
+#define FLIGHT_X(name, n, lo, hi, q) + (n)
+FLIGHT_STATIC_ASSERT(sizeof(ffm_state) == (0 FFM_STATE_FIELDS(FLIGHT_X)) * sizeof(double), core_state_is_its_fields);
+#undef FLIGHT_X
+
 int flight_decode_state(ffm_robot_state_t *out, const void *bytes, size_t len)
 {
     if (out == NULL || bytes == NULL || len > INT_MAX) return -1;
@@ -12,15 +33,7 @@ int flight_decode_state(ffm_robot_state_t *out, const void *bytes, size_t len)
 
 void flight_state_to_core(ffm_state *s, const ffm_robot_state_t *m)
 {
-    memcpy(s->joint_pos, m->joint_pos, sizeof s->joint_pos);
-    memcpy(s->joint_vel, m->joint_vel, sizeof s->joint_vel);
-    memcpy(s->ee_pos, m->ee_pos, sizeof s->ee_pos);
-    memcpy(s->ee_quat, m->ee_quat, sizeof s->ee_quat);
-    memcpy(s->ee_lin_vel, m->ee_lin_vel, sizeof s->ee_lin_vel);
-    memcpy(s->ee_ang_vel, m->ee_ang_vel, sizeof s->ee_ang_vel);
-    memcpy(s->target_pos, m->target_pos, sizeof s->target_pos);
-    memcpy(s->target_quat, m->target_quat, sizeof s->target_quat);
-    memcpy(s->target_lin_vel, m->target_lin_vel, sizeof s->target_lin_vel);
-    memcpy(s->target_ang_vel, m->target_ang_vel, sizeof s->target_ang_vel);
-    memcpy(s->obstacle_pos, m->obstacle_pos, sizeof s->obstacle_pos);
+#define FLIGHT_X(name, n, lo, hi, q) memcpy(s->name, m->name, sizeof s->name);
+    FFM_STATE_FIELDS(FLIGHT_X)
+#undef FLIGHT_X
 }

@@ -6,6 +6,8 @@
 
 #include <stdint.h>
 
+#include "ffm_runtime_health_t_fields.h"   /* generated: lcmtypes/gen_fields.py */
+
 enum { FLIGHT_MODE_NOMINAL = 0, FLIGHT_MODE_SAFE = 1 };   /* = joint_command_t.MODE_* */
 
 /* reasons, = runtime_event_t.REASON_* (bits; checked at compile time in flight_constants.c).
@@ -65,23 +67,25 @@ typedef struct {
     uint32_t bins[FLIGHT_HIST_BINS + 1];
 } flight_histogram;
 
+/* The counters: those runtime_health_t carries are its int64 counter fields, derived from
+ * lcmtypes/runtime_health_t.lcm (FFM_RUNTIME_HEALTH_T_COUNTERS, lcmtypes/gen_fields.py): ticks, cycle_slips,
+ * states_received, stale_ticks, rejected_states (every rejected state: out of order, jump, other episode,
+ * invalid, undecodable), duplicate_states, sequence_gaps (states skipped forward: lost or not yet seen),
+ * stream_restarts, safe_mode_ticks, safe_mode_entries, core_faults (ticks whose state the core refused).
+ * A tick is a rate-group tick (real time) or a handled state (lockstep). The rest are the runtime's own,
+ * FLIGHT_LOCAL_COUNTERS (in the summary, not on the wire yet). */
+#define FLIGHT_LOCAL_COUNTERS(X) \
+    X(int64_t, states_accepted, 1) \
+    X(int64_t, sequence_jumps, 1)       /* rejected: a forward jump beyond FLIGHT_MAX_SEQ_JUMP or a seq beyond \
+                                         * FLIGHT_SEQ_MAX (also in rejected_states) */ \
+    X(int64_t, other_episode_states, 1) /* rejected: another episode, not a restart by the rules (also rejected) */ \
+    X(int64_t, resyncs, 1)              /* restarts by the resync rule (also in stream_restarts) */
+
 typedef struct {
-    int64_t ticks;              /* rate-group ticks (real time) or states handled (lockstep) */
-    int64_t cycle_slips;        /* ticks whose work ended after the next release */
-    int64_t states_received;
-    int64_t states_accepted;
-    int64_t rejected_states;    /* every rejected state: out of order, jump, other episode, invalid, undecodable */
-    int64_t duplicate_states;
-    int64_t stream_restarts;
-    int64_t stale_ticks;        /* ticks with no fresh state */
-    int64_t safe_mode_ticks;
-    int64_t safe_mode_entries;
-    int64_t core_faults;        /* ticks whose state the core refused */
-    int64_t sequence_gaps;      /* states skipped forward (lost or not yet seen) */
-    int64_t sequence_jumps;     /* rejected: forward jumps beyond FLIGHT_MAX_SEQ_JUMP or seq beyond FLIGHT_SEQ_MAX
-                                 * (also in rejected_states; runtime_health_t has no field of its own yet) */
-    int64_t other_episode_states; /* rejected: another episode, not a restart by the rules (also in rejected_states) */
-    int64_t resyncs;            /* restarts by the resync rule (also in stream_restarts) */
+#define FLIGHT_X(type, name, n) type name;
+    FFM_RUNTIME_HEALTH_T_COUNTERS(FLIGHT_X)
+    FLIGHT_LOCAL_COUNTERS(FLIGHT_X)
+#undef FLIGHT_X
     flight_histogram compute;   /* core time per tick (observation, guards, forward pass) */
     flight_histogram jitter;    /* |tick period - nominal period|, real time only */
 } flight_counters;

@@ -1,0 +1,18 @@
+/* What pd-ik and resolved-rate share: a classical baseline (runtime/baselines/) as a flight controller. */
+#ifndef FLIGHT_CONTROLLER_BASELINE_H
+#define FLIGHT_CONTROLLER_BASELINE_H
+
+#include "controller.h"
+#include "ffm_baselines.h"
+
+typedef struct {
+    ffm_baseline bl;
+    int64_t goals_reported;
+} flight_baseline_state;
+
+uint32_t flight_baseline_init(flight_controller_storage *st, int kind, uint32_t *identity);
+void flight_baseline_reset(flight_controller_storage *st);
+uint32_t flight_baseline_act(flight_controller_storage *st, double torque[FLIGHT_TORQUE_DIM], const flight_controller_input *in);
+void flight_baseline_describe(const flight_controller_storage *st, uint32_t identity, char *out, size_t cap);
+
+#endif
