@@ -223,7 +223,11 @@ int main(int argc, char **argv)
     }
     if (check_only) {
         printf("ffm-flight: controller %s and the compiled-in policy pass their start-up checks\n", f.opt.controller->name);
-        return fflush(stdout) == 0 && !ferror(stdout) ? 0 : 2;
+        if (fflush(stdout) != 0 || ferror(stdout)) {
+            fprintf(stderr, "ffm-flight: cannot write to stdout (%s)\n", strerror(errno));
+            return 2;
+        }
+        return 0;
     }
     sfd = open_signal_fd();
     flight_supervisor_init(&f.sup, f.opt.stale_ticks);

@@ -61,6 +61,7 @@ test-flight: $(BIN)/tests/test_flight_supervisor $(BIN)/tests/test_lcm_url $(BIN
 	$(BIN)/tests/test_flight_supervisor
 	$(BIN)/tests/test_lcm_url
 	FL_BUILD=$(BUILD) tests/flight/test_policy_integrity.sh
+	FL_BUILD=$(BUILD) tests/flight/test_write_errors.sh
 	$(BIN)/tests/test_baselines
 
 TESTS += test-flight

@@ -30,7 +30,20 @@ static const char usage[] =
     "\n"
     "A guarded input (NaN, Inf, out of the plausible range) gives the safe action (zeros) and a note on\n"
     "stderr; a line that is not a vector of the right length is an error naming the line (exit 1).\n"
-    "Exit: 0 ok, 1 bad input line, 2 usage error or a policy that fails its checks.\n";
+    "Exit: 0 ok, 1 bad input line, 2 usage error or a policy that fails its checks, 3 the output could not be\n"
+    "written (a full disk, a closed pipe): every write and the final flush and close are checked.\n";
+
+/* Flushes and closes stdout; 0, or 3 with a message when any write to it failed. */
+static int finish_output(void)
+{
+    int failed = fflush(stdout) != 0;
+    int err = errno;
+    failed |= ferror(stdout) != 0;
+    if (fclose(stdout) != 0) { failed = 1; err = errno; }
+    if (!failed) return 0;
+    fprintf(stderr, "ffm-act: cannot write the output to stdout (%s)\n", err ? strerror(err) : "write error");
+    return 3;
+}
 
 /* Parses up to MAX_VALUES numbers; returns the count, or -1 with *bad pointing at the offending token. */
 static int parse_line(double *v, char *line, char **bad)
@@ -62,7 +75,7 @@ int main(int argc, char **argv)
     uint32_t init;
 
     for (i = 1; i < argc; i++) {
-        if (!strcmp(argv[i], "--help") || !strcmp(argv[i], "-h")) { fputs(usage, stdout); return 0; }
+        if (!strcmp(argv[i], "--help") || !strcmp(argv[i], "-h")) { fputs(usage, stdout); return finish_output(); }
         else if (!strcmp(argv[i], "--policy") && i + 1 < argc) policy_path = argv[++i];
         else if (!strcmp(argv[i], "--state")) state_mode = 1;
         else if (!strcmp(argv[i], "--faults")) show_faults = 1;
@@ -96,7 +109,7 @@ int main(int argc, char **argv)
             return 2;
         }
         if (policy_path) ffm_policy_file_free(&pf);
-        return 0;
+        return finish_output();
     }
 
     while (fgets(line, sizeof line, stdin) != NULL) {
@@ -142,11 +155,18 @@ int main(int argc, char **argv)
         if (faults != 0)
             fprintf(stderr, "ffm-act: line %ld: fault 0x%04lx: safe action (zero torque)\n", lineno,
                     (unsigned long)faults);
-        for (i = 0; i < FFM_ACT_DIM; i++) printf(i ? " %.9g" : "%.9g", (double)torque[i]);
-        if (show_faults) printf(" 0x%04lx", (unsigned long)faults);
-        putchar('\n');
+        {
+            int bad_write = 0;
+            for (i = 0; i < FFM_ACT_DIM; i++) bad_write |= printf(i ? " %.9g" : "%.9g", (double)torque[i]) < 0;
+            if (show_faults) bad_write |= printf(" 0x%04lx", (unsigned long)faults) < 0;
+            bad_write |= putchar('\n') == EOF;
+            if (bad_write || ferror(stdout)) break;   /* reported by finish_output below */
+        }
     }
     if (ferror(stdin)) { fprintf(stderr, "ffm-act: read error on stdin\n"); rc = 1; }
     if (policy_path) ffm_policy_file_free(&pf);
-    return rc;
+    {
+        int out = finish_output();
+        return out != 0 ? out : rc;
+    }
 }
