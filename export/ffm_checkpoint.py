@@ -7,13 +7,13 @@ lists and dicts, so torch.load(path, weights_only=True) reads it without unpickl
 import datetime
 import io
 import json
-import os
 import subprocess
-import tempfile
 from pathlib import Path
 
 import torch
 from torch import nn
+
+from ffm.fileio import atomic_write_bytes  # noqa: F401 - the one checked writer (train.py uses it too)
 
 FORMAT = "ffm-checkpoint"
 FORMAT_VERSION = 1
@@ -101,27 +101,9 @@ def save(path, ckpt):
     temp file would make two saves of the same checkpoint differ in bytes (and in sha256)."""
     validate(ckpt)
     path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
     buf = io.BytesIO()
     torch.save(ckpt, buf)
     atomic_write_bytes(path, buf.getvalue())
-
-
-def atomic_write_bytes(path, data: bytes):
-    """Write data to path through a temp file in the same folder, fsync and rename: readers see the old
-    file or the new one, never a partial one. Used for checkpoints here and for training's resume files."""
-    path = Path(path)
-    fd, tmp = tempfile.mkstemp(prefix="." + path.name + ".", suffix=".tmp", dir=path.parent)
-    try:
-        with os.fdopen(fd, "wb") as f:
-            f.write(data)
-            f.flush()
-            os.fsync(f.fileno())
-        os.chmod(tmp, 0o644)
-        os.replace(tmp, path)
-    finally:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
 
 
 def load(path, expect_layout=None, expect_hidden=None, expect_dims=None):

@@ -11,9 +11,7 @@ Exit status: 0 ok, 1 invalid checkpoint (message names the mismatch), 2 usage or
 import argparse
 import hashlib
 import json
-import os
 import sys
-import tempfile
 import zlib
 from pathlib import Path
 
@@ -22,6 +20,7 @@ import numpy as np
 HERE = Path(__file__).resolve().parent
 
 from ffm.export import ffm_checkpoint  # noqa: E402
+from ffm.fileio import WriteError, atomic_write_bytes  # noqa: E402
 
 HEADER_FORMAT_VERSION = 1
 RUNTIME_HIDDEN = (400, 300)   # the core's FFM_HIDDEN1/2 (runtime/core/ffm_policy.h)
@@ -60,19 +59,41 @@ def crc32_of(arrays):
     return c & 0xFFFFFFFF
 
 
-def c_string(s):
-    return '"' + s.replace("\\", "\\\\").replace('"', '\\"').replace("\n", "\\n") + '"'
+# Untrusted text (provenance, config: whatever the checkpoint holds) reaches the header in exactly two forms,
+# both built byte by byte from an allow-list, so no checkpoint string can become C code:
+# - c_string(): a C string literal. Printable ASCII is kept except the characters that can end or bend a
+#   literal or a line (backslash, double quote), start a trigraph (?: "??/" is a backslash under -std=c99),
+#   or spell a marker a text reader looks for (# of "#define NAME", [ and { of "ffm_policy_w1[" ... {",
+#   runtime/tools/policy_file.c reads headers with strstr), and *; every other byte (control characters,
+#   newlines, non-ASCII as UTF-8 bytes) is a 3-digit octal escape, which never runs into the next character.
+# - comment_safe(): text inside the /* */ block. Printable ASCII less * \ ? # [ %, every other byte as %XX:
+#   without * and \ and ? nothing can close the comment ("*/", "*\<newline>/", "*??/<newline>/") or open a
+#   nested one ("/*", an error under -Werror), and without a newline nothing lands on a line of its own.
+_LITERAL_UNSAFE = set(b'\\"?*#[{')
+_COMMENT_UNSAFE = set(b"*\\?#[%")
 
 
-def comment_safe(s):
-    return s.replace("*/", "* /")
+def _text_bytes(s) -> bytes:
+    return (s if isinstance(s, str) else str(s)).encode("utf-8", "surrogateescape")
+
+
+def c_string(s) -> str:
+    """A C string literal whose bytes are exactly s's UTF-8 bytes (see above)."""
+    return '"' + "".join(chr(b) if 0x20 <= b < 0x7F and b not in _LITERAL_UNSAFE else "\\%03o" % b
+                         for b in _text_bytes(s)) + '"'
+
+
+def comment_safe(s) -> str:
+    """s for the header's comment block: the allow-listed characters as they are, every other byte as %XX."""
+    return "".join(chr(b) if 0x20 <= b < 0x7F and b not in _COMMENT_UNSAFE else "%%%02X" % b
+                   for b in _text_bytes(s))
 
 
 def render_header(ck, source_sha256):
     arrays = export_arrays(ck)
     crc = crc32_of(arrays)
     prov = ck["provenance"]
-    cfg = json.dumps(ck["config"], sort_keys=True, indent=2)
+    cfg = json.dumps(ck["config"], sort_keys=True, indent=2, ensure_ascii=True)
     h1, h2 = ck["hidden_sizes"]
     out = []
     w = out.append
@@ -83,6 +104,8 @@ def render_header(ck, source_sha256):
     w(" * checkpoint date:          %s" % comment_safe(prov["date"]))
     w(" * checkpoint git commit:    %s" % comment_safe(prov["git_commit"]))
     w(" * checkpoint source:        %s" % comment_safe(prov["source"]))
+    w(" * (text from the checkpoint is shown with every byte outside a safe set as %XX; the exact date,")
+    w(" *  commit and source are the string literals FFM_POLICY_DATE, FFM_POLICY_GIT_COMMIT, FFM_POLICY_SOURCE)")
     w(" * config:")
     for line in cfg.splitlines():
         w(" *   " + comment_safe(line))
@@ -102,6 +125,7 @@ def render_header(ck, source_sha256):
     w("#define FFM_POLICY_SOURCE_SHA256 %s" % c_string(source_sha256))
     w("#define FFM_POLICY_DATE %s" % c_string(prov["date"]))
     w("#define FFM_POLICY_GIT_COMMIT %s" % c_string(prov["git_commit"]))
+    w("#define FFM_POLICY_SOURCE %s" % c_string(prov["source"]))
     w("#define FFM_POLICY_CONFIG_SHA256 %s" % c_string(hashlib.sha256(cfg.encode()).hexdigest()))
     dims = {"w1": "[%d * %d]" % (ck["obs_dim"], h1), "w2": "[%d * %d]" % (h1, h2),
             "w3": "[%d * %d]" % (h2, ck["act_dim"])}
@@ -151,27 +175,12 @@ def onnx_model(ck):
     return model.SerializeToString()
 
 
-def write_atomic(path, data):
-    """Temp file in the same folder + rename: an existing output is replaced whole or not at all."""
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix="." + path.name + ".", suffix=".tmp", dir=path.parent)
-    try:
-        with os.fdopen(fd, "wb") as f:
-            f.write(data)
-        os.chmod(tmp, 0o644)
-        os.replace(tmp, path)
-    finally:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-
-
 def main(argv=None):
     p = argparse.ArgumentParser(
         prog="ffm-export", description=__doc__.split("\n\n")[0],
         epilog="Example: make export CKPT=runs/x/actor.pt OUT=runtime/policy/default_policy.h")
     p.add_argument("checkpoint", help="checkpoint file written by ffm_checkpoint.save()")
-    p.add_argument("-o", "--out", required=True, help="C header to write (replaced atomically)")
+    p.add_argument("-o", "--out", required=True, help="C header to write (replaced atomically; a target that is not a regular file is refused)")
     p.add_argument("--onnx", metavar="FILE", help="also write the actor as ONNX (needs the onnx package)")
     p.add_argument("--obs-lib", metavar="SO", help="libffm_obs.so to read the runtime layout from "
                    "(default $FFM_OBS_LIB or build/lib/libffm_obs.so)")
@@ -203,9 +212,13 @@ def main(argv=None):
             return 2
         onnx_bytes = onnx_model(ck)
     header = render_header(ck, hashlib.sha256(raw).hexdigest())
-    write_atomic(args.out, header)
-    if onnx_bytes is not None:
-        write_atomic(args.onnx, onnx_bytes)
+    try:
+        atomic_write_bytes(args.out, header)
+        if onnx_bytes is not None:
+            atomic_write_bytes(args.onnx, onnx_bytes)
+    except WriteError as e:
+        print(f"ffm-export: {e}", file=sys.stderr)
+        return 2
     print(f"ffm-export: wrote {args.out} (crc32 0x{crc32_of(export_arrays(ck)):08x}, layout v{version} "
           f"0x{lhash:08x})" + (f" and {args.onnx}" if onnx_bytes is not None else ""))
     return 0
