@@ -40,17 +40,18 @@ PROBE = r"""
 #include <stdio.h>
 #include <string.h>
 #include POLICY
-void hex(const char *name, const char *s);
-void hex(const char *name, const char *s) {
-    size_t i, n = strlen(s);
+void hex(const char *name, const char *s, size_t n);
+void hex(const char *name, const char *s, size_t n) {
+    size_t i;
     printf("%s=", name);
     for (i = 0; i < n; i++) printf("%02x", (unsigned char)s[i]);
     printf("\n");
 }
 int main(void) {
-    hex("date", FFM_POLICY_DATE);
-    hex("git_commit", FFM_POLICY_GIT_COMMIT);
-    hex("source", FFM_POLICY_SOURCE);
+    /* sizeof - 1: every byte of the literal, NULs included */
+    hex("date", FFM_POLICY_DATE, sizeof FFM_POLICY_DATE - 1);
+    hex("git_commit", FFM_POLICY_GIT_COMMIT, sizeof FFM_POLICY_GIT_COMMIT - 1);
+    hex("source", FFM_POLICY_SOURCE, sizeof FFM_POLICY_SOURCE - 1);
     printf("crc=%lx\n", (unsigned long)FFM_POLICY_CRC32);
     printf("w1=%g b3=%g\n", (double)ffm_policy_w1[0], (double)ffm_policy_b3[5]);
     printf("sizes=%u %u %u\n", (unsigned)sizeof ffm_policy_w1, (unsigned)sizeof ffm_policy_obs_mean,
@@ -115,8 +116,7 @@ def test_hostile_provenance_stays_data(tmp_path, lay):
                                                          check=True).stdout.splitlines())
     want = {"date": text, "git_commit": text + "c", "source": "s:" + text}
     for k, v in want.items():
-        # C strings end at NUL: the literal holds every byte, strlen sees up to the first one.
-        assert bytes.fromhex(out[k]) == v.encode("utf-8").split(b"\0")[0], k
+        assert bytes.fromhex(out[k]) == v.encode("utf-8"), k
     assert int(out["crc"], 16) == ffm_export.crc32_of(ffm_export.export_arrays(ck))
     assert out["sizes"] == f"{4 * lay.dim * 400} {4 * lay.dim} 24"
 
