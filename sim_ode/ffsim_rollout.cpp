@@ -1,5 +1,6 @@
 // ffsim-rollout: joint torques (CSV) in, trajectory (CSV) out. For cross-checking the physics against
 // another engine: one row per 0.025 s control step, the initial state first, inertial frame, SI units.
+#include <cerrno>
 #include <cmath>
 #include <cstdio>
 #include <cstdlib>
@@ -10,6 +11,7 @@
 #include <string>
 #include <vector>
 
+#include "checked_write.hpp"
 #include "ffsim.h"
 
 namespace {
@@ -23,14 +25,19 @@ const char* kUsage =
     "\n"
     "options:\n"
     "  --torques FILE      read torques from FILE instead of stdin\n"
-    "  --out FILE          write the trajectory to FILE instead of stdout\n"
+    "  --out FILE          write the trajectory to FILE instead of stdout: FILE.partial in the same folder,\n"
+    "                      checked, fsynced, renamed over FILE. FILE must be absent or a regular file (a\n"
+    "                      device, FIFO, directory or symlink is refused, never replaced)\n"
     "  --substep S         ODE dWorldStep size bound in seconds, (0, 1e-3] (default %g)\n"
     "  --scenario FILE     scenario file (key = values; see sim_ode/scenarios/paper.scenario)\n"
     "  --q0 a,b,c,d,e,f    initial joint angles, rad (overrides the scenario)\n"
     "  --seed N            seed of the sensor noise (default 0)\n"
     "  --urdf FILE         robot model (default: sim_ode/robot/ffm_arm.urdf)\n"
-    "  --reference DT      integrate with the independent RK4 reference at step DT instead of ODE\n"
-    "  -h, --help          this text\n";
+    "  --reference DT      integrate with the independent RK4 reference at step DT, (0, 0.025] s, instead of ODE\n"
+    "  -h, --help          this text\n"
+    "\n"
+    "Every number is parsed strictly (the whole text, finite, in range). Exit status 0 when the whole\n"
+    "trajectory was written, 2 with one line on stderr otherwise (nothing is left under FILE or FILE.partial).\n";
 
 [[noreturn]] void die(const std::string& msg) {
   std::fprintf(stderr, "ffsim-rollout: %s\n", msg.c_str());
@@ -53,6 +60,28 @@ std::vector<double> parse_row(const std::string& line, const std::string& where,
   return out;
 }
 
+double parse_number(const std::string& opt, const std::string& v, double lo, double hi, bool lo_open) {
+  char* end = nullptr;
+  errno = 0;
+  const double x = std::strtod(v.c_str(), &end);
+  if (v.empty() || end == v.c_str() || *end != '\0' || errno == ERANGE || !std::isfinite(x)) die(opt + " needs a finite number, got '" + v + "'");
+  if (!((lo_open ? x > lo : x >= lo) && x <= hi)) {
+    char range[96];
+    std::snprintf(range, sizeof range, "%s%g, %g]", lo_open ? "(" : "[", lo, hi);
+    die(opt + " must be in " + range + ", got '" + v + "'");
+  }
+  return x;
+}
+
+unsigned long long parse_seed(const std::string& opt, const std::string& v) {
+  if (v.empty() || v.find_first_not_of("0123456789") != std::string::npos) die(opt + " needs a non-negative integer, got '" + v + "'");
+  char* end = nullptr;
+  errno = 0;
+  const unsigned long long x = std::strtoull(v.c_str(), &end, 10);
+  if (*end != '\0' || errno == ERANGE) die(opt + " needs an integer below 2^64, got '" + v + "'");
+  return x;
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
@@ -69,13 +98,19 @@ int main(int argc, char** argv) {
     if (a == "-h" || a == "--help") { std::printf(kUsage, ffsim_default_substep()); return 0; }
     else if (a == "--torques") torques_path = value();
     else if (a == "--out") out_path = value();
-    else if (a == "--substep") substep = std::atof(value().c_str());
+    else if (a == "--substep") substep = parse_number(a, value(), 0.0, 1e-3, true);
     else if (a == "--scenario") scenario_path = value();
     else if (a == "--q0") q0_text = value();
-    else if (a == "--seed") seed = std::strtoull(value().c_str(), nullptr, 10);
+    else if (a == "--seed") seed = parse_seed(a, value());
     else if (a == "--urdf") urdf = value();
-    else if (a == "--reference") reference_dt = std::atof(value().c_str());
+    else if (a == "--reference") reference_dt = parse_number(a, value(), 0.0, 0.025, true);
     else die("unknown option '" + a + "' (see --help)");
+  }
+  if (!out_path.empty()) {  // fail fast: before any work
+    const std::string why = ffm_io::refuse_target(out_path);
+    if (!why.empty()) die("--out: " + why);
+    const std::string why_tmp = ffm_io::refuse_target(out_path + ".partial");
+    if (!why_tmp.empty()) die("--out: " + why_tmp);
   }
 
   ffsim_config cfg;
@@ -99,8 +134,11 @@ int main(int argc, char** argv) {
   std::ifstream file;
   std::istream* in = &std::cin;
   if (!torques_path.empty()) {
+    struct stat st;
+    if (stat(torques_path.c_str(), &st) != 0) die("--torques: cannot read " + torques_path + ": " + std::strerror(errno));
+    if (S_ISDIR(st.st_mode)) die("--torques: " + torques_path + " is a directory");
     file.open(torques_path);
-    if (!file) die("cannot read " + torques_path);
+    if (!file) die("--torques: cannot read " + torques_path);
     in = &file;
   }
   const std::string source = torques_path.empty() ? "stdin" : torques_path;
@@ -122,6 +160,7 @@ int main(int argc, char** argv) {
     const std::vector<double> row = parse_row(line, source + ":" + std::to_string(line_no), FFSIM_NUM_JOINTS);
     torques.insert(torques.end(), row.begin(), row.end());
   }
+  if (in->bad()) die(source + ": read error");
   if (!header_seen) die(source + ": empty input, expected the header u1,u2,u3,u4,u5,u6");
   const int n = static_cast<int>(torques.size() / FFSIM_NUM_JOINTS);
 
@@ -136,23 +175,30 @@ int main(int argc, char** argv) {
     }
   }
 
-  std::FILE* out = stdout;
-  std::string tmp;
-  if (!out_path.empty()) {
-    tmp = out_path + ".partial";
-    out = std::fopen(tmp.c_str(), "w");
-    if (!out) die("cannot write " + tmp);
-  }
-  std::fprintf(out, "t,base_x,base_y,base_z,base_qw,base_qx,base_qy,base_qz,q1,q2,q3,q4,q5,q6,qd1,qd2,qd3,qd4,qd5,qd6,ee_x,ee_y,ee_z,ee_qw,ee_qx,ee_qy,ee_qz\n");
+  // The whole CSV in memory (400 rows are 100 kB), then one checked write: to stdout, or atomically to --out.
+  std::string csv = "t,base_x,base_y,base_z,base_qw,base_qx,base_qy,base_qz,q1,q2,q3,q4,q5,q6,qd1,qd2,qd3,qd4,qd5,qd6,ee_x,ee_y,ee_z,ee_qw,ee_qx,ee_qy,ee_qz\n";
+  char buf[64];
   for (const ffsim_state& s : rows) {
-    std::fprintf(out, "%.6f", s.sim_time[0]);
-    auto put = [&](const double* v, int k) { for (int i = 0; i < k; ++i) std::fprintf(out, ",%.12g", v[i]); };
+    std::snprintf(buf, sizeof buf, "%.6f", s.sim_time[0]);
+    csv += buf;
+    auto put = [&](const double* v, int k) {
+      for (int i = 0; i < k; ++i) {
+        std::snprintf(buf, sizeof buf, ",%.12g", v[i]);
+        csv += buf;
+      }
+    };
     put(s.base_pos, 3); put(s.base_quat, 4); put(s.joint_pos, 6); put(s.joint_vel, 6); put(s.ee_pos, 3); put(s.ee_quat, 4);
-    std::fprintf(out, "\n");
-  }
-  if (out != stdout) {
-    if (std::fclose(out) != 0 || std::rename(tmp.c_str(), out_path.c_str()) != 0) die("cannot write " + out_path);
+    csv += "\n";
   }
   ffsim_destroy(sim);
+  if (out_path.empty()) {
+    if (!ffm_io::write_all(STDOUT_FILENO, csv.data(), csv.size())) die(std::string("cannot write the trajectory to stdout: ") + std::strerror(errno));
+    // a regular file or a device behind stdout: its data must reach it (fsync is EINVAL on pipes, fine)
+    if (fsync(STDOUT_FILENO) != 0 && errno != EINVAL && errno != EROFS) die(std::string("cannot flush stdout: ") + std::strerror(errno));
+    if (close(STDOUT_FILENO) != 0) die(std::string("cannot close stdout: ") + std::strerror(errno));
+  } else {
+    std::string why;
+    if (!ffm_io::write_file_atomic(out_path, csv, &why)) die("--out: " + why);
+  }
   return 0;
 }

@@ -1,8 +1,13 @@
 #include "scenario_file.hpp"
 
+#include <sys/stat.h>
+
+#include <cerrno>
 #include <cmath>
+#include <cstring>
 #include <cstdlib>
 #include <fstream>
+#include <set>
 #include <sstream>
 #include <stdexcept>
 #include <vector>
@@ -59,6 +64,7 @@ void apply_scenario_text(const std::string& text, const std::string& source, Sce
   std::istringstream in(text);
   std::string line;
   int line_no = 0;
+  std::set<std::string> seen;
   while (std::getline(in, line)) {
     ++line_no;
     const std::string where = source + ":" + std::to_string(line_no);
@@ -68,8 +74,11 @@ void apply_scenario_text(const std::string& text, const std::string& source, Sce
     if (line.empty()) continue;
     const auto eq = line.find('=');
     if (eq == std::string::npos) throw std::invalid_argument(where + ": expected 'key = values', got '" + line + "'");
-    apply_scenario_value(trim(line.substr(0, eq)), line.substr(eq + 1), where, s);
+    const std::string key = trim(line.substr(0, eq));
+    if (!seen.insert(key).second) throw std::invalid_argument(where + ": " + key + " is given twice");
+    apply_scenario_value(key, line.substr(eq + 1), where, s);
   }
+  if (seen.empty()) throw std::invalid_argument(source + ": no 'key = values' line (an empty scenario is not the paper's)");
   try {
     validate(*s);
   } catch (const std::invalid_argument& e) {
@@ -78,10 +87,15 @@ void apply_scenario_text(const std::string& text, const std::string& source, Sce
 }
 
 void apply_scenario_file(const std::string& path, Scenario* s) {
+  struct stat st;
+  if (::stat(path.c_str(), &st) != 0) throw std::invalid_argument("cannot read scenario file " + path + ": " + std::strerror(errno));
+  if (!S_ISREG(st.st_mode)) throw std::invalid_argument("scenario file " + path + " is not a regular file");
+  if (st.st_size > (1 << 20)) throw std::invalid_argument("scenario file " + path + " is larger than 1 MiB");
   std::ifstream f(path);
   if (!f) throw std::invalid_argument("cannot read scenario file " + path);
   std::stringstream buf;
   buf << f.rdbuf();
+  if (f.bad()) throw std::invalid_argument("cannot read scenario file " + path + ": read error");
   apply_scenario_text(buf.str(), path, s);
 }
 

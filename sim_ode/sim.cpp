@@ -51,7 +51,20 @@ Quat target_quat_at(const Scenario& s, double t) {
   return sign_fixed(integrate_world_rate(s.target_quat.normalized(), s.target_ang_vel, t));
 }
 
-void validate(const Scenario& s) {
+Box default_base_box() {
+  Box b;
+  b.half_extent = Vec3::Constant(0.375);
+  return b;
+}
+
+namespace {
+double box_distance(const Box& b, const Vec3& p) {  // 0 inside
+  const Vec3 d = ((p - b.centre).cwiseAbs() - b.half_extent).cwiseMax(0.0);
+  return d.norm();
+}
+}  // namespace
+
+void validate(const Scenario& s, const Box& base) {
   for (int i = 0; i < kNumJoints; ++i) {
     const double q = s.initial_joint_pos[i];
     if (!std::isfinite(q) || std::abs(q) > 2.0 * M_PI) {
@@ -69,7 +82,23 @@ void validate(const Scenario& s) {
   }
   if (!(s.target_radius > 0.0) || !(s.target_radius < 10.0)) throw std::invalid_argument("scenario target_radius must be in (0, 10) m, got " + str(s.target_radius));
   if (!(s.obstacle_radius > 0.0) || !(s.obstacle_radius < 10.0)) throw std::invalid_argument("scenario obstacle_radius must be in (0, 10) m, got " + str(s.obstacle_radius));
-  if (s.target_pos.norm() > 100.0 || s.obstacle_pos.norm() > 100.0) throw std::invalid_argument("scenario target_pos/obstacle_pos must be within 100 m of the origin");
+  if (s.target_pos.norm() > 100.0) throw std::invalid_argument("scenario target_pos must be within 100 m of the origin, got norm " + str(s.target_pos.norm()));
+  if (s.obstacle_pos.norm() > 100.0) throw std::invalid_argument("scenario obstacle_pos must be within 100 m of the origin, got norm " + str(s.obstacle_pos.norm()));
+  if (s.target_lin_vel.norm() > 1.0) throw std::invalid_argument("scenario target_lin_vel must be at most 1 m/s, got " + str(s.target_lin_vel.norm()));
+  if (s.target_ang_vel.norm() > 2.0 * M_PI) throw std::invalid_argument("scenario target_ang_vel must be at most 2 pi rad/s, got " + str(s.target_ang_vel.norm()));
+  const std::string base_text = " overlaps the base (its " + str(2.0 * base.half_extent.x()) + " m box at the origin at the start)";
+  if (box_distance(base, s.target_pos) < s.target_radius) {
+    throw std::invalid_argument("scenario target_pos: the target sphere (radius " + str(s.target_radius) + " m)" + base_text);
+  }
+  if (box_distance(base, s.obstacle_pos) < s.obstacle_radius) {
+    throw std::invalid_argument("scenario obstacle_pos: the obstacle sphere (radius " + str(s.obstacle_radius) + " m)" + base_text);
+  }
+  const double gap = (s.target_pos - s.obstacle_pos).norm() - s.target_radius - s.obstacle_radius;
+  if (gap < 0.0) {
+    throw std::invalid_argument("scenario target_pos: the target sphere overlaps the obstacle sphere (centres " +
+                                str((s.target_pos - s.obstacle_pos).norm()) + " m apart, radii " + str(s.target_radius) + " and " +
+                                str(s.obstacle_radius) + " m)");
+  }
 }
 
 void validate(const SimConfig& c) {
@@ -145,7 +174,7 @@ void Simulator::build_bodies(const Joints& q0) {
 }
 
 void Simulator::reset(const Scenario& scenario, uint64_t seed) {
-  validate(scenario);
+  validate(scenario, model_.links[0].has_box ? model_.links[0].box : default_base_box());
   scenario_ = scenario;
   scenario_.target_quat = sign_fixed(scenario.target_quat);
   q0_ = scenario_.initial_joint_pos;

@@ -46,8 +46,14 @@ struct SimConfig {
 Vec3 target_pos_at(const Scenario& s, double t);
 Quat target_quat_at(const Scenario& s, double t);
 
-// Validation throws std::invalid_argument naming the field and the bad value.
-void validate(const Scenario& s);
+// The base's collision box at the start of an episode (the base frame is the world frame then): the
+// URDF's 0.75 m cube at the origin. Simulator::reset checks against the loaded model's own box.
+Box default_base_box();
+// Validation throws std::invalid_argument naming the field and the bad value: non-finite or absurd
+// numbers (positions beyond 100 m, target drift beyond 1 m/s or tumbling beyond 2 pi rad/s, radii
+// outside (0, 10) m), a target or obstacle sphere overlapping the base box, a target sphere overlapping
+// the obstacle sphere.
+void validate(const Scenario& s, const Box& base = default_base_box());
 void validate(const SimConfig& c);
 
 struct Clearances {                       // m; negative means penetration
