@@ -24,7 +24,9 @@
 #include "checked_write.hpp"
 #include "command_inbox.hpp"
 #include "ffm/episode_event_t.hpp"
+#include "ffm_episode_event_t_fields.h"
 #include "ffm_lcm_url.h"
+#include "ffm_robot_state_t_fields.h"
 #include "ffm/joint_command_t.hpp"
 #include "ffm/robot_state_t.hpp"
 #include "ffsim.h"
@@ -182,21 +184,27 @@ Options parse(int argc, char** argv) {
   return o;
 }
 
+// The state copy is derived from the two field lists (ffsim.h's FFSIM_STATE_FIELDS and the message's,
+// generated from robot_state_t.lcm): every array field of the message is copied from the ffsim_state
+// field of the same name, sizes checked at compile time, and both lists must cover the same doubles.
+#define FFSIM_NODE_COUNT(type, name, n) +n
+#define FFSIM_NODE_STATE_COUNT(name, n) +n
+static_assert(0 FFM_ROBOT_STATE_T_ARRAYS(FFSIM_NODE_COUNT) == 0 FFSIM_STATE_FIELDS(FFSIM_NODE_STATE_COUNT) - 2,
+              "robot_state_t's arrays must be ffsim_state's fields but sim_time and step");
+#undef FFSIM_NODE_COUNT
+#undef FFSIM_NODE_STATE_COUNT
+
 void fill_state(const ffsim_state& m, int32_t episode, int64_t seq, ffm::robot_state_t* out) {
   out->utime = wall_us();
   out->seq = seq;
   out->episode = episode;
   out->sim_time = m.sim_time[0];
-  auto copy = [](double* dst, const double* src, int n) { std::memcpy(dst, src, sizeof(double) * n); };
-  copy(out->base_pos, m.base_pos, 3); copy(out->base_quat, m.base_quat, 4);
-  copy(out->base_lin_vel, m.base_lin_vel, 3); copy(out->base_ang_vel, m.base_ang_vel, 3);
-  copy(out->joint_pos, m.joint_pos, 6); copy(out->joint_vel, m.joint_vel, 6);
-  copy(out->ee_pos, m.ee_pos, 3); copy(out->ee_quat, m.ee_quat, 4);
-  copy(out->ee_lin_vel, m.ee_lin_vel, 3); copy(out->ee_ang_vel, m.ee_ang_vel, 3);
-  copy(out->target_pos, m.target_pos, 3); copy(out->target_quat, m.target_quat, 4);
-  copy(out->target_lin_vel, m.target_lin_vel, 3); copy(out->target_ang_vel, m.target_ang_vel, 3);
-  copy(out->obstacle_pos, m.obstacle_pos, 3);
-  copy(out->applied_torque, m.applied_torque, 6);
+#define FFSIM_NODE_COPY(type, name, n)                                                               \
+  static_assert(sizeof(out->name) == sizeof(m.name) && sizeof(out->name) == (n) * sizeof(type),      \
+                "robot_state_t." #name " and ffsim_state." #name " differ");                          \
+  std::memcpy(out->name, m.name, sizeof out->name);
+  FFM_ROBOT_STATE_T_ARRAYS(FFSIM_NODE_COPY)
+#undef FFSIM_NODE_COPY
 }
 
 // SIGINT/SIGTERM arrive on a file descriptor: no handler, no global flag.
@@ -216,19 +224,6 @@ bool stop_requested(int sfd) {
   return read(sfd, &info, sizeof info) == static_cast<ssize_t>(sizeof info);
 }
 
-// The END event's fields, once: the JSON result file is written from this list, so it carries every
-// field of the event (kind and the constants aside) under the event's own names.
-#define FFSIM_NODE_END_FIELDS(X)                                                                      \
-  X(utime) X(episode) X(sim_time) X(steps) X(seed) X(noise_on)                                         \
-  X(min_distance_m) X(min_orientation_error_deg) X(time_to_capture_s) X(capture_hold_fraction)         \
-  X(min_obstacle_clearance_m) X(self_collisions) X(command_timeouts) X(peak_joint_speed_sq)            \
-  X(obstacle_collisions) X(min_self_clearance_m) X(min_target_clearance_m) X(final_distance_m)         \
-  X(final_orientation_error_deg) X(collision) X(paper_captured) X(paper_held) X(paper_success)         \
-  X(paper_longest_hold_s) X(strict_time_to_capture_s) X(strict_longest_hold_s) X(strict_success)       \
-  X(verdict) X(stopped) X(capture_d0_m) X(capture_theta0_deg) X(strict_d_m) X(strict_theta_deg)        \
-  X(strict_hold_s) X(commands_received) X(commands_rejected_from_future) X(commands_rejected_stale)    \
-  X(commands_rejected_wrong_episode) X(commands_rejected_non_finite) X(commands_rejected_out_of_range)
-
 void json_value(std::string* out, double v) {
   if (!std::isfinite(v)) { *out += "null"; return; }  // JSON has no inf/nan: a reader sees a missing number
   char buf[40];
@@ -242,12 +237,14 @@ void json_value(std::string* out, int8_t v) { *out += std::to_string(static_cast
 std::string episode_json(const ffm::episode_event_t& e) {
   std::string out = "  {";
   const char* sep = "";
-#define FFSIM_NODE_JSON_FIELD(name)   \
-  out += sep;                         \
-  out += "\"" #name "\": ";          \
-  json_value(&out, e.name);           \
+  // every field of the event, from the list generated from episode_event_t.lcm
+#define FFSIM_NODE_JSON_FIELD(type, name, n) \
+  static_assert((n) == 1, "episode_event_t." #name ": arrays need a JSON list");  \
+  out += sep;                                \
+  out += "\"" #name "\": ";                 \
+  json_value(&out, static_cast<type>(e.name)); \
   sep = ", ";
-  FFSIM_NODE_END_FIELDS(FFSIM_NODE_JSON_FIELD)
+  FFM_EPISODE_EVENT_T_FIELDS(FFSIM_NODE_JSON_FIELD)
 #undef FFSIM_NODE_JSON_FIELD
   out += ", \"verdict_name\": \"";
   const char* name = ffsim_verdict_name(e.verdict);
