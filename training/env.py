@@ -239,14 +239,26 @@ class FFMBatchEnv:
             "min_self_clearance": float(st["min_self_clearance"][i]),
             "peak_qdot_sq": float(st["peak_qdot_sq"][i]), "steps": int(self.t),
             "safe_action_steps": int(st["safe_action_steps"][i]),
+            **self.verdict(i),
         }
 
+    def verdict(self, i: int) -> dict:
+        """The episode's verdict as simulator i computed it from the truth (sim_ode/episode_metrics.hpp,
+        thresholds from sim_ode/verdict.conf): the one rule that the END event, flight_eval and logtools
+        report too. Read, never recomputed here."""
+        r = self.sims[i].episode_result()
+        return {"verdict": ffsim.verdict_name(r.verdict), "paper_success": bool(r.paper_success),
+                "paper_captured": bool(r.paper_captured), "paper_held": bool(r.paper_held),
+                "paper_longest_hold_s": float(r.paper_longest_hold_s), "strict_success": bool(r.strict_success),
+                "strict_time_to_capture_s": float(r.strict_time_to_capture_s) if r.strict_time_to_capture_s >= 0
+                else float("nan"), "strict_longest_hold_s": float(r.strict_longest_hold_s),
+                "collision": bool(r.collision)}
 
-def captured_and_held(summary: dict, min_fraction: float = 0.9) -> bool:
-    """The success criterion: entered the capture region, was in it at the end, and spent at least
-    min_fraction of the time after first entry in it."""
-    return (summary["time_to_capture_s"] == summary["time_to_capture_s"] and summary["in_capture_at_end"]
-            and summary["capture_fraction_after_entry"] >= min_fraction)
+
+def captured_and_held(summary: dict) -> bool:
+    """Success by the paper's capture rule (entered the region d0 = 0.2 m, theta0 = 30 deg and then stayed
+    in it to the end, no collision): the simulator's verdict carried in the summary (FFMBatchEnv.verdict)."""
+    return bool(summary["paper_success"])
 
 
 class FFMEnv(gym.Env):

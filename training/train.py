@@ -21,7 +21,6 @@ import json
 import random
 import sys
 import time
-import tomllib
 from pathlib import Path
 
 import numpy as np
@@ -29,6 +28,7 @@ import torch
 from tqdm import tqdm
 
 from ffm.export import ffm_checkpoint
+from ffm.fileio import WriteError, atomic_write_bytes
 from ffm import sim as ffsim
 from ffm.training import config as config_mod
 from ffm.training.ddpg import DDPG, ExplorationNoise, ReplayBuffer
@@ -40,8 +40,8 @@ METRIC_FIELDS = ["episode", "global_step", "wall_s", "return", "min_d", "min_the
                  "obstacle_collision_steps", "penalty_steps", "min_obstacle_clearance", "peak_qdot_sq",
                  "safe_action_steps", "exploration_sigma", "critic_loss", "actor_loss"]
 EVAL_FIELDS = ["episode", "global_step", "wall_s", "return", "min_d", "min_theta_deg", "time_in_capture_s",
-               "time_to_capture_s", "capture_fraction_after_entry", "captured_and_held", "collision_steps",
-               "min_obstacle_clearance", "peak_qdot_sq", "safe_action_steps"]
+               "time_to_capture_s", "capture_fraction_after_entry", "captured_and_held", "strict_success", "verdict",
+               "collision_steps", "min_obstacle_clearance", "peak_qdot_sq", "safe_action_steps"]
 
 
 def episode_seed(run_seed: int, episode: int) -> int:
@@ -60,11 +60,69 @@ def make_agent(cfg, obs_dim):
 def atomic_torch_save(obj, path: Path):
     buf = io.BytesIO()
     torch.save(obj, buf)
-    ffm_checkpoint.atomic_write_bytes(path, buf.getvalue())
+    atomic_write_bytes(path, buf.getvalue())
 
 
 def atomic_write_text(path: Path, text: str):
-    ffm_checkpoint.atomic_write_bytes(path, text.encode())
+    atomic_write_bytes(path, text.encode())
+
+
+# The resume file holds only what torch.load(weights_only=True) accepts (tensors, numbers, strings, None,
+# lists, dicts): loading it never runs code from the file. numpy arrays become tensors (uint32 via int64: torch
+# has no general uint32), tuples and numpy scalars are tagged so that to_plain(x) -> from_plain gives x back
+# bit for bit (the RNG states, the replay buffer).
+_ND, _TUPLE = "__ndarray__", "__tuple__"
+
+
+def to_plain(x):
+    if isinstance(x, np.ndarray):
+        a = np.ascontiguousarray(x)
+        t = torch.from_numpy(a.astype(np.int64) if a.dtype == np.uint32 else a.copy())
+        return {_ND: t, "dtype": a.dtype.str}
+    if isinstance(x, np.generic):
+        return x.item()
+    if isinstance(x, tuple):
+        return {_TUPLE: [to_plain(v) for v in x]}
+    if isinstance(x, list):
+        return [to_plain(v) for v in x]
+    if isinstance(x, dict):
+        return {k: to_plain(v) for k, v in x.items()}
+    return x
+
+
+def from_plain(x):
+    if isinstance(x, dict):
+        if _ND in x:
+            return x[_ND].numpy().astype(np.dtype(x["dtype"]), copy=True)
+        if _TUPLE in x:
+            return tuple(from_plain(v) for v in x[_TUPLE])
+        return {k: from_plain(v) for k, v in x.items()}
+    if isinstance(x, list):
+        return [from_plain(v) for v in x]
+    return x
+
+
+RESUME_KEYS = ("agent", "buffer", "noise", "torch_rng", "numpy_rng", "python_rng", "episode", "global_step",
+               "wall_s", "update_debt", "normalized", "best_eval", "first_success", "config")
+
+
+class ResumeError(ValueError):
+    """A resume file that is not one this trainer wrote; the message says why."""
+
+
+def load_resume(path: Path) -> dict:
+    """The resume file, loaded with weights_only=True: a pickle that names any callable (a crafted file
+    that would run code) is refused before anything in it runs."""
+    try:
+        raw = torch.load(path, map_location="cpu", weights_only=True)
+    except Exception as e:  # noqa: BLE001 - torch raises UnpicklingError, RuntimeError, ... for a bad file
+        first = str(e).strip().splitlines()[0] if str(e).strip() else type(e).__name__
+        raise ResumeError(f"{path}: refused: not a plain-data resume file (it is loaded without unpickling "
+                          f"code; {type(e).__name__}: {first})") from None
+    if not isinstance(raw, dict) or set(RESUME_KEYS) - set(raw):
+        missing = sorted(set(RESUME_KEYS) - set(raw)) if isinstance(raw, dict) else list(RESUME_KEYS)
+        raise ResumeError(f"{path}: not a resume file of this trainer (missing {', '.join(missing)})")
+    return from_plain(raw)
 
 
 def read_csv(path: Path) -> list[dict]:
@@ -137,23 +195,21 @@ def main(argv=None):
     if args.seed is not None:
         overrides.append(f"run.seed={args.seed}")
 
+    # Everything the run is told is checked here, before any work and before anything is written.
     resume = None
     if args.resume:
         if not resume_path.exists():
             sys.exit(f"--resume: {resume_path} not found (no checkpoint was written yet?)")
-        resume = torch.load(resume_path, map_location="cpu", weights_only=False)
-        raw = resume["config"]
-        cfg = config_mod.from_checkpoint_dict(raw)
-        if overrides:
-            tmp = {k: dict(v) if isinstance(v, dict) else v for k, v in raw.items() if k != "source"}
-            for o in overrides:
-                key, value = o.split("=", 1)
-                sec, name = key.split(".", 1)
-                try:
-                    tmp[sec][name] = tomllib.loads(f"v = {value}")["v"]
-                except tomllib.TOMLDecodeError:
-                    tmp[sec][name] = value
-            cfg = config_mod.from_dict(tmp, raw.get("source", "<resume>"))
+        try:
+            resume = load_resume(resume_path)
+            cfg = config_mod.from_checkpoint_dict(resume["config"], overrides)
+        except ResumeError as e:
+            sys.exit(f"--resume: {e}")
+        except config_mod.ConfigError as e:
+            sys.exit(f"config error: {e}")
+        for k in ("episode", "global_step"):
+            if not isinstance(resume[k], int) or isinstance(resume[k], bool) or resume[k] < 0:
+                sys.exit(f"--resume: {resume_path}: {k} = {resume[k]!r} is not a count")
     else:
         if not args.config:
             sys.exit("--config is required (unless --resume)")
@@ -163,8 +219,28 @@ def main(argv=None):
             sys.exit(f"config error: {e}")
         if resume_path.exists():
             sys.exit(f"{out} already holds a run (resume.pt): use --resume, or another --out")
+    if args.stop_after_episodes is not None and args.stop_after_episodes < 1:
+        sys.exit(f"--stop-after-episodes {args.stop_after_episodes}: must be >= 1")
+    init = None
+    if args.init_actor and resume is None:
+        from ffm import obs as ffm_obs
+        lay0 = ffm_obs.ObsLayout()
+        try:
+            init = ffm_checkpoint.load(args.init_actor, expect_layout=(lay0.version, lay0.hash))
+        except ffm_checkpoint.CheckpointError as e:
+            sys.exit(f"--init-actor {args.init_actor}: {e}")
+    try:
+        return _train(args, cfg, out, resume_path, resume, init)
+    except WriteError as e:
+        sys.exit(f"train: {e}")
+
+
+def _train(args, cfg, out, resume_path, resume, init):
     run, acfg = cfg.run, cfg.agent
-    out.mkdir(parents=True, exist_ok=True)
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as e:
+        raise WriteError(f"{out}: cannot create the run directory: {e.strerror or e}") from None
     atomic_write_text(out / "config.json", json.dumps(cfg.to_dict(), indent=2, sort_keys=True))
 
     # Threads: measured in docs/training.md; on 2 shared cores more torch threads only add contention.
@@ -200,11 +276,7 @@ def main(argv=None):
         eval_rows = [r for r in eval_rows if int(r["episode"]) <= episode]
     else:
         metrics_rows, eval_rows = [], []
-        if args.init_actor:
-            try:
-                init = ffm_checkpoint.load(args.init_actor, expect_layout=(lay.version, lay.hash))
-            except ffm_checkpoint.CheckpointError as e:
-                sys.exit(f"--init-actor {args.init_actor}: {e}")
+        if init is not None:
             for net in (agent.actor, agent.actor_target):
                 net.load_state_dict({**net.state_dict(), **init["actor"]})
             agent.set_normalization(init["obs_mean"].numpy(), init["obs_std"].numpy())
@@ -221,12 +293,12 @@ def main(argv=None):
         save_checkpoint(out / "checkpoint.pt", agent, cfg, lay, episode, global_step)
         # The resume file is written after the checkpoint: if the process dies between the two, the older
         # resume file is still consistent with itself (it just loses one more interval).
-        atomic_torch_save({
+        atomic_torch_save(to_plain({
             "agent": agent.state_dict(), "buffer": buffer.state_dict(), "noise": noise.state_dict(),
             "torch_rng": torch.get_rng_state(), "numpy_rng": np.random.get_state(), "python_rng": random.getstate(),
             "episode": episode, "global_step": global_step, "wall_s": wall(), "update_debt": update_debt,
             "normalized": normalized, "best_eval": best_eval, "first_success": first_success,
-            "config": cfg.to_dict()}, resume_path)
+            "config": cfg.to_dict()}), resume_path)
         write_csv(out / "metrics.csv", METRIC_FIELDS, metrics_rows)
         write_csv(out / "eval.csv", EVAL_FIELDS, eval_rows)
         if metrics_rows:

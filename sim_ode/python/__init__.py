@@ -65,6 +65,15 @@ class Clearances(C.Structure):
                 ("target_per_link", C.c_double * NUM_LINKS)]
 
 
+class VerdictConfig(C.Structure):
+    """The verdict's thresholds (their one home: sim_ode/verdict.conf, compiled into the library)."""
+    _fields_ = [("capture_d0_m", C.c_double), ("capture_theta0_deg", C.c_double), ("strict_d_m", C.c_double),
+                ("strict_theta_deg", C.c_double), ("strict_hold_s", C.c_double)]
+
+    def as_dict(self) -> dict:
+        return {name: getattr(self, name) for name, _ in self._fields_}
+
+
 class EpisodeResult(C.Structure):
     _fields_ = [("steps", C.c_int64), ("min_distance_m", C.c_double), ("min_orientation_error_deg", C.c_double),
                 ("time_to_capture_s", C.c_double), ("ticks_after_entry", C.c_int64),
@@ -72,11 +81,21 @@ class EpisodeResult(C.Structure):
                 ("min_obstacle_clearance_m", C.c_double), ("min_target_clearance_m", C.c_double),
                 ("min_self_clearance_m", C.c_double), ("self_collisions", C.c_int64),
                 ("obstacle_collisions", C.c_int64), ("peak_joint_speed_sq", C.c_double),
-                ("final_distance_m", C.c_double), ("final_orientation_error_deg", C.c_double)]
+                ("final_distance_m", C.c_double), ("final_orientation_error_deg", C.c_double),
+                # the verdict (ABI 2), computed by the simulator from the truth: read, never recomputed
+                ("collision", C.c_int32), ("paper_captured", C.c_int32), ("paper_held", C.c_int32),
+                ("paper_success", C.c_int32), ("paper_longest_hold_s", C.c_double),
+                ("strict_time_to_capture_s", C.c_double), ("strict_longest_hold_s", C.c_double),
+                ("strict_success", C.c_int32), ("verdict", C.c_int32), ("thresholds", VerdictConfig)]
 
     def as_dict(self) -> dict:
-        d = {name: getattr(self, name) for name, _ in self._fields_}
-        d["time_to_capture_s"] = None if d["time_to_capture_s"] < 0 else d["time_to_capture_s"]
+        d = {name: getattr(self, name) for name, _ in self._fields_ if name != "thresholds"}
+        for k in ("time_to_capture_s", "strict_time_to_capture_s"):
+            d[k] = None if d[k] < 0 else d[k]
+        for k in ("collision", "paper_captured", "paper_held", "paper_success", "strict_success"):
+            d[k] = bool(d[k])
+        d["verdict_name"] = verdict_name(self.verdict)
+        d["thresholds"] = self.thresholds.as_dict()
         return d
 
 
@@ -102,6 +121,7 @@ def _load():
         "ffsim_get_link_com": (I, [P, I, dp]), "ffsim_get_momentum": (I, [P, dp, dp]),
         "ffsim_kinetic_energy": (D, [P]), "ffsim_substeps_per_step": (I, [P]), "ffsim_nonfinite_torques": (I64, [P]),
         "ffsim_effort_limit": (D, [P, I]),
+        "ffsim_default_verdict_config": (None, [C.POINTER(VerdictConfig)]), "ffsim_verdict_name": (C.c_char_p, [I]),
         "ffsim_state_num_fields": (I, []),
         "ffsim_state_field": (I, [I, C.POINTER(C.c_char_p), C.POINTER(I), C.POINTER(I)]),
         "ffsim_reference_rollout": (I, [P, dp, I, D, dp]), "ffsim_reference_jacobian": (I, [P, dp]),
@@ -117,10 +137,28 @@ _lib = _load()
 
 # The structs above mirror ffsim.h by hand; refuse to run if the library disagrees on any size.
 for _name, _cls in {"config": Config, "scenario": Scenario, "clearances": Clearances,
-                    "episode_result": EpisodeResult, "capsule": Capsule}.items():
+                    "episode_result": EpisodeResult, "capsule": Capsule, "verdict_config": VerdictConfig}.items():
     if _lib.ffsim_sizeof(_name.encode()) != C.sizeof(_cls):
         raise ImportError(f"ffsim binding out of date: struct {_name} is {C.sizeof(_cls)} bytes here, "
                           f"{_lib.ffsim_sizeof(_name.encode())} in the library")
+
+
+ABI_VERSION = 2
+if _lib.ffsim_abi_version() != ABI_VERSION:
+    raise ImportError(f"ffsim binding speaks ABI {ABI_VERSION}, the library {_lib.ffsim_abi_version()}: rebuild (make)")
+
+
+def default_verdict_config() -> VerdictConfig:
+    """The thresholds every verdict is judged by (sim_ode/verdict.conf, as built into the library)."""
+    v = VerdictConfig()
+    _lib.ffsim_default_verdict_config(C.byref(v))
+    return v
+
+
+def verdict_name(verdict: int) -> str:
+    """NO_CAPTURE, LEFT_REGION, COLLISION, CAPTURED or DOCKED (ffsim.h FFSIM_VERDICT_*)."""
+    name = _lib.ffsim_verdict_name(int(verdict))
+    return name.decode() if name else f"UNKNOWN({verdict})"
 
 
 def _state_fields() -> list[tuple[str, int, int]]:
