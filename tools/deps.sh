@@ -12,6 +12,7 @@ APT_PACKAGES=(
   python3 python3-venv python3-dev
   iproute2 util-linux procps
   gcc-arm-none-eabi libnewlib-arm-none-eabi gcc-arm-linux-gnueabihf libc6-dev-armhf-cross qemu-user
+  gcc-aarch64-linux-gnu libc6-dev-arm64-cross
   libclang-rt-14-dev cppcheck clang-tidy valgrind
 )
 # ray: training/sweep.py (make sweep); pinned, its cluster protocol must match across nodes
