@@ -8,9 +8,14 @@
   python -m ffm.logtools compare LOG_A LOG_B [-o DIR] the same curves of two flights on one figure
   python -m ffm.logtools all LOG [-o DIR]             summary (text and JSON), export and plot into DIR
 
-Exit status: 0 when the log was read (warnings go to stderr: a truncated log, corrupt records, unknown
-channels), 2 when it cannot be read at all (missing, empty, not an LCM log) or the arguments are wrong;
-with --strict, 3 when there were warnings."""
+Exit status, the same for every subcommand (warnings go to stderr: a truncated log, corrupt records,
+unknown channels):
+  0  done; for summary and all, the episode succeeded
+  1  the episode failed (summary, all): a collision, no capture, left the region, the episode did not end,
+     missing or non-finite metrics, conflicting END events
+  2  the tool itself failed: the log cannot be read at all (missing, empty, not an LCM log), the
+     arguments are wrong, or an output could not be written (a full disk, a target that is not a file)
+  3  with --strict, the log had warnings"""
 from __future__ import annotations
 
 import argparse
@@ -43,6 +48,7 @@ def cmd_summary(args):
     print(report.text(rep))
     if args.json:
         summary.write_json(args.json, rep)
+    args.episode_ok = summary.success(rep["metrics"])[0]
     return log
 
 
@@ -91,13 +97,14 @@ def cmd_all(args):
     prog = _progress(args)
     log = _read(args.log, prog)
     from ffm.logtools import export, plot, report, summary
-    out = Path(args.out or Path(args.log).parent / "inspect")
-    out.mkdir(parents=True, exist_ok=True)
+    from ffm.fileio import atomic_write_text, ensure_dir
+    out = ensure_dir(Path(args.out or Path(args.log).parent / "inspect"))
     rep = report.report(log, args.episode)
     text = report.text(rep)
     print(text)
-    (out / "summary.txt").write_text(text + "\n")
+    atomic_write_text(out / "summary.txt", text + "\n")
     summary.write_json(out / "summary.json", rep)
+    args.episode_ok = summary.success(rep["metrics"])[0]
     _, wrote = export.progress_printer(prog)
     paths = export.export(log, out / "export", args.episode, progress=wrote)
     figs = plot.plot_all(plot.load(log, args.label, args.episode), out / "plots",
@@ -108,9 +115,11 @@ def cmd_all(args):
 
 def parser():
     ap = argparse.ArgumentParser(prog=PROG, description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    exit_help = __doc__[__doc__.index("Exit status"):]
     sub = ap.add_subparsers(dest="cmd", required=True, metavar="{summary,export,plot,compare,all}")
 
     def common(p, one_log=True):
+        p.epilog, p.formatter_class = exit_help, argparse.RawDescriptionHelpFormatter
         if one_log:
             p.add_argument("log", help="LCM log file (flight.lcmlog)")
             p.add_argument("--episode", type=int, help="episode number (default: the last one that ended)")
@@ -154,20 +163,25 @@ def parser():
     return ap
 
 
+EXIT_OK, EXIT_EPISODE_FAILED, EXIT_TOOL_FAILED, EXIT_STRICT = 0, 1, 2, 3
+
+
 def main(argv=None) -> int:
-    args = parser().parse_args(argv)
+    from ffm.fileio import WriteError
+    args = parser().parse_args(argv)   # bad arguments: argparse exits 2
+    args.episode_ok = True
     try:
         logs = args.fn(args)
-    except flightlog.LogError as e:
+    except (flightlog.LogError, WriteError) as e:
         print(f"{PROG} {args.cmd}: error: {e}", file=sys.stderr)
-        return 2
+        return EXIT_TOOL_FAILED
     except BrokenPipeError:
-        return 0
+        return EXIT_OK
     logs = logs if isinstance(logs, list) else [logs]
     if args.strict and any(l.warnings for l in logs):
         print(f"{PROG} {args.cmd}: {sum(len(l.warnings) for l in logs)} warnings (--strict)", file=sys.stderr)
-        return 3
-    return 0
+        return EXIT_STRICT
+    return EXIT_OK if args.episode_ok else EXIT_EPISODE_FAILED
 
 
 if __name__ == "__main__":

@@ -1,15 +1,17 @@
 """CSV and NPZ per channel: decoded fields as columns (arrays expanded to name_0..name_k), t_s in seconds
 from the episode start (logger clock), log_timestamp_us the logger's receive time. FFM_COMMAND also has
-t_sim_s, the sim_time of the state it answers. Files are written atomically (a .partial, then renamed)."""
+t_sim_s, the sim_time of the state it answers. Files are written through ffm.fileio: whole or not at all;
+a target that is not a regular file is refused."""
 from __future__ import annotations
 
 import csv
-import os
+import io
 import sys
 from pathlib import Path
 
 import numpy as np
 
+from ffm.fileio import atomic_write_text, atomic_write_via, ensure_dir
 from ffm.logtools import flightlog
 
 
@@ -20,29 +22,25 @@ def _fmt(v):
 
 
 def write_csv(path: Path, cols: dict):
-    tmp = path.with_name(path.name + ".partial")
+    buf = io.StringIO(newline="")
     names = list(cols)
     n = len(cols[names[0]]) if names else 0
-    with open(tmp, "w", newline="") as f:
-        w = csv.writer(f)
-        w.writerow(names)
-        arrays = [cols[k] for k in names]
-        for i in range(n):
-            w.writerow([_fmt(a[i]) for a in arrays])
-    os.replace(tmp, path)
+    w = csv.writer(buf)
+    w.writerow(names)
+    arrays = [cols[k] for k in names]
+    for i in range(n):
+        w.writerow([_fmt(a[i]) for a in arrays])
+    atomic_write_text(path, buf.getvalue())
 
 
 def write_npz(path: Path, cols: dict):
-    tmp = path.with_name(path.name + ".partial.npz")
-    np.savez_compressed(tmp, **cols)
-    os.replace(tmp, path)
+    atomic_write_via(path, lambda tmp: np.savez_compressed(tmp, **cols), suffix=".npz")
 
 
 def export(log: flightlog.FlightLog, out_dir, episode=None, formats=("csv", "npz"), progress=None,
            channels=None) -> list[Path]:
     """Write <out_dir>/<CHANNEL>.csv and .npz for every flight channel with messages. Returns the paths."""
-    out_dir = Path(out_dir)
-    out_dir.mkdir(parents=True, exist_ok=True)
+    out_dir = ensure_dir(out_dir)
     ep = flightlog.select_episode(log, episode) if episode is not None else None
     t0 = flightlog.t0_us(log, ep if ep is not None else flightlog.select_episode(log))
     written = []

@@ -1,4 +1,4 @@
-"""Decoding an ffm flight log with the generated LCM Python types and lcm.EventLog.
+"""Decoding an ffm flight log with the generated LCM Python types (the LCM log framing is parsed here).
 
 The message types come from lcmtypes/ (generated into build/gen/lcm/python by `make`); the channel names
 are the flight loop's. A log that is truncated, has a corrupt record or unknown channels is read as far
@@ -13,13 +13,10 @@ from __future__ import annotations
 
 import os
 import struct
-import sys
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
-
-import lcm  # noqa: E402
 
 from ffm.lcmtypes import (episode_event_t, joint_command_t, robot_state_t, runtime_event_t,  # noqa: E402
                           runtime_health_t)
@@ -103,61 +100,19 @@ def _next_sync(f, start: int, size: int) -> int | None:
     return None
 
 
-def _record_header(f, offset: int, size: int):
-    """(channel length, data length) of the header at `offset`, or None when there is no whole header."""
-    if offset + HEADER.size > size:
-        return None
-    f.seek(offset)
-    sync, _, _, clen, dlen = HEADER.unpack(f.read(HEADER.size))
-    return (clen, dlen) if sync == SYNC else None
-
-
-class _QuietStderr:
-    """Points file descriptor 2 at /dev/null until restore() (only the C library writes there meanwhile)."""
-
-    def __init__(self):
-        try:
-            sys.stderr.flush()
-            self.saved = os.dup(2)
-            devnull = os.open(os.devnull, os.O_WRONLY)
-            os.dup2(devnull, 2)
-            os.close(devnull)
-        except OSError:
-            self.saved = None
-
-    def restore(self):
-        if self.saved is not None:
-            os.dup2(self.saved, 2)
-            os.close(self.saved)
-            self.saved = None
-
-
-@dataclass
-class _RawEvent:
-    eventnum: int
-    timestamp: int
-    channel: str
-    data: bytes
-    next_offset: int
-
-
-def _whole_record(f, offset: int, size: int):
-    """The record at `offset` when its header is sound and it lies whole in the file, else None."""
-    if offset + HEADER.size > size:
-        return None
-    f.seek(offset)
-    sync, num, ts, clen, dlen = HEADER.unpack(f.read(HEADER.size))
-    if sync != SYNC or not 0 < clen < 1000 or dlen < 0 or offset + HEADER.size + clen + dlen > size:
-        return None
-    try:
-        channel = f.read(clen).decode("ascii")
-    except UnicodeDecodeError:
-        return None
-    return _RawEvent(num, ts, channel, f.read(dlen), offset + HEADER.size + clen + dlen)
+# LCM's own bounds (lcm.h LCM_MAX_CHANNEL_NAME_LENGTH; lcm_udpm's largest message, 256 MiB): a record header
+# that claims more is damaged, and nothing is allocated for it. A length is also never more than the bytes
+# left in the file.
+LCM_MAX_CHANNEL_NAME_LENGTH = 63
+LCM_MAX_MESSAGE_SIZE = 1 << 28
 
 
 def read(path: str | os.PathLike, progress=None) -> FlightLog:
-    """Read and decode a flight log. progress(bytes_done, bytes_total) is called now and then."""
+    """Read and decode a flight log. progress(bytes_done, bytes_total) is called now and then.
+
+    The framing (sync, event number, timestamp, channel length, data length, channel, data) is parsed here,
+    every length bounded before anything is read for it; lcm's own reader is not used (a record length of
+    0x7fffffff crashes it)."""
     path = Path(path)
     if not path.exists():
         raise LogError(f"{path}: no such file")
@@ -168,86 +123,90 @@ def read(path: str | os.PathLike, progress=None) -> FlightLog:
         raise LogError(f"{path}: empty file, not an LCM log")
     log = FlightLog(path=path, file_size=size)
     try:
-        ev_log = lcm.EventLog(str(path), "r")
-    except Exception as e:  # noqa: BLE001 - lcm raises plain IOError/ValueError
-        raise LogError(f"{path}: cannot open as an LCM log: {e}")
-    raw = open(path, "rb")    # only to find where a damaged stretch ends and to describe a cut-off record
+        f = open(path, "rb")
+    except OSError as e:
+        raise LogError(f"{path}: cannot open: {e.strerror or e}") from None
     end = 0                   # byte just after the last whole record
     next_report = 1 << 20
-    quiet = _QuietStderr()   # lcm's C reader prints its own line on a damaged header; the warning says more
-    try:
-        while True:
-            try:
-                ev = ev_log.read_next_event()
-            except Exception as e:  # noqa: BLE001 - lcm raises on a header it cannot parse
-                ev, err = None, e
-            else:
-                err = None
-            if ev is None and end < size:
-                # lcm stops at a record whose *next* header is damaged, and drops that record: if the record
-                # at `end` is whole, take it from the file (the same framing) and let lcm go on after it.
-                ev = _whole_record(raw, end, size)
-                if ev is not None:
-                    ev_log.seek(ev.next_offset)
-            if ev is None:
-                if end >= size:
-                    break
-                # Stopped before the end of the file: a cut-off last record or a damaged stretch.
-                nxt = _next_sync(raw, end + 1, size)
-                if nxt is None:
-                    hdr = _record_header(raw, end, size)
-                    if hdr is not None:
-                        need = HEADER.size + hdr[0] + hdr[1]
-                        what = f"the record at byte {end} is cut off ({size - end} of {need} bytes present)"
-                    else:
-                        what = f"{size - end} bytes at byte {end} are not a whole record"
-                    log.warnings.append(f"{path}: truncated: {what}; results cover the first {end} of "
-                                        f"{size} bytes" + (f" ({err})" if err else ""))
-                    break
+
+    def skip_to_next(reason: str) -> bool:
+        """Resync after a damaged record at `end`: True with `end` moved on, False when nothing follows."""
+        nonlocal end
+        nxt = _next_sync(f, end + 1, size)
+        if nxt is None:
+            return False
+        log.skipped += 1
+        log.warnings.append(f"{path}: damaged record header at byte {end}{reason}: skipped {nxt - end} bytes "
+                            f"to the next record at byte {nxt}")
+        end = nxt
+        return True
+
+    with f:
+        while end < size:
+            if end + HEADER.size > size:
+                log.warnings.append(f"{path}: truncated: {size - end} bytes at byte {end} are not a whole "
+                                    f"record; results cover the first {end} of {size} bytes")
+                break
+            f.seek(end)
+            sync, num, ts, clen, dlen = HEADER.unpack(f.read(HEADER.size))
+            left = size - end - HEADER.size
+            if sync != SYNC:
+                if skip_to_next(""):
+                    continue
+                log.warnings.append(f"{path}: truncated: {size - end} bytes at byte {end} are not a whole "
+                                    f"record; results cover the first {end} of {size} bytes")
+                break
+            if not 0 < clen <= LCM_MAX_CHANNEL_NAME_LENGTH or not 0 <= dlen <= LCM_MAX_MESSAGE_SIZE:
+                why = (f" (channel length {clen}, data length {dlen}: beyond LCM's limits of "
+                       f"{LCM_MAX_CHANNEL_NAME_LENGTH} and {LCM_MAX_MESSAGE_SIZE} bytes)")
+                if skip_to_next(why):
+                    continue
+                log.warnings.append(f"{path}: damaged record header at byte {end}{why}, nothing after it; "
+                                    f"results cover the first {end} of {size} bytes")
                 log.skipped += 1
-                log.warnings.append(f"{path}: damaged record header at byte {end}: skipped {nxt - end} bytes "
-                                    f"to the next record at byte {nxt}" + (f" ({err})" if err else ""))
-                ev_log.seek(nxt)
-                end = nxt
-                continue
-            if isinstance(ev, _RawEvent):
-                start, end = end, ev.next_offset
-            else:
-                stop = ev_log.tell()
-                start = stop - HEADER.size - len(ev.channel.encode()) - len(ev.data)
-                if start > end:   # lcm found this record's sync word only after skipping damaged bytes
-                    log.skipped += 1
-                    log.warnings.append(f"{path}: damaged record header at byte {end}: skipped {start - end} "
-                                        f"bytes to the next record at byte {start}")
-                start, end = max(start, end), stop
+                break
+            if clen + dlen > left:
+                if skip_to_next(f" (its lengths run {clen + dlen - left} bytes past the end of the file)"):
+                    continue
+                log.warnings.append(f"{path}: truncated: the record at byte {end} is cut off ({size - end} of "
+                                    f"{HEADER.size + clen + dlen} bytes present); results cover the first "
+                                    f"{end} of {size} bytes")
+                break
+            try:
+                channel = f.read(clen).decode("ascii")
+            except UnicodeDecodeError:
+                if skip_to_next(" (the channel name is not ASCII)"):
+                    continue
+                log.skipped += 1
+                log.warnings.append(f"{path}: damaged record at byte {end} (the channel name is not ASCII), "
+                                    f"nothing after it; results cover the first {end} of {size} bytes")
+                break
+            data = f.read(dlen)
+            start, end = end, end + HEADER.size + clen + dlen
             log.events += 1
             if log.first_timestamp_us is None:
-                log.first_timestamp_us = ev.timestamp
-            log.last_timestamp_us = ev.timestamp
+                log.first_timestamp_us = ts
+            log.last_timestamp_us = ts
             if progress is not None and end >= next_report:
                 progress(end, size)
                 next_report = end + (1 << 20)
-            cls = CHANNELS.get(ev.channel)
+            cls = CHANNELS.get(channel)
             if cls is None:
-                log.unknown_channels[ev.channel] = log.unknown_channels.get(ev.channel, 0) + 1
+                log.unknown_channels[channel] = log.unknown_channels.get(channel, 0) + 1
                 continue
             try:
-                msg = cls.decode(ev.data)
+                msg = cls.decode(data)
             except Exception as e:  # noqa: BLE001 - the generated decode raises ValueError on a bad fingerprint
                 log.skipped += 1
-                log.warnings.append(f"{path}: event {ev.eventnum} on {ev.channel} at byte {start}: "
+                log.warnings.append(f"{path}: event {num} on {channel} at byte {start}: "
                                     f"corrupt record skipped ({e or type(e).__name__})")
                 continue
-            for name in TEXT_FIELDS.get(ev.channel, ()):
+            for name in TEXT_FIELDS.get(channel, ()):
                 setattr(msg, name, as_text(getattr(msg, name)))
-            log.records[ev.channel].append(Record(ev.channel, ev.timestamp, msg, start))
-    finally:
-        quiet.restore()
-        raw.close()
-        ev_log.close()
-    log.bytes_read = end
+            log.records[channel].append(Record(channel, ts, msg, start))
+    log.bytes_read = end if end <= size else size
     if progress is not None:
-        progress(end, size)
+        progress(log.bytes_read, size)
     if log.events == 0:
         raise LogError(f"{path}: no LCM events in {size} bytes (not an LCM log?)")
     unknown = {c: n for c, n in log.unknown_channels.items() if c not in LCM_INTERNAL}

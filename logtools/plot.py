@@ -13,7 +13,6 @@ d and theta are computed from the logged states: EE against the target as the si
 noise on, that target is the measured one (noisy); the metrics of the END event use the truth."""
 from __future__ import annotations
 
-import os
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -24,6 +23,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 import matplotlib.ticker  # noqa: E402
 import numpy as np  # noqa: E402
 
+from ffm.fileio import atomic_write_via, ensure_dir  # noqa: E402
 from ffm.logtools import flightlog, summary  # noqa: E402
 
 D0_M, THETA0_DEG = 0.2, 30.0              # capture region (paper; ffsim's default config)
@@ -154,17 +154,23 @@ def load(log: flightlog.FlightLog, label: str | None = None, episode: int | None
 # --- figures ---------------------------------------------------------------------------------------------
 
 def _save(fig, path: Path) -> Path:
-    tmp = path.with_name(path.name + ".partial.png")
-    fig.savefig(tmp, dpi=DPI)
-    plt.close(fig)
-    try:   # 256-colour palette: a third of the bytes, no visible change for line plots
-        from PIL import Image
-        with Image.open(tmp) as im:
-            pal = im.convert("RGB").quantize(colors=256, method=Image.Quantize.MEDIANCUT, dither=Image.Dither.NONE)
-        pal.save(tmp, format="PNG", optimize=True)
-    except Exception:  # noqa: BLE001 - Pillow missing or old: keep matplotlib's own PNG
-        pass
-    os.replace(tmp, path)
+    """Through ffm.fileio: whole or not at all; a target that is not a regular file is refused."""
+    def write(tmp):
+        fig.savefig(tmp, dpi=DPI, format="png")
+        try:   # 256-colour palette: a third of the bytes, no visible change for line plots
+            from PIL import Image
+            with Image.open(tmp) as im:
+                pal = im.convert("RGB").quantize(colors=256, method=Image.Quantize.MEDIANCUT,
+                                                 dither=Image.Dither.NONE)
+            pal.save(tmp, format="PNG", optimize=True)
+        except OSError:
+            raise
+        except Exception:  # noqa: BLE001 - Pillow missing or old: keep matplotlib's own PNG
+            pass
+    try:
+        atomic_write_via(path, write, suffix=".png")
+    finally:
+        plt.close(fig)
     return path
 
 
@@ -373,8 +379,7 @@ FIGURES = {"pose_error": fig_pose_error, "torques": fig_torques, "joint_speed": 
 
 
 def plot_all(f: Flight, out_dir, only=None, warn=print) -> list[Path]:
-    out_dir = Path(out_dir)
-    out_dir.mkdir(parents=True, exist_ok=True)
+    out_dir = ensure_dir(out_dir)
     written = []
     for name, fn in FIGURES.items():
         if only and name not in only:
@@ -389,8 +394,7 @@ def plot_all(f: Flight, out_dir, only=None, warn=print) -> list[Path]:
 # --- two flights -----------------------------------------------------------------------------------------
 
 def compare(a: Flight, b: Flight, out_dir) -> list[Path]:
-    out_dir = Path(out_dir)
-    out_dir.mkdir(parents=True, exist_ok=True)
+    out_dir = ensure_dir(out_dir)
     fig, axes = plt.subplots(2, 3, figsize=(13, 7), constrained_layout=True)
     (axd, axt, axq), (axa, axp, axr) = axes
     for k, (f, style) in enumerate(((a, "-"), (b, "--"))):

@@ -7,18 +7,33 @@ the runtime's counters are the last health message; the rest is recomputed from 
 from __future__ import annotations
 
 import argparse
-import json
 import math
 import re
 import sys
 
 import numpy as np
 
+from ffm.fileio import WriteError, atomic_write_json
 from ffm.logtools import flightlog
 
 
 def quat_angle_deg(a, b):
     return math.degrees(2 * math.acos(min(1.0, abs(float(np.dot(a, b))))))
+
+
+# The END event's result fields summary.json carries; every one must be there and finite, or it is no result.
+END_FIELDS = ("min_distance_m", "min_orientation_error_deg", "time_to_capture_s", "capture_hold_fraction",
+              "min_obstacle_clearance_m", "self_collisions", "peak_joint_speed_sq", "command_timeouts")
+# The simulator's own verdict (lcmtypes/episode_event_t.lcm), when the node sends it: read, never recomputed.
+VERDICT_FIELDS = ("collision", "obstacle_collisions", "paper_captured", "paper_held", "paper_success",
+                  "paper_longest_hold_s", "strict_time_to_capture_s", "strict_longest_hold_s", "strict_success",
+                  "verdict", "stopped", "final_distance_m", "final_orientation_error_deg",
+                  "capture_d0_m", "capture_theta0_deg", "strict_d_m", "strict_theta_deg", "strict_hold_s")
+VERDICT_NAMES = {0: "NO_CAPTURE", 1: "LEFT_REGION", 2: "COLLISION", 3: "CAPTURED", 4: "DOCKED"}
+
+
+def _finite(v) -> bool:
+    return isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)
 
 
 def metrics(log: flightlog.FlightLog, episode: int | None = None) -> dict:
@@ -30,17 +45,30 @@ def metrics(log: flightlog.FlightLog, episode: int | None = None) -> dict:
     out = {}
     if ends:
         e = ends[-1]
+        # The node sends exactly one END per episode: a second one (forged or replayed) makes the result
+        # unknowable, never "take the last".
+        same = [m for m in ends if m.episode == e.episode]
+        if len(same) > 1:
+            out["conflicting_end_events"] = len(same)
+        raw = {k: getattr(e, k, None) for k in END_FIELDS}
+        # Non-finite numbers are not a result (and not JSON): they are kept as null and named.
+        bad = sorted(k for k, v in raw.items() if not _finite(v))
         out.update({
             "episode": e.episode, "seed": e.seed, "noise": bool(e.noise_on), "steps": e.steps,
-            "min_distance_m": e.min_distance_m,
-            "min_orientation_error_deg": e.min_orientation_error_deg,
-            "time_to_capture_s": None if e.time_to_capture_s < 0 else e.time_to_capture_s,
-            "capture_hold_fraction": e.capture_hold_fraction,
-            "min_obstacle_clearance_m": e.min_obstacle_clearance_m,
-            "self_collisions": e.self_collisions,
-            "peak_joint_speed_sq": e.peak_joint_speed_sq,
-            "command_timeouts": e.command_timeouts,
+            **{k: (v if _finite(v) else None) for k, v in raw.items()},
         })
+        if _finite(raw["time_to_capture_s"]) and raw["time_to_capture_s"] < 0:
+            out["time_to_capture_s"] = None
+        if all(hasattr(e, k) for k in VERDICT_FIELDS):
+            for k in VERDICT_FIELDS:
+                v = getattr(e, k)
+                if not _finite(v):
+                    bad.append(k)
+                    v = None
+                out[k] = v
+            out["verdict_name"] = VERDICT_NAMES.get(out["verdict"], f"unknown verdict {out['verdict']}")
+        if bad:
+            out["invalid_metrics"] = bad
     else:
         out["episode_incomplete"] = True
     if health:
@@ -93,8 +121,25 @@ def table(m: dict) -> str:
 
 
 def success(m: dict) -> tuple[bool, str]:
+    """The episode's result. With the simulator's verdict in the END event, that verdict (one rule, computed
+    once, from the truth, in sim_ode/episode_metrics); for older logs the rule below. Either way, a missing or
+    non-finite metric, or a second END event for the episode, is a failure with its reason."""
     if m.get("episode_incomplete"):
         return False, "the episode did not end (no END event in the log)"
+    if m.get("conflicting_end_events"):
+        return False, (f"conflicting END events: {m['conflicting_end_events']} for episode {m.get('episode')} "
+                       f"(the node sends one; another publisher wrote the rest)")
+    if m.get("invalid_metrics"):
+        return False, f"the END event's metrics are missing or not finite: {', '.join(m['invalid_metrics'])}"
+    if "verdict" in m:
+        name = m.get("verdict_name", m["verdict"])
+        if m.get("stopped"):
+            return False, f"the simulator was stopped before the episode's end (verdict {name})"
+        if m["paper_success"] and m["verdict"] not in (3, 4):
+            return False, f"the END event contradicts itself: paper_success but verdict {name}"
+        if not m["paper_success"]:
+            return False, f"the simulator's verdict: {name}"
+        return True, f"the simulator's verdict: {name}" + (", strict capture held" if m.get("strict_success") else "")
     if m["self_collisions"] > 0:
         return False, f"self-collision on {m['self_collisions']} steps"
     if m["min_obstacle_clearance_m"] <= 0:
@@ -104,9 +149,17 @@ def success(m: dict) -> tuple[bool, str]:
     return True, "captured"
 
 
+EXIT_SUCCESS, EXIT_EPISODE_FAILED, EXIT_TOOL_FAILED, EXIT_STRICT_WARNINGS = 0, 1, 2, 3
+EXIT_HELP = """exit status: 0 the episode succeeded (or, for export/plot/compare, the job was done); 1 the episode
+failed (collision, no capture, left the region, did not end, missing or non-finite metrics, conflicting END
+events); 2 the tool itself failed (unreadable log, bad arguments, a write that failed); 3 with --strict, the
+log had warnings."""
+
+
 def main(argv=None):
     """The call tools/flight_run.sh makes: the metrics table, summary.json, exit 1 when the episode failed."""
-    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap = argparse.ArgumentParser(description=__doc__, epilog=EXIT_HELP,
+                                 formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("log")
     ap.add_argument("--json", help="write the metrics as JSON here (written atomically)")
     args = ap.parse_args(argv)
@@ -120,17 +173,19 @@ def main(argv=None):
     m = metrics(log)
     print(table(m))
     if args.json:
-        write_json(args.json, m)
+        try:
+            write_json(args.json, m)
+        except WriteError as e:
+            print(f"logtools.summary: {e}", file=sys.stderr)
+            return EXIT_TOOL_FAILED
     ok, why = success(m)
     print(f"\nresult: {'SUCCESS' if ok else 'FAILURE'}: {why}")
-    return 0 if ok else 1
+    return EXIT_SUCCESS if ok else EXIT_EPISODE_FAILED
 
 
 def write_json(path, obj):
-    from pathlib import Path
-    tmp = Path(str(path) + ".partial")
-    tmp.write_text(json.dumps(obj, indent=1) + "\n")
-    tmp.replace(path)
+    """Through ffm.fileio: whole or not at all, a device or a full disk is a WriteError naming the file."""
+    atomic_write_json(path, obj)
 
 
 if __name__ == "__main__":

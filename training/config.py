@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import dataclasses
 import json
+import math
 import tomllib
 import typing
 from dataclasses import dataclass, field
@@ -159,6 +160,14 @@ def build_section(cls, values: dict, where: str):
         tp = hints[k]
         if not _type_ok(v, tp):
             raise ConfigError(f"{where}.{k} = {v!r}: expected {_type_name(tp)}, got {type(v).__name__}")
+        if tp in (float, list[float]) and not all(math.isfinite(x) for x in (v if isinstance(v, list) else [v])):
+            raise ConfigError(f"{where}.{k} = {v!r}: must be a finite number (NaN and inf are refused)")
+        if k in RANGES:
+            lo, hi, lo_open = RANGES[k]
+            for x in (v if isinstance(v, list) else [v]):
+                if (x <= lo if lo_open else x < lo) or (hi is not None and x > hi):
+                    rng = ("(" if lo_open else "[") + f"{lo}, " + (f"{hi}]" if hi is not None else "inf)")
+                    raise ConfigError(f"{where}.{k} = {v!r}: must be in {rng}")
         kwargs[k] = float(v) if tp is float else ([float(x) for x in v] if tp == list[float] else v)
     obj = cls(**kwargs)
     check = getattr(obj, "check", None)
@@ -169,6 +178,32 @@ def build_section(cls, values: dict, where: str):
             raise ConfigError(f"{where}: {e}") from None
     return obj
 
+
+# Numeric ranges, by key (the names are unique across the sections): (low, high or None, low excluded).
+# Every float is also checked finite. A value outside its range is refused, naming the key, before any work.
+RANGES = {
+    # [run]; np.random.seed takes 32 bits
+    "seed": (0, 2**32 - 1, False), "total_steps": (1, None, False), "n_envs": (1, 1024, False),
+    "sim_threads": (1, 1024, False), "torch_threads": (1, 1024, False),
+    "checkpoint_every_episodes": (1, None, False), "eval_every_episodes": (0, None, False),
+    # [env]
+    "max_substep": (0, 1e-3, True), "noise_amplitude": (0, 1, False), "episode_steps": (1, None, False),
+    # [random_scenario]
+    "goal_joint_spread": (0, None, False), "obstacle_jitter": (0, None, False),
+    "min_target_distance": (0, None, False), "min_obstacle_clearance": (0, None, False),
+    "min_self_clearance": (0, None, False),
+    # [reward] (its check() holds the coefficients >= 0)
+    "d0": (0, None, True), "theta0_deg": (0, 180, True), "self_safety_distance": (0, None, False),
+    "target_safety_distance": (0, None, False),
+    # [agent] (DDPG and TD3)
+    "actor_lr": (0, 1, True), "critic_lr": (0, 1, True), "buffer_size": (1, None, False),
+    "batch_size": (1, None, False), "exploration_sigma": (0, None, False),
+    "exploration_sigma_final": (0, None, False), "exploration_decay_steps": (0, None, False),
+    "ou_theta": (0, 1, False), "learning_starts": (0, None, False), "obs_std_floor": (0, None, True),
+    "init_final_layer": (0, None, False), "critic_warmup_updates": (0, None, False),
+    "anchor_weight": (0, None, False), "policy_noise": (0, None, False), "noise_clip": (0, None, False),
+    "policy_delay": (1, None, False),
+}
 
 SECTIONS = {"run": RunConfig, "env": EnvConfig, "random_scenario": RandomScenarioConfig, "reward": RewardConfig}
 
@@ -212,6 +247,12 @@ def load(path: str | Path, overrides: list[str] | None = None) -> Config:
         raise ConfigError(f"config file {path} not found") from None
     except tomllib.TOMLDecodeError as e:
         raise ConfigError(f"{path}: not valid TOML ({e})") from None
+    apply_overrides(raw, overrides)
+    return from_dict(raw, str(path))
+
+
+def apply_overrides(raw: dict, overrides: list[str] | None) -> dict:
+    """Apply "section.key=value" strings (value parsed as TOML, else a bare string) to raw, in place."""
     for o in overrides or []:
         if "=" not in o or "." not in o.split("=", 1)[0]:
             raise ConfigError(f"override {o!r}: expected section.key=value")
@@ -225,10 +266,13 @@ def load(path: str | Path, overrides: list[str] | None = None) -> Config:
         if not isinstance(raw[section], dict):
             raise ConfigError(f"override {o!r}: {section} is not a section")
         raw[section][name] = parsed
-    return from_dict(raw, str(path))
+    return raw
 
 
-def from_checkpoint_dict(d: dict) -> Config:
-    """Rebuild a Config from the dict a checkpoint carries (to_dict output)."""
-    raw = {k: v for k, v in d.items() if k != "source"}
-    return from_dict(raw, d.get("source", "<checkpoint>"))
+def from_checkpoint_dict(d: dict, overrides: list[str] | None = None) -> Config:
+    """Rebuild a Config from the dict a checkpoint carries (to_dict output), plus overrides."""
+    if not isinstance(d, dict):
+        raise ConfigError(f"the stored config is a {type(d).__name__}, not a table")
+    raw = {k: dict(v) if isinstance(v, dict) else v for k, v in d.items() if k != "source"}
+    apply_overrides(raw, overrides)
+    return from_dict(raw, str(d.get("source", "<checkpoint>")))

@@ -1,7 +1,6 @@
 """Figures: the training curve (paper Fig. 4) and an evaluation episode (paper Fig. 6)."""
 from __future__ import annotations
 
-import os
 from pathlib import Path
 
 import matplotlib
@@ -10,14 +9,15 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
+from ffm.fileio import atomic_write_via  # noqa: E402
+
 
 def _save(fig, path):
-    """Atomic: a reader (or a crash) never sees half a PNG."""
-    path = Path(path)
-    tmp = path.with_name("." + path.name + ".tmp.png")
-    fig.savefig(tmp, dpi=110)
-    plt.close(fig)
-    os.replace(tmp, path)
+    """Through ffm.fileio: a reader (or a crash, or a full disk) never sees half a PNG; WriteError names it."""
+    try:
+        atomic_write_via(Path(path), lambda tmp: fig.savefig(tmp, dpi=110, format="png"), suffix=".png")
+    finally:
+        plt.close(fig)
 
 
 def moving_average(x, window):

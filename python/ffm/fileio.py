@@ -4,6 +4,7 @@
     atomic_write_text(path, text)           UTF-8 text
     atomic_write_json(path, obj)            JSON (finite numbers only: NaN is not JSON)
     atomic_write_via(path, write, suffix)   a writer that needs a file name (savefig, np.savez, torch.save)
+    ensure_dir(path)                        an output folder: created, or refused when it is not a folder
 
 Each writes a temporary file in the target's folder, flushes and fsyncs it, then renames it over the
 target, so a reader (or a crash, or a full disk) sees the old file or the new one, never half of one. A
@@ -60,6 +61,27 @@ def atomic_write_via(path, write: Callable[[Path], None], suffix: str = "", mode
     finally:
         if tmp.exists():
             tmp.unlink()
+    return path
+
+
+def ensure_dir(path) -> Path:
+    """Create the output folder path (and its parents); WriteError when it exists as something else (a
+    device, a FIFO, a file) or cannot be made."""
+    path = Path(path)
+    try:
+        st = os.stat(path)
+    except FileNotFoundError:
+        st = None
+    except OSError as e:
+        raise WriteError(f"{path}: cannot check the output folder: {e.strerror}") from e
+    if st is not None:
+        if not stat.S_ISDIR(st.st_mode):
+            raise WriteError(f"{path}: refusing to use it as the output folder: it is not a directory")
+        return path
+    try:
+        path.mkdir(parents=True, exist_ok=True)
+    except OSError as e:
+        raise WriteError(f"{path}: cannot create the output folder: {e.strerror or e}") from e
     return path
 
 

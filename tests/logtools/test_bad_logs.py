@@ -40,8 +40,9 @@ def test_truncated_log_warns_with_the_byte_offset_and_gives_results_for_what_was
     assert log.bytes_read == offsets[k] and log.events == k
     expect = {c: sum(1 for ch, _ in events[:k] if ch == c) for c in flightlog.CHANNELS}
     assert n_records(log) == expect
-    # the CLI: results for what was read, the warning on stderr, exit 0 (3 with --strict)
-    p = cli("summary", bad, "--json", tmp_path / "rep.json", check=0)
+    # the CLI: results for what was read, the warning on stderr, exit 1: the episode did not end, so it
+    # failed (3 with --strict; 2 is kept for a tool that could not do its job)
+    p = cli("summary", bad, "--json", tmp_path / "rep.json", check=1)
     assert f"byte {offsets[k]}" in p.stderr and "truncated" in p.stderr
     rep = json.loads((tmp_path / "rep.json").read_text())
     assert rep["bytes_read"] == offsets[k] and rep["metrics"]["episode_incomplete"] is True
@@ -74,7 +75,7 @@ def test_corrupt_record_is_skipped_with_a_warning(good_log, tmp_path):
     assert rep["commands"]["answers_to_unlogged_states"] == 1
     missing = sorted(set(range(21)) - set(seqs))
     assert rep["state_sequence"]["episodes"][0]["gap_list"][0]["after_seq"] == missing[0] - 1
-    p = cli("summary", bad, check=0)
+    p = cli("summary", bad, check=1)   # the crafted episode never captures: exit 1
     assert "corrupt record skipped" in p.stderr and "1 gaps (1 missing)" in p.stdout
 
 
@@ -101,7 +102,7 @@ def test_unknown_channel_is_listed_and_skipped(tmp_path):
     assert n_records(log)["FFM_STATE"] == 21 and log.skipped == 0
     assert len(log.warnings) == 1 and "unknown channels skipped" in log.warnings[0]
     assert "SOMEONE_ELSES (2 messages)" in log.warnings[0] and "FFM_STATE_V9 (1 messages)" in log.warnings[0]
-    p = cli("summary", path, "--json", tmp_path / "rep.json", check=0)
+    p = cli("summary", path, "--json", tmp_path / "rep.json", check=1)   # never captures: exit 1
     line = next(x for x in p.stdout.splitlines() if x.strip().startswith("SOMEONE_ELSES"))
     assert "unknown, skipped" in line and line.split()[-4] == "2"
     rep = json.loads((tmp_path / "rep.json").read_text())

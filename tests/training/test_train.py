@@ -57,7 +57,7 @@ def test_checkpoint_exports_to_a_c_header(short_run, tmp_path):
 def test_exported_actor_equals_the_trained_one(short_run):
     """The checkpoint's actor (normalization included) reproduces the training actor's actions."""
     ck = ffm_checkpoint.load(short_run / "checkpoint.pt")
-    resume = torch.load(short_run / "resume.pt", weights_only=False)
+    resume = train.load_resume(short_run / "resume.pt")
     from ffm.training.ddpg import DDPG
     from ffm.training import config
     cfg = config.from_checkpoint_dict(ck["config"])
