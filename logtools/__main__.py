@@ -133,14 +133,14 @@ def parser():
     p.set_defaults(fn=cmd_summary)
 
     p = common(sub.add_parser("export", help="CSV and NPZ per channel",
-                              description=__import__("logtools.export", fromlist=["x"]).__doc__))
+                              description=__import__("ffm.logtools.export", fromlist=["x"]).__doc__))
     p.add_argument("-o", "--out", metavar="DIR", help="output folder (default: LOG without suffix + '-export')")
     p.add_argument("--format", choices=("csv", "npz", "both"), default="both")
     p.add_argument("--progress", action="store_true", default=None, help="progress on stderr (default: when a tty)")
     p.set_defaults(fn=cmd_export)
 
     p = common(sub.add_parser("plot", help="PNG figures of one flight", description="PNG figures of one flight: "
-                              + ", ".join(__import__("logtools.plot", fromlist=["x"]).FIGURES)))
+                              + ", ".join(__import__("ffm.logtools.plot", fromlist=["x"]).FIGURES)))
     p.add_argument("-o", "--out", metavar="DIR", help="output folder (default: plots/ next to LOG)")
     p.add_argument("--label", help="flight name in the titles (default: the log's folder)")
     p.add_argument("--only", nargs="+", metavar="FIG", help="only these figures")

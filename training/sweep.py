@@ -275,11 +275,11 @@ def train_overrides(p: dict) -> list[str]:
 def training_command(p: dict, run_dir: Path, python: str = sys.executable) -> list[str]:
     config = str(CONFIGS / f"case{p['case']}.toml")
     if p["algo"] == "dagger":
-        cmd = [python, "-m", "training.imitation", "--config", config, "--seed", str(p["seed"]), "--out", str(run_dir)]
+        cmd = [python, "-m", "ffm.training.imitation", "--config", config, "--seed", str(p["seed"]), "--out", str(run_dir)]
         for k, v in {**p["train"], **p["set"]}.items():
             cmd += [f"--{k.replace('_', '-')}", str(v)]
         return cmd
-    cmd = [python, "-m", "training.train", "--config", config, "--seed", str(p["seed"]), "--out", str(run_dir),
+    cmd = [python, "-m", "ffm.training.train", "--config", config, "--seed", str(p["seed"]), "--out", str(run_dir),
            "--no-progress"]
     if "total_steps" in p["train"]:
         cmd += ["--total-steps", str(p["train"]["total_steps"])]

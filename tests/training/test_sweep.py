@@ -58,7 +58,7 @@ def test_a_valid_grid_and_its_points(tmp_path):
     assert pts[1]["name"] == "p001-case1-seed0-reward.p_j=0.005"
     assert g["evaluation"] == {"noise": [False, True], "seeds": [1, 2], "mode": "lockstep", "checkpoint": "best"}
     cmd = sweep.training_command(pts[1], Path("/x/train"), "python")
-    assert cmd[:3] == ["python", "-m", "training.train"] and "--no-progress" in cmd
+    assert cmd[:3] == ["python", "-m", "ffm.training.train"] and "--no-progress" in cmd
     assert cmd[cmd.index("--total-steps") + 1] == "1000" and cmd[cmd.index("--seed") + 1] == "0"
     sets = [cmd[i + 1] for i, a in enumerate(cmd) if a == "--set"]
     assert sets == ['run.algo="ddpg"', "reward.p_j=0.005"]
