@@ -40,7 +40,12 @@ def test_forged_states_are_never_answered_and_never_lock_the_runtime_out(procs, 
     seqs = [c.state_seq for c in cmds]
     assert all(0 <= s < 12 and c.episode == 0 for s, c in zip(seqs, cmds)), seqs   # no forged seq answered
     assert sorted(set(seqs)) == list(range(12)), seqs             # every real state answered
-    assert all(c.mode == 0 for c in cmds if c.state_seq in (4, 8, 11)), [(c.state_seq, c.mode) for c in cmds]
+    # the answer to each real state (its first command; stale ticks after it repeat its seq in SAFE) is NOMINAL,
+    # the ones right after a burst included: the runtime recovered
+    answer = {}
+    for c in cmds:
+        answer.setdefault(c.state_seq, c)
+    assert all(answer[s].mode == 0 for s in range(12)), [(c.state_seq, c.mode) for c in cmds]
     for c in cmds:
         assert np.all(np.isfinite(c.torque))
     runtime.send_signal(15)
