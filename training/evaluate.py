@@ -17,7 +17,6 @@ and so does the environment).
 from __future__ import annotations
 
 import argparse
-import json
 import math
 import sys
 from pathlib import Path
@@ -27,6 +26,7 @@ import torch
 
 from ffm.export import ffm_checkpoint
 from ffm import sim as ffsim
+from ffm.fileio import WriteError, atomic_write_json, atomic_write_via, ensure_dir
 from ffm.training import config as config_mod
 from ffm.training.env import FFMBatchEnv, captured_and_held, obs_layout
 from ffm.training.plots import episode_figure
@@ -123,6 +123,10 @@ def main(argv=None):
                    help="also run the same seeds at the training substep and report the difference (what the "
                         "coarse training substep costs); the main results stay at the flight default")
     a = p.parse_args(argv)
+    for name, v, lo, hi in (("--seeds", a.seeds, 1, 100_000), ("--seed0", a.seed0, 0, 2**31 - 1),
+                            ("--plots", a.plots, 0, 100_000), ("--threads", a.threads, 1, 1024)):
+        if not lo <= v <= hi:
+            p.error(f"{name} {v}: must be in [{lo}, {hi}]")
 
     torch.set_num_threads(1)
     lay = obs_layout()
@@ -134,24 +138,23 @@ def main(argv=None):
         if a.config:
             cfg = config_mod.load(a.config, a.set)
         else:
-            raw = ck["config"]
-            if a.set:
-                import tomllib
-                raw = {k: dict(v) if isinstance(v, dict) else v for k, v in raw.items()}
-                for o in a.set:
-                    key, value = o.split("=", 1)
-                    sec, name = key.split(".", 1)
-                    raw.setdefault(sec, {})[name] = tomllib.loads(f"v = {value}")["v"]
-            cfg = config_mod.from_checkpoint_dict(raw)
+            cfg = config_mod.from_checkpoint_dict(ck["config"], a.set)
     except (config_mod.ConfigError, KeyError, ValueError) as e:
         sys.exit(f"config error: {e}")
+    out = Path(a.out) if a.out else Path(a.checkpoint).with_suffix("").parent / f"eval-{Path(a.checkpoint).stem}"
+    try:
+        ensure_dir(out)                   # before the episodes: a bad --out fails now, not after the work
+        return _evaluate(a, ck, cfg, out)
+    except WriteError as e:
+        sys.exit(f"evaluate: {e}")
+
+
+def _evaluate(a, ck, cfg, out):
     noise_on = cfg.env.noise_on if a.noise == "config" else a.noise == "on"
     actor = ffm_checkpoint.actor_from_checkpoint(ck)
     seeds = list(range(a.seed0, a.seed0 + a.seeds))
     summaries, traces, sub = run_episodes(actor, cfg, seeds, noise_on, threads=a.threads)
 
-    out = Path(a.out) if a.out else Path(a.checkpoint).with_suffix("").parent / f"eval-{Path(a.checkpoint).stem}"
-    out.mkdir(parents=True, exist_ok=True)
     agg = aggregate(summaries)
     report = {"checkpoint": str(a.checkpoint), "provenance": ck["provenance"], "config_source": cfg.source,
               "noise_on": noise_on, "substep_s": sub, "trained_substep_s": cfg.env.max_substep,
@@ -164,12 +167,13 @@ def main(argv=None):
         diff["success_rate"] = {"flight": agg["success_rate"], "train_substep": agg_c["success_rate"]}
         diff["max_abs_min_d_difference_m"] = float(max(abs(x["min_d"] - y["min_d"]) for x, y in zip(summaries, coarse)))
         report["train_substep_comparison"] = {"episodes": coarse, "mean": diff}
-    (out / "eval.json").write_text(json.dumps(_json_safe(report), indent=2))
+    atomic_write_json(out / "eval.json", _json_safe(report), indent=2)
     for s, tr in list(zip(summaries, traces))[:a.plots]:
         episode_figure(tr, out / f"episode_{s['seed']}.png", d0=cfg.reward.d0, theta0_deg=cfg.reward.theta0_deg,
                        title=f"{Path(a.checkpoint).name}, seed {s['seed']}, noise {'on' if noise_on else 'off'}, "
                              f"substep {sub * 1e3:g} ms")
-        np.savez_compressed(out / f"trace_{s['seed']}.npz", **tr)
+        atomic_write_via(out / f"trace_{s['seed']}.npz", lambda tmp, tr=tr: np.savez_compressed(tmp, **tr),
+                         suffix=".npz")
     print(f"{a.checkpoint}: {len(seeds)} episodes, noise {'on' if noise_on else 'off'}, substep {sub * 1e3:g} ms "
           f"(trained at {cfg.env.max_substep * 1e3:g} ms), scenario {cfg.env.scenario}")
     print(format_table(summaries))

@@ -14,7 +14,7 @@ exports to the flight header. (Fine-tuning it with DDPG, warm-starting the actor
 from __future__ import annotations
 
 import argparse
-import json
+import math
 import sys
 import time
 from pathlib import Path
@@ -24,6 +24,7 @@ import torch
 from tqdm import tqdm
 
 from ffm.export import ffm_checkpoint
+from ffm.fileio import WriteError, atomic_write_json, ensure_dir
 from ffm import sim as ffsim
 from ffm.training.baselines import TORQUE_BOUNDS, ResolvedRate
 from ffm.training.env import obs_layout, _state_index
@@ -138,12 +139,26 @@ def main(argv=None):
                 args.noise_fraction = 1.0 if config_mod.load(args.config).env.noise_on else 0.0
             except (OSError, config_mod.ConfigError) as e:
                 ap.error(f"--config {args.config}: {e}")
-    if not 0.0 <= args.noise_fraction <= 1.0:
-        ap.error(f"--noise-fraction must be in [0, 1], got {args.noise_fraction}")
+    # Every number is checked (finite, in range) before any work: argparse's float() takes "nan" and "inf".
+    for name, v, lo, hi in (("--noise-fraction", args.noise_fraction, 0.0, 1.0),
+                            ("--delay-fraction", args.delay_fraction, 0.0, 1.0),
+                            ("--action-noise", args.action_noise, 0.0, 10.0),
+                            ("--substep", args.substep, 1e-6, 1e-3),
+                            ("--iterations", args.iterations, 0, 1000), ("--episodes", args.episodes, 1, 100_000),
+                            ("--fit-steps", args.fit_steps, 1, 10_000_000), ("--seed", args.seed, 0, 2**32 - 1)):
+        if not (math.isfinite(v) and lo <= v <= hi):
+            ap.error(f"{name} must be a finite number in [{lo:g}, {hi:g}], got {v}")
+    try:
+        ensure_dir(args.out)
+        return _imitate(args)
+    except WriteError as e:
+        sys.exit(f"imitation: {e}")
+
+
+def _imitate(args):
     torch.set_num_threads(1)
     torch.manual_seed(args.seed)
     rng = np.random.default_rng(args.seed)
-    args.out.mkdir(parents=True, exist_ok=True)
     teacher = ResolvedRate()
     lay = obs_layout()
     t0 = time.time()
@@ -175,15 +190,29 @@ def main(argv=None):
         ck = ffm_checkpoint.make(actor.mlp_state_dict(), actor.obs_mean, actor.obs_std, lay.version, lay.hash,
                                  config=config, provenance={"source": "training.imitation"})
         ffm_checkpoint.save(args.out / "checkpoint.pt", ck)
-        (args.out / "history.json").write_text(json.dumps(history, indent=1) + "\n")
+        atomic_write_json(args.out / "history.json", _json_safe(history))
     final = {"noise_off": evaluate(actor, [1, 2, 3], noise_on=False), "noise_on": evaluate(actor, [1, 2, 3], noise_on=True)}
-    (args.out / "evaluation.json").write_text(json.dumps(final, indent=1) + "\n")
+    atomic_write_json(args.out / "evaluation.json", _json_safe(final))
     for k, rs in final.items():
         for r in rs:
             print(f"{k}: min d {r['min_distance_m']:.3f} m, min theta {r['min_orientation_error_deg']:.2f} deg, "
                   f"capture {r['time_to_capture_s']}, hold {r['capture_hold_fraction']:.2f}, self-collisions {r['self_collisions']}")
     print(f"wall time {time.time() - t0:.0f} s, {len(obs)} labelled states -> {args.out / 'checkpoint.pt'}")
+    return 0
+
+
+def _json_safe(x):
+    """NaN/inf (a loss that diverged, a metric that is not there) as null: JSON has no NaN."""
+    if isinstance(x, dict):
+        return {k: _json_safe(v) for k, v in x.items()}
+    if isinstance(x, (list, tuple)):
+        return [_json_safe(v) for v in x]
+    if isinstance(x, (np.floating, np.integer, np.bool_)):
+        x = x.item()
+    if isinstance(x, float) and not math.isfinite(x):
+        return None
+    return x
 
 
 if __name__ == "__main__":
-    main()
+    sys.exit(main())

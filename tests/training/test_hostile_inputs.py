@@ -126,3 +126,49 @@ def test_out_onto_a_device_is_refused(tmp_path):
     assert "config.json" in str(e.value) and "not a regular file" in str(e.value)
     import stat
     assert stat.S_ISCHR(os.stat(dev).st_mode)
+
+
+SHIPPED = ROOT / "runtime" / "policy" / "default_policy.pt"
+
+
+@pytest.mark.parametrize("args,needle", [
+    (["--substep", "nan"], "--substep must be a finite number"),
+    (["--noise-fraction", "inf"], "--noise-fraction must be a finite number"),
+    (["--action-noise", "-1"], "--action-noise must be a finite number"),
+    (["--delay-fraction", "nan"], "--delay-fraction"),
+    (["--episodes", "0"], "--episodes"),
+    (["--seed", "-1"], "--seed"),
+])
+def test_imitation_cli_refuses_bad_numbers_before_any_work(tmp_path, args, needle):
+    out = tmp_path / "im"
+    p = subprocess.run([sys.executable, "-m", "ffm.training.imitation", "--out", str(out), *args],
+                       capture_output=True, text=True, cwd=ROOT, timeout=120)
+    assert p.returncode == 2 and needle in p.stderr and "Traceback" not in p.stderr, p.stderr
+    assert not out.exists()
+
+
+@pytest.mark.parametrize("args,needle", [
+    (["--seeds", "0"], "--seeds 0: must be in"),
+    (["--threads", "0"], "--threads 0: must be in"),
+    (["--set", "reward.d0=nan"], "[reward].d0 = nan: must be a finite number"),
+    (["--set", "env.max_substep=inf"], "[env].max_substep = inf: must be a finite number"),
+    (["--set", "oops"], "expected section.key=value"),
+])
+def test_evaluate_cli_refuses_bad_input_before_any_work(tmp_path, args, needle):
+    out = tmp_path / "ev"
+    p = subprocess.run([sys.executable, "-m", "ffm.training.evaluate", str(SHIPPED), "--out", str(out), *args],
+                       capture_output=True, text=True, cwd=ROOT, timeout=120)
+    assert p.returncode != 0 and needle in p.stderr and "Traceback" not in p.stderr, p.stderr
+    assert not out.exists()
+
+
+def test_evaluate_out_onto_a_device_is_refused_before_the_episodes(tmp_path):
+    if os.geteuid() != 0:
+        pytest.skip("mknod needs root")
+    dev = tmp_path / "dev"
+    os.mknod(dev, 0o600 | 0o020000, os.makedev(1, 3))
+    p = subprocess.run([sys.executable, "-m", "ffm.training.evaluate", str(SHIPPED), "--out", str(dev),
+                        "--seeds", "1"], capture_output=True, text=True, cwd=ROOT, timeout=120)
+    assert p.returncode != 0 and str(dev) in p.stderr and "not a directory" in p.stderr, p.stderr
+    import stat
+    assert stat.S_ISCHR(os.stat(dev).st_mode)
