@@ -34,8 +34,11 @@ def main():
     ap.add_argument("--report", required=True, help="write the injected-fault counts here (JSON) on exit")
     ap.add_argument("--lcm-url", default=URL)
     args = ap.parse_args()
-    if args.lcm_url.startswith("udpm://") and "ttl=0" not in args.lcm_url:
-        sys.exit("lcm_fault_proxy: --lcm-url must keep ttl=0")
+    from ffm import lcmurl
+    try:
+        lcmurl.check(args.lcm_url)       # parsed, as the C side does (ffm_lcm_url.h): ttl=05 is not ttl=0
+    except lcmurl.BadURL as e:
+        sys.exit(f"lcm_fault_proxy: --lcm-url {args.lcm_url!r}: {e}")
     rng = random.Random(args.seed)
     lc = lcm.LCM(args.lcm_url)
     counts = {f"{k}_{w}": 0 for k in ("relayed", "dropped", "duplicated", "reordered") for w in ("states", "commands")}
