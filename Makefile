@@ -63,16 +63,30 @@ include training/training.mk
 include tests/e2e/e2e.mk
 include logtools/logtools.mk
 include tests/fuzz/fuzz.mk
+include tests/loaded.mk
 
 .PHONY: all test bench clean help run test-san
 all: $(ALL)
 
 # The README's first command: one flight of the paper's scenario with the shipped policy, over LCM in a
-# private network namespace. MODE=realtime|lockstep NOISE=0|1 NOISE_FRAME=ee|inertial SEED=N
-# CONTROLLER=mlp|pd-ik|resolved-rate POLICY=file.h|file.pt RUN_DIR=dir (see tools/flight_run.sh)
+# private network namespace, by the flight launcher (python -m ffm.flight.launcher --help). MODE=realtime|lockstep
+# NOISE=0|1 NOISE_FRAME=ee|inertial SEED=N CONTROLLER=mlp|pd-ik|resolved-rate POLICY=file.h|file.pt
+# SCENARIO=file RUN_DIR=dir TIMEOUT=s. Exit 0: the episode succeeded, 1: it failed, 2: the flight did not run.
+# The values reach the launcher through the environment, never re-parsed by the shell.
+run: export FFM_RUN_ARGS_MODE := $(or $(MODE),realtime)
+run: export FFM_RUN_ARGS_NOISE := $(or $(NOISE),0)
+run: export FFM_RUN_ARGS_NOISE_FRAME := $(or $(NOISE_FRAME),ee)
+run: export FFM_RUN_ARGS_SEED := $(or $(SEED),0)
+run: export FFM_RUN_ARGS_CONTROLLER := $(or $(CONTROLLER),mlp)
+run: export FFM_RUN_ARGS_POLICY := $(POLICY)
+run: export FFM_RUN_ARGS_SCENARIO := $(SCENARIO)
+run: export FFM_RUN_ARGS_RUN_DIR := $(RUN_DIR)
+run: export FFM_RUN_ARGS_TIMEOUT := $(or $(TIMEOUT),600)
 run: all
-	@MODE=$(or $(MODE),realtime) NOISE=$(or $(NOISE),0) SEED=$(or $(SEED),0) POLICY=$(POLICY) RUN_DIR=$(RUN_DIR) \
-	  BIN=$(BIN) PY=$(PY) tools/flight_run.sh
+	@$(PY) -m ffm.flight.launcher --mode "$$FFM_RUN_ARGS_MODE" --noise "$$FFM_RUN_ARGS_NOISE" \
+	  --noise-frame "$$FFM_RUN_ARGS_NOISE_FRAME" --seed "$$FFM_RUN_ARGS_SEED" --controller "$$FFM_RUN_ARGS_CONTROLLER" \
+	  --policy "$$FFM_RUN_ARGS_POLICY" --scenario "$$FFM_RUN_ARGS_SCENARIO" --run-dir "$$FFM_RUN_ARGS_RUN_DIR" \
+	  --timeout "$$FFM_RUN_ARGS_TIMEOUT" --bin "$(CURDIR)/$(BIN)"
 
 test: $(TESTS)
 	@echo "make test: all tests passed"

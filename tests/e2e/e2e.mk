@@ -10,3 +10,11 @@ test-e2e: $(BIN)/ffsim-node $(BIN)/ffm-flight $(BIN)/tests/inproc_rollout $(LCM_
 	FFM_BIN=$(CURDIR)/$(BIN) tools/netns_run.sh $(PY) -m pytest -q $(E2E_DIR)
 
 TESTS += test-e2e
+
+# The flight launcher (ffm.flight.launcher, `make run`): each test flight makes its own private network
+# namespace, so these run outside one. make run's test goes through the top-level Makefile.
+.PHONY: test-launcher
+test-launcher: $(BIN)/ffsim-node $(BIN)/ffm-flight $(LCM_STAMP) | $(DEPS_STAMP)
+	FFM_BIN=$(CURDIR)/$(BIN) $(PY) -m pytest -q tests/flight_launcher
+
+TESTS += test-launcher

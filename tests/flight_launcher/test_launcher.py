@@ -1,0 +1,252 @@
+"""The flight launcher (python -m ffm.flight.launcher, `make run`): exit statuses, readiness, kill -9 of each
+child, per-run policy builds, run folders never overwritten, options checked before anything starts.
+
+Nothing here waits on a sleep or on scheduling: a kill lands while the node is still stepping because the
+episode is made far longer than the test (--steps 100000) and the kill is sent once the launcher has said
+that all three children are ready; timeouts are safety nets only (generous, for a loaded machine)."""
+from __future__ import annotations
+
+import json
+import os
+import re
+import select
+import shutil
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+from ffm.flight import launcher
+
+REPO = launcher.REPO
+BIN = Path(os.environ.get("FFM_BIN", REPO / "build" / "bin"))
+SAFETY_S = 600          # a flight on a fully loaded machine is slow; this only stops a hung test
+SHIPPED_PT = REPO / "runtime" / "policy" / "default_policy.pt"
+
+
+@pytest.fixture(scope="module", autouse=True)
+def built():
+    for exe in ("ffsim-node", "ffm-flight"):
+        if not (BIN / exe).exists():
+            pytest.fail(f"{BIN / exe} missing: run `make` first (make test-launcher builds it)")
+    if shutil.which("lcm-logger") is None:
+        pytest.fail("lcm-logger missing: make deps")
+
+
+def fly_cmd(*args) -> list[str]:
+    return [sys.executable, "-m", "ffm.flight.launcher", "--bin", str(BIN), *map(str, args)]
+
+
+def fly(*args, timeout=SAFETY_S) -> subprocess.CompletedProcess:
+    return subprocess.run(fly_cmd(*args), cwd=REPO, capture_output=True, text=True, timeout=timeout)
+
+
+def read_until(p: subprocess.Popen, pattern: str, deadline: float) -> tuple[re.Match, str]:
+    """Read p's stderr line by line until a line matches pattern; returns (match, text so far)."""
+    seen = ""
+    while time.monotonic() < deadline:
+        r, _, _ = select.select([p.stderr], [], [], 1.0)
+        if not r:
+            continue
+        line = p.stderr.readline()
+        if not line:
+            raise AssertionError(f"launcher ended (rc {p.wait()}) before {pattern!r}:\n{seen}")
+        seen += line
+        m = re.search(pattern, line)
+        if m:
+            return m, seen
+    raise AssertionError(f"no {pattern!r} within the safety limit:\n{seen}")
+
+
+def alive(pid: int) -> bool:
+    try:
+        with open(f"/proc/{pid}/stat") as f:
+            return f.read().rsplit(")", 1)[1].split()[0] != "Z"
+    except FileNotFoundError:
+        return False
+
+
+# --------------------------------------------------------------------------- options, run folders
+
+
+@pytest.mark.parametrize("args, option", [
+    (["--mode", "fast"], "--mode"),
+    (["--noise", "2"], "--noise"),
+    (["--noise-frame", "camera"], "--noise-frame"),
+    (["--seed", "-3"], "--seed"),
+    (["--seed", "x"], "--seed"),
+    (["--controller", "lqr"], "--controller"),
+    (["--controller", "pd-ik", "--policy", str(SHIPPED_PT)], "--policy"),
+    (["--policy", "README.md"], "--policy"),
+    (["--policy", "/nonexistent/p.pt"], "--policy"),
+    (["--scenario", "sim_ode/scenarios"], "--scenario"),
+    (["--steps", "0"], "--steps"),
+    (["--timeout", "nan"], "--timeout"),
+    (["--run-dir", "/tmp/a dir with spaces"], "--run-dir"),
+])
+def test_a_bad_option_fails_before_anything_starts(tmp_path, args, option):
+    rd = tmp_path / "run"
+    if "--run-dir" not in args:
+        args = args + ["--run-dir", str(rd)]
+    p = fly(*args, timeout=120)
+    assert p.returncode == 2, p.stderr
+    lines = [ln for ln in p.stderr.splitlines() if ln.strip()]
+    assert len(lines) == 1 and lines[0].startswith(f"ffm-fly: bad option {option}:"), p.stderr
+    assert not rd.exists()          # nothing created, so nothing started
+
+
+def test_a_non_empty_run_dir_is_refused_and_left_untouched(tmp_path):
+    rd = tmp_path / "run"
+    rd.mkdir()
+    (rd / "flight.lcmlog").write_bytes(b"an earlier flight")
+    (rd / "notes.txt").write_text("mine")
+    before = {p.name: (p.read_bytes(), p.stat().st_mtime_ns) for p in rd.iterdir()}
+    p = fly("--mode", "lockstep", "--run-dir", rd, timeout=120)
+    assert p.returncode == 2
+    assert "bad option --run-dir" in p.stderr and "not empty" in p.stderr and "nothing in it was touched" in p.stderr
+    assert {p.name: (p.read_bytes(), p.stat().st_mtime_ns) for p in rd.iterdir()} == before
+
+
+def test_an_empty_run_dir_is_used_and_a_claimed_one_refused(tmp_path):
+    rd = tmp_path / "empty"
+    rd.mkdir()
+    (rd / "launch.json").write_text("{}")   # what a concurrent launcher leaves first: it is not empty now
+    p = fly("--mode", "lockstep", "--run-dir", rd, timeout=120)
+    assert p.returncode == 2 and "not empty" in p.stderr
+
+
+def test_netns_exec_is_private_with_the_multicast_route():
+    env = {k: v for k, v in os.environ.items() if k != "FFM_IN_NETNS"}
+    p = subprocess.run([sys.executable, "-m", "ffm.flight.launcher", "--netns-exec", "bash", "-c",
+                        "readlink /proc/self/ns/net; ip route show table all; echo FFM_IN_NETNS=$FFM_IN_NETNS"],
+                       capture_output=True, text=True, env=env, timeout=120)
+    assert p.returncode == 0, p.stderr
+    assert p.stdout.splitlines()[0] != os.readlink("/proc/self/ns/net")
+    assert "224.0.0.0/4 dev lo" in p.stdout and "FFM_IN_NETNS=1" in p.stdout
+
+
+# --------------------------------------------------------------------------- verdicts and exit statuses
+
+
+def test_shipped_policy_lockstep_succeeds_with_exit_0(tmp_path):
+    rd = tmp_path / "run"
+    p = fly("--mode", "lockstep", "--run-dir", rd)
+    assert p.returncode == 0, p.stderr
+    assert "result: SUCCESS" in p.stdout and "ffm-fly: SUCCESS" in p.stderr
+    for name in ("flight.lcmlog", "summary.json", "verdict.json", "launch.json", "logger.out", "runtime.out", "node.out"):
+        assert (rd / name).is_file(), name
+    # readiness was waited on, in order, each child named with its pid
+    order = [p.stderr.index(f"{n} ready (pid ") for n in ("lcm-logger", "ffm-flight", "ffsim-node")]
+    assert order == sorted(order)
+    s = json.loads((rd / "summary.json").read_text())
+    assert s["controller"] == "mlp" and s["ticks"] == 401
+    v = json.loads((rd / "verdict.json").read_text())
+    assert v["exit_status"] == 0 and v["summary_success"] is True
+    if v["node"] is not None:       # a node with its own verdict (--result-json / END fields)
+        assert v["node"]["success"] is True
+
+
+def test_pd_ik_leaves_the_region_and_exits_1(tmp_path):
+    if "--result-json" not in launcher.node_capabilities(str(BIN)):
+        pytest.fail(f"{BIN}/ffsim-node has no --result-json: the simulator's verdict is needed here")
+    p = fly("--mode", "lockstep", "--controller", "pd-ik", "--run-dir", tmp_path / "run")
+    assert p.returncode == 1, p.stderr
+    assert "ffm-fly: EPISODE FAILED: LEFT_REGION" in p.stderr and "result: FAILURE: LEFT_REGION" in p.stdout
+
+
+def test_make_run_shipped_exits_0_and_pd_ik_fails_saying_why(tmp_path):
+    env = dict(os.environ)
+    for k in ("MODE", "NOISE", "SEED", "POLICY", "CONTROLLER", "RUN_DIR", "SCENARIO", "MAKEFLAGS", "MFLAGS"):
+        env.pop(k, None)
+    ok = subprocess.run(["make", "-s", "run", "MODE=lockstep", f"RUN_DIR={tmp_path / 'ok'}"], cwd=REPO, env=env,
+                        capture_output=True, text=True, timeout=SAFETY_S)
+    assert ok.returncode == 0, ok.stdout + ok.stderr
+    assert "result: SUCCESS" in ok.stdout
+    bad = subprocess.run(["make", "-s", "run", "MODE=lockstep", "CONTROLLER=pd-ik", f"RUN_DIR={tmp_path / 'pd'}"],
+                         cwd=REPO, env=env, capture_output=True, text=True, timeout=SAFETY_S)
+    # make reports any failing recipe as its own status 2; the launcher's 1 ("the episode failed") is in
+    # verdict.json and in its last line
+    assert bad.returncode != 0
+    assert "ffm-fly: EPISODE FAILED:" in bad.stderr and "LEFT_REGION" in bad.stderr, bad.stderr
+    assert json.loads((tmp_path / "pd" / "verdict.json").read_text())["exit_status"] == 1
+
+
+# --------------------------------------------------------------------------- a child that dies
+
+
+@pytest.mark.parametrize("victim", ["lcm-logger", "ffm-flight", "ffsim-node"])
+def test_kill_9_of_any_child_fails_the_flight_naming_it(tmp_path, victim):
+    rd = tmp_path / "run"
+    p = subprocess.Popen(fly_cmd("--mode", "lockstep", "--steps", 100000, "--run-dir", rd, "--timeout", SAFETY_S),
+                         cwd=REPO, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        deadline = time.monotonic() + SAFETY_S
+        pids = {}
+        for name in ("lcm-logger", "ffm-flight", "ffsim-node"):
+            m, _ = read_until(p, rf"{name} ready \(pid (\d+)\)", deadline)
+            pids[name] = int(m.group(1))
+        os.kill(pids[victim], signal.SIGKILL)
+        err = p.stderr.read()
+        out = p.stdout.read()
+        rc = p.wait(timeout=SAFETY_S)
+    finally:
+        if p.poll() is None:
+            p.kill()
+            p.wait()
+    assert rc == 2, err + out
+    assert f"ffm-fly: FLIGHT FAILED: {victim} (pid {pids[victim]}) was killed by SIGKILL" in err, err
+    assert "result: SUCCESS" not in out
+    assert not any(alive(pid) for pid in pids.values())    # the others were stopped, none left behind
+    v = json.loads((rd / "verdict.json").read_text())
+    assert v["exit_status"] == 2 and victim in v["why"]
+
+
+def test_sigterm_stops_every_child(tmp_path):
+    rd = tmp_path / "run"
+    p = subprocess.Popen(fly_cmd("--mode", "lockstep", "--steps", 100000, "--run-dir", rd, "--timeout", SAFETY_S),
+                         cwd=REPO, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        deadline = time.monotonic() + SAFETY_S
+        pids = [int(read_until(p, rf"{n} ready \(pid (\d+)\)", deadline)[0].group(1))
+                for n in ("lcm-logger", "ffm-flight", "ffsim-node")]
+        p.send_signal(signal.SIGTERM)
+        err = p.stderr.read()
+        rc = p.wait(timeout=SAFETY_S)
+    finally:
+        if p.poll() is None:
+            p.kill()
+            p.wait()
+    assert rc == 2 and "stopped by SIGTERM" in err, err
+    assert not any(alive(pid) for pid in pids)
+
+
+# --------------------------------------------------------------------------- each run its own policy
+
+
+def test_two_concurrent_runs_of_same_named_checkpoints_fly_their_own(tmp_path):
+    other = tmp_path / "x" / "default_policy.pt"
+    subprocess.run([sys.executable, "-m", "ffm.export.make_init_checkpoint", "--seed", "3", "--out", str(other)],
+                   cwd=REPO, check=True, capture_output=True, timeout=SAFETY_S)
+    shipped = tmp_path / "shipped" / "default_policy.pt"
+    shipped.parent.mkdir()
+    shutil.copyfile(SHIPPED_PT, shipped)
+    # a stale header beside a checkpoint is never what flies: the exporter writes the run's own
+    (other.parent / "default_policy.h").write_text("#error a header beside the checkpoint must not be used\n")
+    runs = {"shipped": (shipped, tmp_path / "run-a"), "seed3": (other, tmp_path / "run-b")}
+    procs = {k: subprocess.Popen(fly_cmd("--mode", "lockstep", "--policy", ckpt, "--run-dir", rd),
+                                 cwd=REPO, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+             for k, (ckpt, rd) in runs.items()}
+    results = {k: (p.communicate(timeout=SAFETY_S), p.returncode) for k, p in procs.items()}
+    crcs = {}
+    for k, ((out, err), rc) in results.items():
+        rd = runs[k][1]
+        assert rc in (0, 1), f"{k}: exit {rc}\n{err}"     # the untrained one may well fail its episode
+        crc = launcher.header_crc(rd / "policy.h")
+        assert crc and json.loads((rd / "summary.json").read_text())["policy_hash"] == crc
+        assert (rd / "build" / "ffm-flight").is_file()
+        crcs[k] = crc
+    assert crcs["shipped"] != crcs["seed3"]
+    assert results["shipped"][1] == 0
