@@ -59,11 +59,14 @@ static inline int ffm_lcm_url_check(const char *url, ffm_lcm_url_provider *provi
     if (why != NULL && why_len > 0) why[0] = '\0';
     if (url == NULL || url[0] == '\0')
         return ffm_lcm_url_fail_(why, why_len, "empty LCM URL (LCM would take LCM_DEFAULT_URL from the environment)");
-    for (len = 0; url[len] != '\0'; len++) {
-        if (len >= FFM_LCM_URL_MAX) return ffm_lcm_url_fail_(why, why_len, "LCM URL too long");
+    /* cppcheck, given a short literal, reads past its NUL here; the loop stops at the NUL */
+    /* cppcheck-suppress arrayIndexOutOfBoundsCond */
+    for (len = 0; len < FFM_LCM_URL_MAX && url[len] != '\0'; len++) {
+        /* cppcheck-suppress arrayIndexOutOfBounds */
         if ((unsigned char)url[len] <= 0x20 || (unsigned char)url[len] >= 0x7f)
             return ffm_lcm_url_fail_(why, why_len, "LCM URL holds a space, a control or a non-ASCII character");
     }
+    if (len >= FFM_LCM_URL_MAX) return ffm_lcm_url_fail_(why, why_len, "LCM URL too long");
     {
         const char *p = strstr(url, "://");
         if (p == NULL) return ffm_lcm_url_fail_(why, why_len, "LCM URL has no provider:// prefix");
@@ -88,10 +91,10 @@ static inline int ffm_lcm_url_check(const char *url, ffm_lcm_url_provider *provi
     }
     net_end = q;
     if (net_end > i) {
-        long octet, port;
+        long port;
         int k;
         for (k = 0; k < 4; k++) {
-            octet = ffm_lcm_url_decimal_(url, &i, net_end, 3);
+            long octet = ffm_lcm_url_decimal_(url, &i, net_end, 3);
             if (octet < 0 || octet > 255) return ffm_lcm_url_fail_(why, why_len, "udpm:// address must be a decimal IPv4 A.B.C.D");
             if (k == 0 && (octet < 224 || octet > 239))
                 return ffm_lcm_url_fail_(why, why_len, "udpm:// address must be an IPv4 multicast group (224-239.x.x.x)");

@@ -27,7 +27,7 @@ enum {
                          sizeof(((ffm_robot_state_t *)0)->name) == FLIGHT_BL_RS_N_##name * sizeof(double), baseline_##name);
 FLIGHT_BASELINE_INPUT_FIELDS(FLIGHT_X)
 #undef FLIGHT_X
-#define FLIGHT_X(name) + sizeof(((ffm_baseline_input *)0)->name)
+#define FLIGHT_X(name) + sizeof(((ffm_baseline_input *)0)->name)   /* NOLINT(bugprone-macro-parentheses): a term of a sum */
 FLIGHT_STATIC_ASSERT(sizeof(ffm_baseline_input) == (0 FLIGHT_BASELINE_INPUT_FIELDS(FLIGHT_X)), baseline_input_is_its_fields);
 #undef FLIGHT_X
 

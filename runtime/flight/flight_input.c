@@ -20,7 +20,7 @@ enum {
     FLIGHT_STATIC_ASSERT(FLIGHT_RS_N_##name == (n) && sizeof(((ffm_robot_state_t *)0)->name) == (n) * sizeof(double), core_##name);
 FFM_STATE_FIELDS(FLIGHT_X)
 #undef FLIGHT_X
-#define FLIGHT_X(name, n, lo, hi, q) + (n)
+#define FLIGHT_X(name, n, lo, hi, q) + (n)   /* NOLINT(bugprone-macro-parentheses): a term of a sum */
 FLIGHT_STATIC_ASSERT(sizeof(ffm_state) == (0 FFM_STATE_FIELDS(FLIGHT_X)) * sizeof(double), core_state_is_its_fields);
 #undef FLIGHT_X
 
