@@ -31,7 +31,8 @@ from ffm.export import ffm_checkpoint
 from ffm.fileio import WriteError, atomic_write_bytes
 from ffm import sim as ffsim
 from ffm.training import config as config_mod
-from ffm.training.ddpg import DDPG, ExplorationNoise, ReplayBuffer
+from ffm.training.collect import Learner
+from ffm.training.ddpg import ExplorationNoise, ReplayBuffer
 from ffm.training.env import FFMBatchEnv, captured_and_held
 from ffm.training.plots import training_curve
 
@@ -51,10 +52,12 @@ def episode_seed(run_seed: int, episode: int) -> int:
 
 
 def make_agent(cfg, obs_dim):
-    if cfg.run.algo == "td3":
-        from ffm.training.td3 import TD3
-        return TD3(obs_dim, 6, cfg.agent)
-    return DDPG(obs_dim, 6, cfg.agent)
+    """DDPG (agent.update = "autograd"), the fused DDPG (training/fused.py) or TD3."""
+    from ffm.training.fused import make_agent as make
+    try:
+        return make(cfg.run.algo, obs_dim, 6, cfg.agent)
+    except ValueError as e:
+        sys.exit(f"config error: {e}")
 
 
 def atomic_torch_save(obj, path: Path):
@@ -257,6 +260,8 @@ def _train(args, cfg, out, resume_path, resume, init):
     agent = make_agent(cfg, lay.dim)
     buffer = ReplayBuffer(acfg.buffer_size, lay.dim, 6, seed=run.seed + 1)
     noise = ExplorationNoise(acfg, run.n_envs, 6, seed=run.seed + 2)
+    # agent.overlap_updates: the updates run in a thread beside the next env step (training/collect.py).
+    learner = Learner(agent, buffer, acfg.batch_size, overlap=acfg.overlap_updates)
 
     episode, global_step, wall_before, update_debt, normalized = 0, 0, 0.0, 0.0, False
     best_eval, first_success = None, None
@@ -283,6 +288,7 @@ def _train(args, cfg, out, resume_path, resume, init):
             agent.set_anchor()
             normalized = True   # keep the actor's normalization: the warm-start is only valid with it
 
+    learner.refresh()       # the behaviour actor of overlap_updates <- the loaded or initial actor
     t_start = time.perf_counter()
     wall = lambda: wall_before + time.perf_counter() - t_start  # noqa: E731
     last_losses = {"critic_loss": float("nan"), "actor_loss": float("nan")}
@@ -318,7 +324,7 @@ def _train(args, cfg, out, resume_path, resume, init):
         done = False
         while not done:
             sigma_now = noise.sigma(global_step)
-            action = np.clip(agent.act(obs) + noise.sample(global_step), -1.0, 1.0).astype(np.float32)
+            action = np.clip(learner.act(obs) + noise.sample(global_step), -1.0, 1.0).astype(np.float32)
             next_obs, reward, done, info = env.step(action)
             terminal = np.full(run.n_envs, float(done and acfg.timeout_is_terminal), np.float32)
             # The executed action: zero where the runtime's safe action replaced the policy's.
@@ -331,11 +337,17 @@ def _train(args, cfg, out, resume_path, resume, init):
                     # Fix the normalization once, from everything collected so far (the warm-up).
                     data = buffer.obs[:buffer.size]
                     agent.set_normalization(data.mean(0), np.maximum(data.std(0), acfg.obs_std_floor))
+                    learner.refresh()
                     normalized = True
                 update_debt += run.n_envs * acfg.updates_per_step
+                n_updates = 0
                 while update_debt >= 1.0:
-                    last_losses = agent.update(buffer.sample(acfg.batch_size))
+                    n_updates += 1
                     update_debt -= 1.0
+                learner.run(n_updates)      # inline, or in the thread while the next step is simulated
+                last_losses = learner.last_losses
+        learner.settle()                    # no update in flight past an episode's end
+        last_losses = learner.last_losses
         for i in range(run.n_envs):
             s = env.episode_summary(i)
             metrics_rows.append({"episode": episode + i, "global_step": global_step, "wall_s": round(wall(), 2),
@@ -369,6 +381,7 @@ def _train(args, cfg, out, resume_path, resume, init):
         if stop_at is not None and episode >= stop_at:
             break
     bar.close()
+    learner.close()
     return 0
 
 
