@@ -73,13 +73,10 @@ typedef struct {
  * invalid, undecodable), duplicate_states, sequence_gaps (states skipped forward: lost or not yet seen),
  * stream_restarts, safe_mode_ticks, safe_mode_entries, core_faults (ticks whose state the core refused).
  * A tick is a rate-group tick (real time) or a handled state (lockstep). The rest are the runtime's own,
- * FLIGHT_LOCAL_COUNTERS (in the summary, not on the wire yet). */
+ * FLIGHT_LOCAL_COUNTERS (in the summary, not on the wire). The supervisor's sequence_jumps, other_episode_states
+ * and resyncs are on the wire too. */
 #define FLIGHT_LOCAL_COUNTERS(X) \
-    X(int64_t, states_accepted, 1) \
-    X(int64_t, sequence_jumps, 1)       /* rejected: a forward jump beyond FLIGHT_MAX_SEQ_JUMP or a seq beyond \
-                                         * FLIGHT_SEQ_MAX (also in rejected_states) */ \
-    X(int64_t, other_episode_states, 1) /* rejected: another episode, not a restart by the rules (also rejected) */ \
-    X(int64_t, resyncs, 1)              /* restarts by the resync rule (also in stream_restarts) */
+    X(int64_t, states_accepted, 1)
 
 typedef struct {
 #define FLIGHT_X(type, name, n) type name;
