@@ -1,108 +1,206 @@
-"""Where one training step's time goes: `python -m ffm.training.bench` (make bench-train).
+"""Training speed, side by side: `python -m ffm.training.bench` (make bench-train).
 
-Runs a few hundred steps of the real training step (env step on n simulators + actor forward + replay
-add + gradient updates) for several settings and prints milliseconds per ENVIRONMENT step per phase and
-environment steps per second, all measured in this one run (the machine is shared and noisy: compare
-the ratios of one run, not absolute numbers across runs). Phases:
-  sim_step       ffsim.step_many (ODE substeps)             state_read  ffsim state()/measured() copies
-  obs_build      ffm_obs build_batch (the runtime's C code)  reward_and_stats  clearances, link_com, Eq. 28
-  policy         actor forward for the n observations       replay_add  buffer writes
-  update         DDPG updates (batch 128, 400-300 nets)
+Runs the training loop of train.py (actor + exploration noise, FFMBatchEnv.step on n simulators, replay add,
+the owed updates through training/collect.py's Learner) for each configuration below, a fixed number of
+environment steps each after an untimed warm-up (buffer fill, first updates, torch.compile), in rounds:
+each configuration runs a chunk in turn, so load from other work on this shared machine spreads over all
+of them. Everything is measured in this one run: compare the ratios, not numbers across runs.
+
+Columns: env steps/s end to end; ms per update (time inside agent.update, in whichever thread ran it);
+the share of the wall time the main thread spent in env.step, waiting for or running updates, and the rest
+(actor forward, noise, replay, Python); the update's GEMM rate as a fraction of the machine's peak, which
+the bench measures itself (a 2048^3 matmul, one thread, fp32 and bf16). One update of 400-300 networks at
+batch 128 is 347.5 MFLOP of matmul (critic step: target actor and critic forward, critic forward and
+backward; actor step: actor and critic forward, the critic's input gradient, the actor's backward).
+
+"Paper-faithful" rows keep the paper's algorithm (Table 3/5: one update of batch 128 per env step,
+400-300 networks, Adam 1e-3, ...); "fast" rows trade sample efficiency for wall time (UTD < 1). The last
+line: `bench-train: baseline X steps/s, paper-faithful Y steps/s (Y/X x), fastest Z steps/s (Z/X x)`.
 """
 from __future__ import annotations
 
 import argparse
+import copy
+import dataclasses
 import time
 
 import numpy as np
 import torch
 
-from ffm import sim as ffsim
 from ffm.training import config as config_mod
-from ffm.training.ddpg import DDPG, ExplorationNoise, ReplayBuffer
+from ffm.training.collect import Learner
+from ffm.training.ddpg import ExplorationNoise, ReplayBuffer
 from ffm.training.env import FFMBatchEnv
+from ffm.training.fused import make_agent
 
-PHASES = ["sim_step", "state_read", "obs_build", "reward_and_stats", "policy", "replay_add", "update"]
+
+def update_flop(obs_dim=43, act_dim=6, h=(400, 300), batch=128):
+    a = obs_dim * h[0] + h[0] * h[1] + h[1] * act_dim            # actor MACs per sample, one pass
+    c = (obs_dim + act_dim) * h[0] + h[0] * h[1] + h[1]         # critic
+    critic_step = a + c + c + c + (h[1] + h[0] * h[1])          # targets fwd, fwd, weight grads, input grads l3, l2
+    actor_step = a + c + c + a + (act_dim * h[1] + h[0] * h[1])  # fwd a, fwd c, critic input grads, weight grads, l3/l2 input grads
+    return 2 * batch * (critic_step + actor_step)
 
 
-def measure(cfg, n_envs, substep, torch_threads, updates_per_step, steps):
-    torch.set_num_threads(torch_threads)
-    torch.manual_seed(0)
-    env = FFMBatchEnv(cfg.env, cfg.reward, cfg.random_scenario, n=n_envs, max_substep=substep, sim_threads=2)
-    agent = DDPG(env.lay.dim, 6, cfg.agent)
-    buf = ReplayBuffer(cfg.agent.buffer_size, env.lay.dim, 6, seed=0)
-    noise = ExplorationNoise(cfg.agent, n_envs, 6, seed=0)
-    obs = env.reset(list(range(n_envs)))
-    # Fill enough for batches, untimed.
-    for _ in range(max(2, 256 // n_envs)):
-        a = np.clip(agent.act(obs) + noise.sample(0), -1, 1).astype(np.float32)
-        nobs, r, done, _ = env.step(a)
-        buf.add(obs, a, r, nobs, np.zeros(n_envs, np.float32))
-        obs = env.reset(list(range(n_envs))) if done else nobs
-    for _ in range(3):
-        agent.update(buf.sample(128))  # warm the allocator
-    env.timers = tm = {}
-    debt, n_vec = 0.0, max(1, steps // n_envs)
-    t_all = time.perf_counter()
-    for _ in range(n_vec):
+def gemm_peak(dtype, n=2048, reps=4):
+    a, b = torch.randn(n, n).to(dtype), torch.randn(n, n).to(dtype)
+    torch.mm(a, b)
+    best = float("inf")
+    for _ in range(reps):
+        t = time.perf_counter()
+        torch.mm(a, b)
+        best = min(best, time.perf_counter() - t)
+    return 2 * n ** 3 / best
+
+
+@dataclasses.dataclass
+class Setting:
+    name: str
+    paper_faithful: bool
+    update: str = "autograd"
+    gemm_dtype: str = "fp32"
+    compile: bool = False
+    overlap: bool = False
+    utd: float = 1.0
+    n_envs: int = 4
+    sim_threads: int = 2
+
+
+SETTINGS = [
+    Setting("baseline: today's loop (autograd, 4 envs, 2 sim threads)", True),
+    Setting("fused fp32", True, "fused"),
+    Setting("fused bf16", True, "fused", "bf16"),
+    Setting("fused bf16 + compile", True, "fused", "bf16", True),
+    Setting("fused fp32 + overlap (1 sim thread)", True, "fused", overlap=True, sim_threads=1),
+    Setting("fused bf16 + overlap", True, "fused", "bf16", overlap=True, sim_threads=1),
+    Setting("fused bf16 + compile + overlap", True, "fused", "bf16", True, True, sim_threads=1),
+    Setting("fast: fused bf16 + overlap, UTD 0.25", False, "fused", "bf16", overlap=True, utd=0.25, sim_threads=1),
+    Setting("fast: fused bf16 + compile + overlap, UTD 0.25", False, "fused", "bf16", True, True, 0.25,
+            sim_threads=1),
+    Setting("fast: fused bf16 + overlap, UTD 0.125, 8 envs", False, "fused", "bf16", overlap=True, utd=0.125,
+            n_envs=8, sim_threads=1),
+]
+
+
+class Run:
+    """One setting's training loop, resumable chunk by chunk."""
+
+    def __init__(self, cfg, s: Setting, seed=0):
+        self.s = s
+        acfg = dataclasses.replace(copy.deepcopy(cfg.agent), update=s.update, gemm_dtype=s.gemm_dtype,
+                                   compile=s.compile, updates_per_step=s.utd)
+        acfg.check()
+        torch.manual_seed(seed)
+        self.env = FFMBatchEnv(cfg.env, cfg.reward, cfg.random_scenario, n=s.n_envs, sim_threads=s.sim_threads)
+        self.agent = make_agent("ddpg", self.env.lay.dim, 6, acfg)
+        self.buffer = ReplayBuffer(acfg.buffer_size, self.env.lay.dim, 6, seed=seed)
+        self.noise = ExplorationNoise(acfg, s.n_envs, 6, seed=seed)
+        self.learner = Learner(self.agent, self.buffer, acfg.batch_size, overlap=s.overlap)
+        self.update_s, self.n_updates = 0.0, 0
+        inner = self.agent.update
+
+        def timed(batch):
+            t = time.perf_counter()
+            out = inner(batch)
+            self.update_s += time.perf_counter() - t
+            self.n_updates += 1
+            return out
+        self.agent.update = timed
+        self.obs, self.debt, self.batch = self.env.reset(list(range(s.n_envs))), 0.0, acfg.batch_size
+        self.t = {"env": 0.0, "update": 0.0, "total": 0.0}
+        self.steps = 0
+        self.step_loop(max(2, 512 // s.n_envs), timed_run=False)      # fill the buffer
+        self.learner.run(3)                                           # first updates (compile, allocator)
+        self.learner.settle()
+        self.update_s, self.n_updates = 0.0, 0
+
+    def step_loop(self, n_vec, timed_run=True):
+        s, env, learner = self.s, self.env, self.learner
+        t_env = t_upd = 0.0
         t0 = time.perf_counter()
-        a = np.clip(agent.act(obs) + noise.sample(0), -1, 1).astype(np.float32)
-        t1 = time.perf_counter()
-        nobs, r, done, _ = env.step(a)
-        t2 = time.perf_counter()
-        buf.add(obs, a, r, nobs, np.zeros(n_envs, np.float32))
+        for _ in range(n_vec):
+            a = np.clip(learner.act(self.obs) + self.noise.sample(0), -1, 1).astype(np.float32)
+            t1 = time.perf_counter()
+            nobs, r, done, info = env.step(a)
+            t2 = time.perf_counter()
+            t_env += t2 - t1
+            self.buffer.add(self.obs, info["executed_action"], r, nobs, np.zeros(s.n_envs, np.float32))
+            self.obs = nobs
+            if timed_run:
+                self.debt += s.n_envs * s.utd
+                n = 0
+                while self.debt >= 1.0:
+                    n += 1
+                    self.debt -= 1.0
+                t3 = time.perf_counter()
+                learner.run(n)
+                t_upd += time.perf_counter() - t3
+            if done:
+                t3 = time.perf_counter()
+                learner.settle()
+                t_upd += time.perf_counter() - t3
+                self.obs = env.reset(list(range(s.n_envs)))
+                self.noise.reset()
         t3 = time.perf_counter()
-        debt += n_envs * updates_per_step
-        while debt >= 1:
-            agent.update(buf.sample(128))
-            debt -= 1
-        t4 = time.perf_counter()
-        tm["policy"] = tm.get("policy", 0) + t1 - t0
-        tm["replay_add"] = tm.get("replay_add", 0) + t3 - t2
-        tm["update"] = tm.get("update", 0) + t4 - t3
-        obs = env.reset(list(range(n_envs))) if done else nobs
-    total = time.perf_counter() - t_all
-    n_env_steps = n_vec * n_envs
-    per = {k: 1e3 * tm.get(k, 0.0) / n_env_steps for k in PHASES}
-    per["total"] = 1e3 * total / n_env_steps
-    per["steps_per_s"] = n_env_steps / total
-    return per
+        learner.settle()
+        t_end = time.perf_counter()
+        t_upd += t_end - t3
+        if timed_run:
+            self.t["env"] += t_env
+            self.t["update"] += t_upd
+            self.t["total"] += t_end - t0
+            self.steps += n_vec * s.n_envs
+
+    def result(self):
+        tot = self.t["total"]
+        return {"steps_per_s": self.steps / tot, "ms_per_update": 1e3 * self.update_s / max(1, self.n_updates),
+                "env": self.t["env"] / tot, "update": self.t["update"] / tot,
+                "overhead": 1 - (self.t["env"] + self.t["update"]) / tot, "updates": self.n_updates}
 
 
 def main(argv=None):
     p = argparse.ArgumentParser(prog="python -m ffm.training.bench", description=__doc__,
                                 formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--config", default="training/configs/case1.toml")
-    p.add_argument("--steps", type=int, default=400, help="environment steps per setting (default 400)")
+    p.add_argument("--steps", type=int, default=1200, help="timed env steps per setting (default 1200)")
+    p.add_argument("--rounds", type=int, default=3, help="chunks per setting, interleaved (default 3)")
+    p.add_argument("--no-compile", action="store_true", help="leave out the torch.compile settings")
     a = p.parse_args(argv)
+    torch.set_num_threads(1)
     cfg = config_mod.load(a.config)
-    train_sub, flight_sub = cfg.env.max_substep, ffsim.default_substep()
-    settings = [
-        ("naive: 1 env, torch 2 threads, UTD 1, flight substep", 1, flight_sub, 2, 1.0),
-        ("1 env, torch 2 threads, UTD 1", 1, train_sub, 2, 1.0),
-        ("1 env, torch 1 thread, UTD 1", 1, train_sub, 1, 1.0),
-        ("4 envs (step_many), torch 1 thread, UTD 1", 4, train_sub, 1, 1.0),
-        (f"4 envs, torch 1 thread, UTD {cfg.agent.updates_per_step:g} (config)", 4, train_sub, 1,
-         cfg.agent.updates_per_step),
-        ("4 envs, torch 1 thread, UTD 0.25", 4, train_sub, 1, 0.25),
-        ("4 envs, no updates (collection only)", 4, train_sub, 1, 1e-9),
-        ("4 envs, no updates, flight substep", 4, flight_sub, 1, 1e-9),
-    ]
-    print(f"training step breakdown, ms per environment step (config {a.config}, training substep "
-          f"{train_sub * 1e3:g} ms, flight substep {flight_sub * 1e3:g} ms, {a.steps} steps each)")
-    head = f"{'setting':<58}" + "".join(f"{k[:10]:>11}" for k in PHASES) + f"{'total':>9}{'steps/s':>9}"
+    peak = {"fp32": gemm_peak(torch.float32), "bf16": gemm_peak(torch.bfloat16)}
+    flop = update_flop(h=tuple(cfg.agent.hidden_sizes), batch=cfg.agent.batch_size)
+    print(f"bench-train: config {a.config}, training substep {cfg.env.max_substep * 1e3:g} ms, torch 1 thread, "
+          f"{a.steps} timed env steps per setting in {a.rounds} interleaved rounds")
+    print(f"GEMM peak (2048^3, one thread): fp32 {peak['fp32'] / 1e9:.0f} GFLOPS, bf16 {peak['bf16'] / 1e9:.0f} "
+          f"GFLOPS; one update = {flop / 1e6:.1f} MFLOP", flush=True)
+    settings = [s for s in SETTINGS if not (a.no_compile and s.compile)]
+    runs = []
+    for s in settings:
+        t = time.perf_counter()
+        runs.append(Run(cfg, s))
+        print(f"  set up {s.name} ({time.perf_counter() - t:.1f} s, untimed)", flush=True)
+    for _ in range(a.rounds):
+        for r in runs:
+            r.step_loop(max(1, a.steps // a.rounds // r.s.n_envs))
+    head = f"{'setting':<52}{'faithful':>9}{'steps/s':>9}{'x base':>8}{'ms/upd':>8}{'env':>6}{'update':>8}" \
+           f"{'other':>7}{'% peak':>8}"
     print(head)
-    results = {}
-    for name, n, sub, th, utd in settings:
-        # The 2-thread settings are ~20x slower on this shared 2-core machine: fewer steps keep the bench short.
-        r = measure(cfg, n, sub, th, utd, a.steps if th == 1 else max(8, a.steps // 10))
-        results[name] = r
-        print(f"{name:<58}" + "".join(f"{r[k]:>11.3f}" for k in PHASES) + f"{r['total']:>9.3f}{r['steps_per_s']:>9.0f}",
-              flush=True)
-    base = results[settings[0][0]]["steps_per_s"]
-    cfg_row = results[settings[4][0]]
-    print(f"config setting vs naive: {cfg_row['steps_per_s'] / base:.1f}x steps/s; update share of the config "
-          f"setting {cfg_row['update'] / cfg_row['total']:.0%}, simulation {cfg_row['sim_step'] / cfg_row['total']:.0%}")
+    res = [(r.s, r.result()) for r in runs]
+    base = res[0][1]["steps_per_s"]
+    for s, r in res:
+        frac = flop / (r["ms_per_update"] * 1e-3) / peak[s.gemm_dtype]
+        print(f"{s.name:<52}{'yes' if s.paper_faithful else 'no':>9}{r['steps_per_s']:>9.0f}"
+              f"{r['steps_per_s'] / base:>7.2f}x{r['ms_per_update']:>8.2f}{r['env']:>6.0%}{r['update']:>8.0%}"
+              f"{r['overhead']:>7.0%}{frac:>8.0%}")
+    faithful = max((x for x in res if x[0].paper_faithful), key=lambda x: x[1]["steps_per_s"])
+    fastest = max(res, key=lambda x: x[1]["steps_per_s"])
+    for r in runs:
+        r.learner.close()
+    print(f"paper-faithful: {faithful[0].name}; fastest: {fastest[0].name}")
+    y, z = faithful[1]["steps_per_s"], fastest[1]["steps_per_s"]
+    print(f"bench-train: baseline {base:.0f} steps/s, paper-faithful {y:.0f} steps/s ({y / base:.2f}x), "
+          f"fastest {z:.0f} steps/s ({z / base:.2f}x)")
     return 0
 
 
