@@ -1,9 +1,10 @@
 """Evaluate actors and classical controllers through the C flight loop, the way they would fly.
 
-Each flight is `tools/flight_run.sh`: the checkpoint exported to a header and compiled into ffm-flight,
-the simulator node and the runtime talking LCM inside a private network namespace, lcm-logger recording,
-and the metrics recomputed from the log (logtools.summary). Nothing is evaluated in Python: what this
-reports is what the flight runtime did.
+Each flight is one run of the flight launcher (ffm.flight.launcher, what `make run` uses): the checkpoint
+exported to a header and compiled into ffm-flight in the flight's own folder, the simulator node and the
+runtime talking LCM inside a private network namespace, lcm-logger recording, the metrics from the log
+(logtools.summary) and the verdict the simulator's own. Nothing is evaluated in Python: what this reports
+is what the flight runtime did.
 
     python -m ffm.training.flight_eval --policy dagger=runtime/policy/default_policy.pt \
         --controller resolved-rate --noise off,on --seeds 1,2,3 --out runs/eval-cases
@@ -17,7 +18,6 @@ import argparse
 import json
 import math
 import os
-import signal
 import subprocess
 import sys
 from pathlib import Path
@@ -35,9 +35,13 @@ class FlightError(RuntimeError):
 
 def fly(run_dir: Path, *, policy: Path | None = None, controller: str = "mlp", noise: bool = False, seed: int = 0,
         mode: str = "lockstep", noise_frame: str = "ee", timeout_s: float = 600.0) -> dict:
-    """One flight through tools/flight_run.sh; returns its summary.json plus what flew it.
+    """One flight through the flight launcher (python -m ffm.flight.launcher, the one `make run` uses);
+    returns its summary.json plus what flew it. The launcher validates the options, builds the policy
+    into run_dir, runs the three processes in a private network namespace and judges the episode by the
+    simulator's verdict: `success` is its verdict (exit 0), never recomputed here.
     policy: a checkpoint (.pt) or exported header (.h) for the mlp controller (None: the shipped default).
-    noise_frame: "ee" (the paper's: on the EE-relative vectors) or "inertial" (on the inertial values)."""
+    noise_frame: "ee" (the paper's: on the EE-relative vectors) or "inertial" (on the inertial values).
+    Raises FlightError when the flight could not run (the launcher's exit 2)."""
     if noise_frame not in ("ee", "inertial"):
         raise ValueError(f"noise_frame must be ee or inertial, got {noise_frame!r}")
     if controller not in CONTROLLERS:
@@ -47,54 +51,47 @@ def fly(run_dir: Path, *, policy: Path | None = None, controller: str = "mlp", n
     if policy is not None and not Path(policy).is_file():
         raise FileNotFoundError(f"policy {policy}: no such file")
     run_dir = Path(run_dir)
-    if (run_dir / "flight.lcmlog").exists():
-        raise FileExistsError(f"{run_dir}/flight.lcmlog exists: choose another run folder")
-    env = dict(os.environ, MODE=mode, NOISE="1" if noise else "0", NOISE_FRAME=noise_frame, SEED=str(seed), RUN_DIR=str(run_dir.resolve()),
-               POLICY=str(Path(policy).resolve()) if policy is not None else "", CONTROLLER=controller,
-               BIN=os.environ.get("FFM_BIN", str(REPO / "build/bin")), PY=sys.executable)
-    run_dir.mkdir(parents=True, exist_ok=True)
-    source = policy
-    if policy is not None and Path(policy).suffix == ".pt":
-        policy = export_header(Path(policy), run_dir)
-        env["POLICY"] = str(policy.resolve())
-    with open(run_dir / "flight_run.out", "w") as out:
-        # A session of its own, so that a timeout stops the whole flight (the netns and what runs in it),
-        # not only the shell that started it.
-        p = subprocess.Popen(["bash", str(REPO / "tools/flight_run.sh")], cwd=REPO, env=env, stdout=out,
-                             stderr=subprocess.STDOUT, start_new_session=True)
+    if run_dir.is_dir() and any(run_dir.iterdir()):
+        raise FileExistsError(f"{run_dir} exists and is not empty: choose another run folder")
+    cmd = [sys.executable, "-m", "ffm.flight.launcher", "--quiet", "--mode", mode, "--noise", "1" if noise else "0",
+           "--noise-frame", noise_frame, "--seed", str(seed), "--controller", controller,
+           "--run-dir", str(run_dir.resolve()), "--timeout", str(timeout_s),
+           "--bin", os.environ.get("FFM_BIN", str(REPO / "build/bin"))]
+    if policy is not None:
+        cmd += ["--policy", str(Path(policy).resolve())]
+    # The launcher stops its children itself (TERM, then KILL, by process group; they die with it).
+    p = subprocess.Popen(cmd, cwd=REPO, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL)
+    try:
+        out, _ = p.communicate(timeout=timeout_s + 60)   # the launcher's own --timeout comes first
+    except subprocess.TimeoutExpired as e:
+        p.terminate()
         try:
-            p.wait(timeout=timeout_s)
-        except subprocess.TimeoutExpired as e:
-            os.killpg(p.pid, signal.SIGKILL)
-            p.wait()
-            raise FlightError(f"flight in {run_dir} did not finish in {timeout_s:.0f} s") from e
+            out, _ = p.communicate(timeout=30)
+        except subprocess.TimeoutExpired:
+            p.kill()
+            out, _ = p.communicate()
+        raise FlightError(f"flight in {run_dir} did not finish in {timeout_s:.0f} s") from e
+    text = out.decode(errors="replace")
+    if run_dir.is_dir():
+        (run_dir / "launcher.out").write_text(text)
     summary = run_dir / "summary.json"
-    # flight_run.sh: 0 success, 1 the episode failed (still a result), 2 the flight could not run
+    # the launcher: 0 the episode succeeded, 1 it failed (still a result), 2 the flight could not run
     if p.returncode not in (0, 1) or not summary.is_file():
-        tail = (run_dir / "flight_run.out").read_text(errors="replace")[-2000:]
-        raise FlightError(f"flight in {run_dir} could not run (exit {p.returncode}):\n{tail}")
+        raise FlightError(f"flight in {run_dir} could not run (exit {p.returncode}):\n{text[-2000:]}")
     r = json.loads(summary.read_text())
-    r.update(controller=controller, policy=str(source) if source else "default", mode=mode, seed=seed,
+    verdict = json.loads((run_dir / "verdict.json").read_text())
+    r.update(controller=controller, policy=str(policy) if policy else "default", mode=mode, seed=seed,
              noise=bool(noise), noise_frame=noise_frame if noise else None, run_dir=str(run_dir))
-    r["success"] = success(r)
+    r["success"] = p.returncode == 0
+    r["verdict"] = (verdict.get("node") or {}).get("verdict")
+    r["verdict_why"] = verdict.get("why")
     return r
 
 
-def export_header(checkpoint: Path, run_dir: Path) -> Path:
-    """The checkpoint exported into run_dir under a name unique to the flight: `make flight-policy` builds
-    into build/policy/<header name>/, so flights running at once (a sweep) must not share a name."""
-    tag = "".join(c if c.isalnum() or c in "-_" else "_" for c in run_dir.resolve().as_posix().strip("/"))[-80:]
-    header = run_dir / f"policy-{tag}.h"
-    p = subprocess.run([sys.executable, "-m", "ffm.export.ffm_export", str(checkpoint), "-o", str(header)],
-                       cwd=REPO, capture_output=True, text=True)
-    if p.returncode != 0:
-        raise FlightError(f"export of {checkpoint} failed (exit {p.returncode}): {p.stderr.strip()[-1000:]}")
-    return header
-
-
 def success(r: dict) -> bool:
-    """Captured, held for at least 90 % of the ticks after the first entry, no self-collision, clear of
-    the obstacle: the issue's bar, without the paper's precision numbers."""
+    """The evaluation's old bar (captured, held for at least 90 % of the ticks after the first entry, no
+    self-collision, clear of the obstacle). Not the verdict: fly()'s `success` is the launcher's, i.e. the
+    simulator's own (issue 12: one verdict, computed once)."""
     return (r.get("time_to_capture_s") is not None and r.get("capture_hold_fraction", 0.0) >= CAPTURE_HOLD_MIN
             and r.get("self_collisions", 1) == 0 and r.get("min_obstacle_clearance_m", -1.0) > 0.0)
 
@@ -131,7 +128,7 @@ def noise_label(r: dict) -> str:
 
 def table(results: list[dict]) -> str:
     """Markdown, one row per (entry, noise): mean over seeds (min-max in brackets); capture (s) over the
-    flights that captured; success = captured, held >= 90 %, no self-collision, clear of the obstacle."""
+    flights that captured; success = the simulator's verdict (the launcher's exit 0)."""
     groups: dict = {}
     for r in results:
         groups.setdefault((r["name"], noise_label(r)), []).append(r)

@@ -1,4 +1,4 @@
-"""Fixtures for the log inspection tests: real flights (tools/flight_run.sh, lockstep, each in its own
+"""Fixtures for the log inspection tests: real flights (ffm.flight.launcher, lockstep, each in its own
 private network namespace) once per session, and crafted logs written with lcm.EventLog."""
 import json
 import os
@@ -25,7 +25,7 @@ def env():
 
 def cli(*args, check=None):
     """Run `python -m ffm.logtools ARGS`; returns the CompletedProcess."""
-    p = subprocess.run([sys.executable, "-m", "logtools", *map(str, args)], capture_output=True, text=True,
+    p = subprocess.run([sys.executable, "-m", "ffm.logtools", *map(str, args)], capture_output=True, text=True,
                        env=env(), cwd=REPO, timeout=120)
     if check is not None:
         assert p.returncode == check, f"exit {p.returncode}\nstdout:\n{p.stdout}\nstderr:\n{p.stderr}"
@@ -33,15 +33,15 @@ def cli(*args, check=None):
 
 
 def fly(run_dir: Path, noise=0, seed=0) -> Path:
+    """One lockstep flight by the flight launcher (python -m ffm.flight.launcher, what `make run` uses)."""
     for exe in ("ffsim-node", "ffm-flight"):
         if not (BIN / exe).exists():
             pytest.fail(f"{BIN / exe} missing: run `make` first (or `make test-logtools`)")
-    e = env()
-    e.update(MODE="lockstep", NOISE=str(noise), SEED=str(seed), RUN_DIR=str(run_dir), BIN=str(BIN),
-             PY=sys.executable, POLICY="")
-    p = subprocess.run(["tools/flight_run.sh"], cwd=REPO, env=e, capture_output=True, text=True, timeout=180)
+    p = subprocess.run([sys.executable, "-m", "ffm.flight.launcher", "--mode", "lockstep", "--noise", str(noise),
+                        "--seed", str(seed), "--run-dir", str(run_dir), "--bin", str(BIN)],
+                       cwd=REPO, env=env(), capture_output=True, text=True, timeout=600)
     # 0: captured, 1: the episode failed (the shipped policy may not capture); 2: the flight did not run
-    assert p.returncode in (0, 1), f"flight_run.sh exit {p.returncode}:\n{p.stdout}\n{p.stderr}"
+    assert p.returncode in (0, 1), f"ffm.flight.launcher exit {p.returncode}:\n{p.stdout}\n{p.stderr}"
     assert (run_dir / "flight.lcmlog").exists() and (run_dir / "summary.json").exists()
     return run_dir
 
