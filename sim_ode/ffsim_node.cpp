@@ -62,7 +62,7 @@ const char* kUsage =
     "                             of objects (one per episode) to PATH, atomically (PATH.partial, fsync,\n"
     "                             rename); '[]' is written at start-up. PATH must be absent or a regular\n"
     "                             file. A launcher should trust this file, not the bus, for the verdict\n"
-    "  --ready-fd N               write the line 'ready' to file descriptor N (then close it) once the node\n"
+    "  --ready-fd N               write the line 'ready' to file descriptor N >= 3 (then close it) once the node\n"
     "                             has subscribed and is about to publish its first state: wait on this\n"
     "                             instead of sleeping\n"
     "  --quiet                    no progress line (the per-episode result line stays)\n"
@@ -174,7 +174,7 @@ Options parse(int argc, char** argv) {
       if (!why.empty()) die("--result-json: " + why);
     }
     else if (a == "--ready-fd") {
-      o.ready_fd = static_cast<int>(parse_long(a, value(), 0, 1 << 20));
+      o.ready_fd = static_cast<int>(parse_long(a, value(), 3, 1 << 20));  // not stdin/stdout/stderr: it is closed
       if (fcntl(o.ready_fd, F_GETFD) == -1) die("--ready-fd " + std::to_string(o.ready_fd) + " is not an open file descriptor");
     }
     else die("unknown option '" + a + "' (see --help)");

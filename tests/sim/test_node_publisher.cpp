@@ -83,6 +83,10 @@ struct Peer {
   }
 };
 
+// Plain-function callbacks: GCC 12's UBSan misreads lcm-cpp's member-pointer callback (a null "subs").
+void state_cb(const lcm::ReceiveBuffer* rb, const std::string& ch, const ffm::robot_state_t* m, Peer* p) { p->on_state(rb, ch, m); }
+void episode_cb(const lcm::ReceiveBuffer* rb, const std::string& ch, const ffm::episode_event_t* m, Peer* p) { p->on_episode(rb, ch, m); }
+
 }  // namespace
 
 int main(int argc, char** argv) {
@@ -98,8 +102,8 @@ int main(int argc, char** argv) {
   lcm::LCM lcm("udpm://239.255.76.67:7667?ttl=0");
   if (!lcm.good()) { std::fprintf(stderr, "test-node-publisher: no LCM\n"); return 2; }
   p.lcm = &lcm;
-  lcm.subscribe("FFM_STATE", &Peer::on_state, &p);
-  lcm.subscribe("FFM_EPISODE", &Peer::on_episode, &p);
+  lcm.subscribeFunction("FFM_STATE", &state_cb, &p);
+  lcm.subscribeFunction("FFM_EPISODE", &episode_cb, &p);
   std::fprintf(stdout, "ready\n");
   std::fflush(stdout);
   const double give_up = mono_s() + timeout_s;
