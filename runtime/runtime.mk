@@ -5,7 +5,10 @@
 RT_DIR    := runtime/core
 RT_OBJ    := $(OBJ)/runtime
 # The core's own rule: strict C99, no extensions, warnings are errors; also what `make cross` uses.
-RT_STD    := -std=c99 -pedantic $(WARN)
+# -ffp-contract=off: no multiply-add is fused into an FMA (GCC ignores the core's STDC FP_CONTRACT pragma):
+# the integrator keeps it, with -std=c99 and without -ffast-math, for bit-identical torques on every build.
+RT_FPFLAGS := -ffp-contract=off
+RT_STD    := -std=c99 -pedantic $(RT_FPFLAGS) $(WARN)
 RT_CFLAGS := $(CFLAGS) $(RT_STD) -I$(RT_DIR)
 RT_CORE   := ffm_obs ffm_mlp ffm_crc32 ffm_policy
 RT_CORE_SRC := $(addprefix $(RT_DIR)/,$(addsuffix .c,$(RT_CORE)))

@@ -13,7 +13,10 @@
 #define FFM_MLP_MAX_OUT 6
 
 typedef struct {
-    int n_in, n_h1, n_h2, n_out;
+    int n_in;
+    int n_h1;
+    int n_h2;
+    int n_out;
     const float *obs_mean;     /* [n_in] */
     const float *obs_std;      /* [n_in], > 0: x_norm = (obs - mean) / std, exactly as the PyTorch actor */
     const float *w1;           /* [n_in][n_h1] */
@@ -35,6 +38,8 @@ typedef struct {
 /* out[d] = b[d] + sum_i x[i] * w[i][d]   (x: [n], w: [n][d], out: [d]) */
 void ffm_linear(float *out, const float *x, const float *w, const float *b, int n, int d);
 void ffm_relu(float *x, int n);
+/* tanh computed by the core (no libm tanhf: libms differ in the last bit), correctly rounded. */
+float ffm_tanhf(float xf);
 /* action[n_out] = tanh(MLP(normalize(obs))). Returns 0, or FFM_FAULT_NULL_ARG / FFM_FAULT_POLICY_SHAPE
  * (then action is left untouched: the caller owns the safe-action decision). */
 uint32_t ffm_mlp_forward(float *action, const ffm_mlp *m, const float *obs, ffm_mlp_workspace *ws);

@@ -116,6 +116,26 @@ cross: $(RT_POLICY)
 test-runtime-py: $(RT_PYLIB) $(BIN)/ffm-act $(RT_POLICY) | $(DEPS_STAMP)
 	$(RT_PYENV) $(PY) -m pytest -q $(RTT_DIR)
 
-test-runtime: test-runtime-core test-runtime-parity test-runtime-noalloc test-runtime-strict test-runtime-layout \
+test-runtime: test-runtime-core test-runtime-parity test-runtime-noalloc test-runtime-strict test-runtime-layout test-runtime-bits \
 		test-runtime-py test-runtime-arm $(BIN)/ffm-act
 	@echo "test-runtime: all runtime tests passed"
+
+# ---- bit-exact builds (runtime/README.md, "Bit-exact builds") ----
+# 10,000 recorded simulator states (25 noisy episodes), as raw doubles in ffm_state order.
+$(GEN)/recorded_states_10k.npy: $(RTT_DIR)/record_sim_states.py $(SIM_LIB) $(RT_PYLIB)
+	@mkdir -p $(dir $@)
+	$(SAN_PY_ENV) $(RT_PYENV) FFSIM_LIB=$(CURDIR)/$(SIM_LIB) $(PY) $(RTT_DIR)/record_sim_states.py --episodes 25 --out $@
+
+$(GEN)/bits_states.f64: $(RTT_DIR)/states_to_f64.py $(GEN)/recorded_states_10k.npy $(RT_PYLIB)
+	$(RT_PYENV) $(PY) $(RTT_DIR)/states_to_f64.py $(GEN)/recorded_states_10k.npy $@ --n 10000
+
+RTT_BITS_DEPS := $(RTT_DIR)/check_bits.sh $(RTT_DIR)/bits_main.c $(RT_CORE_SRC) $(RT_DIR)/ffm_policy_compiled.c $(RT_HDRS) \
+                 $(RT_POLICY) $(GEN)/bits_states.f64
+.PHONY: check-bits test-runtime-bits
+# The whole matrix: gcc and clang, -O0/-O2/-O3, -march=native and FMA, x86-64, armhf and aarch64 (qemu-user).
+check-bits: $(RTT_BITS_DEPS)
+	$(RTT_DIR)/check_bits.sh $(BUILD)/bits $(RT_POLICY) $(GEN)/bits_states.f64 10000
+
+# The part `make test` runs: gcc -O0 against clang -O3 -march=native (the build that used to differ).
+test-runtime-bits: $(RTT_BITS_DEPS)
+	$(RTT_DIR)/check_bits.sh $(BUILD)/bits-quick $(RT_POLICY) $(GEN)/bits_states.f64 1000 quick
