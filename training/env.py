@@ -22,7 +22,7 @@ import numpy as np
 from ffm import obs as ffm_obs
 from ffm import sim as ffsim
 from ffm.training.config import Config, EnvConfig, RandomScenarioConfig
-from ffm.training.reward import RewardConfig, pose_error, reward_terms
+from ffm.training.reward import RewardConfig, pose_error, reward_terms, target_contact_clearance
 
 _LAYOUT = None
 
@@ -128,13 +128,15 @@ class FFMBatchEnv:
         return obs
 
     def _safety(self):
-        """Per sim: self, target, obstacle geometric clearances and the min link-CoM obstacle distance."""
+        """Per sim: self, target-contact, obstacle geometric clearances and the min link-CoM obstacle distance.
+        The target clearance is the contact bodies' (base, links 1-4: reward.target_contact_clearance):
+        links 5-6 reach into the target sphere at the goal pose, which is the task, not a contact."""
         n = self.n
         self_c, targ_c, obst_c, obst_com = np.empty(n), np.empty(n), np.empty(n), np.empty(n)
         p_ob = self.truth[:, ffsim.field_slice("obstacle_pos")]
         for i, s in enumerate(self.sims):
             c = s.clearances()
-            self_c[i], targ_c[i], obst_c[i] = c.self_min, c.target_min, c.obstacle_min
+            self_c[i], targ_c[i], obst_c[i] = c.self_min, target_contact_clearance(c.target_per_link[:]), c.obstacle_min
             obst_com[i] = min(np.linalg.norm(s.link_com(k) - p_ob[i]) for k in range(1, 7))
         return self_c, targ_c, obst_c, obst_com
 

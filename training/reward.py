@@ -13,8 +13,11 @@ Values the paper leaves open (documented in docs/training.md):
   ffsim clearances), not link-centre distance: the arm's links are 0.2-0.75 m long and adjacent-but-one
   links 1-3 and 3-5 are only 0.08 m apart at the straight start, so a centre-distance rule would either
   never fire or fire at the start. The paper's p_l also covers links against the target: with
-  p_l_includes_target, a body other than link 6 (the gripper) closer than target_safety_distance to the
-  target sphere's surface costs p_l too (once per step, not twice).
+  p_l_includes_target, a CONTACT body (TARGET_CONTACT_BODIES: the base or links 1-4) closer than
+  target_safety_distance to the target sphere's surface costs p_l too (once per step, not twice).
+  Reaching the target is not a contact: at the paper's goal pose the EE sits inside the sphere and the
+  wrist (link 5, which carries the gripper's link 6) overlaps it by 0.013 m, so links 5 and 6 are the
+  arm's reaching end and never count (target_contact_clearance).
 - p_Ob: the paper measures from link centres of mass (obstacle_distance = "com", ffsim link_com of links
   1-6) against d_Ob = 0.3 m; "capsule" uses the geometric clearance to the sphere instead. Either way,
   the safety metric evaluation reports is the geometric clearance.
@@ -53,7 +56,8 @@ class RewardConfig:
     self_safety_distance: float = 0.02
     """r0 of Eq. 26 as geometric clearance (m) between non-adjacent links (base included)."""
     p_l_includes_target: bool = True
-    """Also apply p_l when a body other than link 6 comes within target_safety_distance of the target."""
+    """Also apply p_l when a contact body (the base or links 1-4) comes within target_safety_distance of the
+    target sphere (target_contact_clearance)."""
     target_safety_distance: float = 0.02
     """Clearance (m) from the target sphere below which a non-gripper body counts as colliding."""
     p_Ob: float = 0.5
@@ -76,6 +80,17 @@ class RewardConfig:
                 raise ValueError(f"{k} = {getattr(self, k)} must be >= 0")
 
 
+TARGET_CONTACT_BODIES = (0, 1, 2, 3, 4)
+"""Bodies (ffsim_clearances.target_per_link index: 0 base, 1-6 links) whose touching the target sphere is a
+contact. Links 5 and 6 carry the gripper to the target: reaching it is the task, not a contact."""
+
+
+def target_contact_clearance(target_per_link) -> np.ndarray:
+    """Min clearance (m) of the contact bodies (base, links 1-4) to the target sphere; < 0 is a contact.
+    target_per_link: (..., 7), ffsim clearances().target_per_link."""
+    return np.min(np.asarray(target_per_link, float)[..., list(TARGET_CONTACT_BODIES)], axis=-1)
+
+
 def pose_error(p_target, q_target, p_ee, q_ee):
     """(d in m, theta in rad), batched over leading axes; quaternions (w, x, y, z)."""
     d = np.linalg.norm(np.asarray(p_target) - np.asarray(p_ee), axis=-1)
@@ -89,8 +104,9 @@ def reward_terms(cfg: RewardConfig, d, theta_deg, self_clearance, target_clearan
                  obstacle_clearance, qdot_sq_sum, obs_fault=False) -> dict:
     """Every term of Eq. 28 (as the amount ADDED to the reward, signs included) and their sum "reward".
     Arguments are numpy arrays (or scalars) of equal shape; obstacle_com_distance is the minimum over links
-    1-6 of |com_i - p_Ob|, obstacle_clearance the geometric one, obs_fault whether the observation of
-    this state has a fault bit (the runtime's safe mode)."""
+    1-6 of |com_i - p_Ob|, obstacle_clearance the geometric one, target_clearance the contact bodies'
+    (target_contact_clearance: base and links 1-4, not the reaching links 5-6), obs_fault whether the
+    observation of this state has a fault bit (the runtime's safe mode)."""
     d, theta_deg = np.asarray(d, float), np.asarray(theta_deg, float)
     in_d = d < cfg.d0
     in_capture = in_d & (theta_deg < cfg.theta0_deg)
