@@ -17,6 +17,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from ffm.training.reward import RewardConfig
+from ffm.training.scenarios import TaskConfig
 
 
 class ConfigError(ValueError):
@@ -100,6 +101,8 @@ class Config:
     run: RunConfig = field(default_factory=RunConfig)
     env: EnvConfig = field(default_factory=EnvConfig)
     random_scenario: RandomScenarioConfig = field(default_factory=RandomScenarioConfig)
+    task: TaskConfig = field(default_factory=TaskConfig)
+    """The task distribution (training/scenarios.py), used when env.scenario = "distribution"."""
     reward: RewardConfig = field(default_factory=RewardConfig)
     agent: typing.Any = None
     """DDPGConfig or TD3Config, by run.algo."""
@@ -205,7 +208,8 @@ RANGES = {
     "policy_delay": (1, None, False),
 }
 
-SECTIONS = {"run": RunConfig, "env": EnvConfig, "random_scenario": RandomScenarioConfig, "reward": RewardConfig}
+SECTIONS = {"run": RunConfig, "env": EnvConfig, "random_scenario": RandomScenarioConfig, "task": TaskConfig,
+            "reward": RewardConfig}
 
 
 def from_dict(raw: dict, source: str = "<dict>") -> Config:
@@ -220,8 +224,9 @@ def from_dict(raw: dict, source: str = "<dict>") -> Config:
     if run.n_envs < 1 or run.total_steps < 1 or run.checkpoint_every_episodes < 1:
         raise ConfigError(f"{source} [run]: n_envs, total_steps and checkpoint_every_episodes must be >= 1")
     env = parts["env"]
-    if env.scenario not in ("paper", "file", "random"):
-        raise ConfigError(f"{source} [env].scenario = {env.scenario!r}: must be \"paper\", \"file\" or \"random\"")
+    if env.scenario not in ("paper", "file", "random", "distribution"):
+        raise ConfigError(f"{source} [env].scenario = {env.scenario!r}: must be \"paper\", \"file\", \"random\" "
+                          f"or \"distribution\"")
     if env.scenario == "file" and not env.scenario_file:
         raise ConfigError(f"{source} [env].scenario_file: needed when scenario = \"file\"")
     if not 0 < env.max_substep <= 1e-3:
@@ -235,7 +240,8 @@ def from_dict(raw: dict, source: str = "<dict>") -> Config:
     if len(rs.obstacle_offset) != 3:
         raise ConfigError(f"{source} [random_scenario].obstacle_offset: needs 3 values")
     agent = build_section(agent_class(run.algo), raw.get("agent", {}), f"{source} [agent]")
-    return Config(run=run, env=env, random_scenario=rs, reward=parts["reward"], agent=agent, source=source)
+    return Config(run=run, env=env, random_scenario=rs, task=parts["task"], reward=parts["reward"], agent=agent,
+                  source=source)
 
 
 def load(path: str | Path, overrides: list[str] | None = None) -> Config:

@@ -94,7 +94,8 @@ class FFMBatchEnv:
     info dict of (n,) arrays. Episode statistics accumulate in self.stats until the next reset."""
 
     def __init__(self, env_cfg: EnvConfig, reward_cfg: RewardConfig, random_cfg: RandomScenarioConfig | None = None,
-                 n: int = 1, max_substep: float | None = None, noise_on: bool | None = None, sim_threads: int = 2):
+                 n: int = 1, max_substep: float | None = None, noise_on: bool | None = None, sim_threads: int = 2,
+                 task_cfg=None):
         self.cfg, self.reward_cfg, self.n, self.sim_threads = env_cfg, reward_cfg, n, sim_threads
         self.max_substep = env_cfg.max_substep if max_substep is None else max_substep
         self.noise_on = env_cfg.noise_on if noise_on is None else noise_on
@@ -108,6 +109,13 @@ class FFMBatchEnv:
         self._states = self.lay.new_states(n)
         self._flat = self._states.view(np.float64).reshape(n, -1)
         self.sampler = ScenarioSampler(random_cfg or RandomScenarioConfig()) if env_cfg.scenario == "random" else None
+        self.task_sampler = None
+        if env_cfg.scenario == "distribution":   # the task distribution (training/scenarios.py, [task])
+            if task_cfg is None:
+                raise ValueError('[env].scenario = "distribution" needs the config\'s [task]: build the env with '
+                                 'FFMBatchEnv.from_config(cfg, ...) or pass task_cfg=cfg.task')
+            from ffm.training.scenarios import TaskSampler
+            self.task_sampler = TaskSampler(task_cfg)
         self.fixed_scenario = (ffsim.load_scenario_file(env_cfg.scenario_file) if env_cfg.scenario == "file"
                                else ffsim.default_scenario())
         self.scenarios = [self.fixed_scenario] * n
@@ -115,6 +123,11 @@ class FFMBatchEnv:
         self.truth = np.zeros((n, ffsim.STATE_SIZE))
         self.timers = None  # bench: set to a dict to accumulate seconds per phase of step()
         self.measured = np.zeros((n, ffsim.STATE_SIZE))
+
+    @classmethod
+    def from_config(cls, cfg: Config, n: int = 1, **kw) -> "FFMBatchEnv":
+        """The env of a whole Config: [env], [reward], [random_scenario] and [task]."""
+        return cls(cfg.env, cfg.reward, cfg.random_scenario, n=n, task_cfg=getattr(cfg, "task", None), **kw)
 
     # --- reading the simulators -------------------------------------------------------------------
     def _read(self):
@@ -147,6 +160,8 @@ class FFMBatchEnv:
         for i, (s, seed) in enumerate(zip(self.sims, seeds)):
             if self.sampler is not None:
                 self.scenarios[i] = self.sampler.sample(np.random.default_rng(seed))
+            elif self.task_sampler is not None:   # seed domain TRAINING only (scenarios.training_rng)
+                self.scenarios[i] = self.task_sampler.sample(seed).scenario
             s.reset(self.scenarios[i], seed)
         self.t = 0
         self._read()
@@ -276,8 +291,7 @@ class FFMEnv(gym.Env):
         super().__init__()
         cfg = config or Config(agent=None)
         self.config = cfg
-        self.batch = FFMBatchEnv(cfg.env, cfg.reward, cfg.random_scenario, n=1, max_substep=max_substep,
-                                 noise_on=noise_on, sim_threads=1)
+        self.batch = FFMBatchEnv.from_config(cfg, n=1, max_substep=max_substep, noise_on=noise_on, sim_threads=1)
         lay = self.batch.lay
         lo = np.zeros(lay.dim, np.float32)
         hi = np.zeros(lay.dim, np.float32)
