@@ -200,24 +200,37 @@ class Kinematics:
         self.reset(q)
         return np.diag(self.sim.reference_joint_inertia()[0]).copy()   # free-floating joint inertia
 
+    def _err(self, q, p_t, q_t):
+        p, qe = self.fk(q)
+        return np.concatenate([p_t - p, ffsim.rotation_error(q_t, qe)])
+
     def ik(self, q_init, p_t, q_t, iters=100, tol=1e-9):
-        """Damped Gauss-Newton on the pose error (position, rotation vector); (q, residual norm)."""
+        """Levenberg-Marquardt on the pose error (position, rotation vector), numerical Jacobian, a step
+        accepted only when it lowers the error; (q, residual norm)."""
         q = np.array(q_init, dtype=float)
-        err = np.inf
+        e = self._err(q, p_t, q_t)
+        err, lam = float(np.linalg.norm(e)), 1e-3
         for _ in range(iters):
-            p, qe = self.fk(q)
-            e = np.concatenate([p_t - p, ffsim.rotation_error(q_t, qe)])
-            err = float(np.linalg.norm(e))
             if err < tol:
                 break
             J = np.zeros((6, 6))
             for j in range(6):
                 dq = np.zeros(6)
                 dq[j] = 1e-6
-                p2, q2 = self.fk(q + dq)
-                J[:, j] = -(np.concatenate([p_t - p2, ffsim.rotation_error(q_t, q2)]) - e) / 1e-6
-            q = q + np.linalg.solve(J.T @ J + 1e-8 * np.eye(6), J.T @ e)
-            q = (q + np.pi) % (2 * np.pi) - np.pi
+                J[:, j] = -(self._err(q + dq, p_t, q_t) - e) / 1e-6
+            while lam < 1e6:
+                step = np.linalg.solve(J.T @ J + lam * np.eye(6), J.T @ e)
+                n = np.linalg.norm(step)
+                if n > 0.5:
+                    step *= 0.5 / n
+                q2 = (q + step + np.pi) % (2 * np.pi) - np.pi
+                e2 = self._err(q2, p_t, q_t)
+                if np.linalg.norm(e2) < err:
+                    q, e, err, lam = q2, e2, float(np.linalg.norm(e2)), max(lam / 10, 1e-12)
+                    break
+                lam *= 10
+            else:
+                break
         return q, err
 
 
