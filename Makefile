@@ -63,6 +63,7 @@ include training/training.mk
 include tests/e2e/e2e.mk
 include logtools/logtools.mk
 include tests/fuzz/fuzz.mk
+include tests/lint/lint.mk
 include tests/loaded.mk
 
 .PHONY: all test bench clean help run test-san

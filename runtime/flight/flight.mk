@@ -73,25 +73,7 @@ bench-flight: $(BIN)/ffm-flight $(BIN)/ffsim-node $(LCM_STAMP) | $(DEPS_STAMP)
 
 BENCHES += bench-flight
 
-# Static analysis of the C core and the flight adapter. The weights header (ffm_policy_compiled.c) is
-# data, not code, and left out: 150 k floats only slow the analyzers down.
-LINT_SRCS := $(RT_DIR)/ffm_obs.c $(RT_DIR)/ffm_mlp.c $(RT_DIR)/ffm_crc32.c $(RT_DIR)/ffm_policy.c \
-             $(FL_DIR)/flight_supervisor.c $(FL_DIR)/flight_input.c $(FL_DIR)/ffm_flight.c $(FL_DIR)/flight_loop.c \
-             $(FL_DIR)/flight_lcm.c $(addprefix $(FL_DIR)/,$(addsuffix .c,$(FL_CONTROLLERS))) $(BL_SRC)
-CPPCHECK_FLAGS := --enable=warning,style,performance,portability --std=c99 --inline-suppr --error-exitcode=1 -q \
-                  -I$(RT_DIR) -I$(FL_DIR) -I$(BL_DIR) -I$(BL_GEN) -I$(LCM_GEN_DIR)/c -I$(LCM_FIELDS_DIR) $(LCM_URL_CFLAGS) --suppress=missingIncludeSystem
-# reserved-identifier: defining _POSIX_C_SOURCE is how POSIX asks for its declarations
-TIDY_CHECKS := -*,bugprone-*,cert-*,clang-analyzer-*,misc-*,-misc-unused-parameters,-bugprone-easily-swappable-parameters,-cert-err33-c,-bugprone-reserved-identifier,-cert-dcl37-c,-cert-dcl51-cpp
-.PHONY: lint
-lint: $(LCM_STAMP) $(BL_MODEL_H) | $(DEPS_STAMP)
-	@! cppcheck $(CPPCHECK_FLAGS) tests/lint/planted_bug.c >/dev/null 2>&1 || { echo "lint: cppcheck missed the planted bug"; exit 1; }
-	@if clang-tidy --quiet -checks='$(TIDY_CHECKS)' --warnings-as-errors='*' tests/lint/planted_bug.c -- -std=c99 >/dev/null 2>&1; then \
-	  echo "lint: clang-tidy missed the planted bug"; exit 1; fi
-	cppcheck $(CPPCHECK_FLAGS) $(LINT_SRCS)
-	clang-tidy --quiet -checks='$(TIDY_CHECKS)' --warnings-as-errors='*' $(LINT_SRCS) -- -std=c99 -D_POSIX_C_SOURCE=200809L -I$(RT_DIR) -I$(FL_DIR) $(BL_INC) $(LCM_CFLAGS) $(LCM_URL_CFLAGS) 2>&1 | grep -v "warnings generated" ; test $${PIPESTATUS[0]} -eq 0
-	@echo "lint: cppcheck and clang-tidy clean on $(words $(LINT_SRCS)) files"
-
-TESTS += lint
+# Static analysis (make lint): tests/lint/lint.mk.
 
 # Not part of the tests: 30 minutes of real-time episodes, RSS sampled, then valgrind (docs/reliability.md).
 .PHONY: soak

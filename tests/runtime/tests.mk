@@ -117,6 +117,7 @@ test-runtime-py: $(RT_PYLIB) $(BIN)/ffm-act $(RT_POLICY) | $(DEPS_STAMP)
 	$(RT_PYENV) $(PY) -m pytest -q $(RTT_DIR)
 
 test-runtime: test-runtime-core test-runtime-parity test-runtime-noalloc test-runtime-strict test-runtime-layout test-runtime-bits \
+		test-runtime-stack test-runtime-example \
 		test-runtime-py test-runtime-arm $(BIN)/ffm-act
 	@echo "test-runtime: all runtime tests passed"
 
@@ -139,3 +140,28 @@ check-bits: $(RTT_BITS_DEPS)
 # The part `make test` runs: gcc -O0 against clang -O3 -march=native (the build that used to differ).
 test-runtime-bits: $(RTT_BITS_DEPS)
 	$(RTT_DIR)/check_bits.sh $(BUILD)/bits-quick $(RT_POLICY) $(GEN)/bits_states.f64 1000 quick
+
+# ---- stack: painted-stack measurement of every ffm_act path against the datasheet's bound ----
+# -z now: no lazy binding, whose resolver (an xsave area) would be counted as the core's.
+RT_STACK_BOUND := 2048
+$(RTT_BIN)/test_stack: $(RTT_DIR)/test_stack.c $(RT_CORE_OBJS_DEFAULT) $(RT_HDRS)
+	@mkdir -p $(dir $@)
+	$(CC) $(RTT_CFLAGS) -D_ISOC11_SOURCE $(LDFLAGS) $< $(RT_CORE_OBJS_DEFAULT) -o $@ -lm -lpthread -Wl,-z,now
+
+# ---- the datasheet's integration example, cut from runtime/README.md between its markers, built and run ----
+$(GEN)/example/integration_example.c: runtime/README.md
+	@mkdir -p $(dir $@)
+	@awk '/<!-- integration-example:end -->/{p=0} p && !/^```/{print} /<!-- integration-example:begin -->/{p=1}' $< > $@
+	@test -s $@ || { echo "example: no integration example between the markers of runtime/README.md"; exit 1; }
+
+$(RTT_BIN)/integration_example: $(GEN)/example/integration_example.c $(RT_CORE_OBJS_DEFAULT) $(RT_HDRS)
+	@mkdir -p $(dir $@)
+	$(CC) $(CFLAGS) $(RT_STD) -I$(RT_DIR) $(LDFLAGS) $< $(RT_CORE_OBJS_DEFAULT) -o $@ -lm
+
+.PHONY: test-runtime-stack test-runtime-example
+test-runtime-stack: $(RTT_BIN)/test_stack
+	$< $(RT_STACK_BOUND)
+	@grep -h -E 'ffm_act|ffm_obs_build|act_from_obs|ffm_mlp_forward|ffm_linear' $(RT_OBJ)/*.su | awk '{print "stack: -fstack-usage", $$0}'
+
+test-runtime-example: $(RTT_BIN)/integration_example
+	$<
