@@ -4,14 +4,23 @@
 // episode with the result and verdict (computed once, by the simulator, from the truth). Commands are
 // judged against what this node published (sim_ode/command_inbox.hpp): the bus is not an authority.
 // Lockstep: waits for the command answering each state (deterministic, as fast as possible).
-// Real time: 40 Hz on the wall clock from absolute deadlines; the newest command is used.
+// Real time: 40 Hz on the wall clock from absolute deadlines. State k is published at its period's release;
+// the node waits for the command answering k until the compute budget (--compute-budget-ms), then steps with
+// it: with no missed deadline the episode is the lockstep episode, bit for bit. A command not there by the
+// budget is a counted deadline miss and the step holds the previous command (the inbox's hold rules).
+// Timing (CLOCK_MONOTONIC, latency_histogram.hpp): state -> command latency, step compute, release jitter,
+// deadline misses and slips, per episode in the END event and in total on the end lines.
 #include <errno.h>
 #include <fcntl.h>
+#include <poll.h>
+#include <sched.h>
 #include <signal.h>
+#include <sys/mman.h>
 #include <sys/signalfd.h>
 #include <time.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <cmath>
 #include <cstdio>
 #include <cstdlib>
@@ -23,6 +32,7 @@
 
 #include "checked_write.hpp"
 #include "command_inbox.hpp"
+#include "latency_histogram.hpp"
 #include "ffm/episode_event_t.hpp"
 #include "ffm_episode_event_t_fields.h"
 #include "ffm_lcm_url.h"
@@ -51,6 +61,11 @@ const char* kUsage =
     "  --substep S                ODE substep bound, s (default: the flight default)\n"
     "  --steps N                  control steps per episode (default 400 = 10 s)\n"
     "  --hold-steps N             realtime: hold the newest command at most N steps, then zero torque (default 3)\n"
+    "  --compute-budget-ms MS     realtime: after publishing state k, wait this long (at most to the next release)\n"
+    "                             for the command answering k, then step with it; not there by then: a counted\n"
+    "                             deadline miss, and the step holds the previous command (default 5)\n"
+    "  --rt-priority N            run at SCHED_FIFO priority N (1-99) with memory locked (mlockall); needs root\n"
+    "                             or CAP_SYS_NICE (refused -> a warning, normal scheduling)\n"
     "  --command-timeout-ms MS    lockstep: wait this long for an answer, then step with zero torque (default 500)\n"
     "  --startup-timeout-s S      lockstep: wait this long for the first command of an episode (default 20)\n"
     "  --lcm-url URL              (default udpm://239.255.76.67:7667?ttl=0: never leaves the host); parsed by\n"
@@ -102,6 +117,8 @@ struct Options {
   double substep = 0.0;
   int steps = 400;
   int hold_steps = 3;
+  double compute_budget_ms = 5.0;
+  int rt_priority = 0;
   int command_timeout_ms = 500;
   double startup_timeout_s = 20.0;
   std::string url = "udpm://239.255.76.67:7667?ttl=0";
@@ -158,6 +175,11 @@ Options parse(int argc, char** argv) {
     }
     else if (a == "--steps") o.steps = static_cast<int>(parse_long(a, value(), 1, 1000000));
     else if (a == "--hold-steps") o.hold_steps = static_cast<int>(parse_long(a, value(), 0, 1000));
+    else if (a == "--compute-budget-ms") {
+      o.compute_budget_ms = parse_double(a, value());
+      if (!(o.compute_budget_ms > 0.0 && o.compute_budget_ms <= 1000.0)) die("--compute-budget-ms must be in (0, 1000]");
+    }
+    else if (a == "--rt-priority") o.rt_priority = static_cast<int>(parse_long(a, value(), 1, 99));
     else if (a == "--command-timeout-ms") o.command_timeout_ms = static_cast<int>(parse_long(a, value(), 1, 600000));
     else if (a == "--startup-timeout-s") {
       o.startup_timeout_s = parse_double(a, value());
@@ -298,6 +320,79 @@ void fill_end(const ffsim_episode_result& r, const ffm_node::InboxCounts& c, ffm
   ev->commands_rejected_out_of_range = c.out_of_range;
 }
 
+// One episode's timing (or the run's, summed).
+struct Timing {
+  ffm_node::LatencyHistogram latency;   // state published -> the command answering it received
+  ffm_node::StepHistogram compute;      // one ffsim_step
+  ffm_node::LatencyHistogram jitter;    // real time: publish time - scheduled release
+  int64_t misses = 0, first_miss = -1, slips = 0;
+  void clear() { latency.clear(); compute.clear(); jitter.clear(); misses = 0; first_miss = -1; slips = 0; }
+  void add(const Timing& o) {
+    latency.add(o.latency); compute.add(o.compute); jitter.add(o.jitter);
+    misses += o.misses; slips += o.slips;
+    if (first_miss < 0) first_miss = o.first_miss;
+  }
+};
+
+void fill_timing(const Timing& t, double budget_us, ffm::episode_event_t* ev) {
+  ev->compute_budget_us = budget_us;
+  ev->deadline_misses = t.misses;
+  ev->first_deadline_miss_seq = t.first_miss;
+  ev->cycle_slips = t.slips;
+  ev->state_to_command_p50_us = t.latency.percentile_us(0.50);
+  ev->state_to_command_p99_us = t.latency.percentile_us(0.99);
+  ev->state_to_command_p999_us = t.latency.percentile_us(0.999);
+  ev->state_to_command_max_us = t.latency.max_us();
+  ev->step_compute_p50_us = t.compute.percentile_us(0.50);
+  ev->step_compute_p99_us = t.compute.percentile_us(0.99);
+  ev->step_compute_p999_us = t.compute.percentile_us(0.999);
+  ev->step_compute_max_us = t.compute.max_us();
+  ev->release_jitter_p99_us = t.jitter.percentile_us(0.99);
+  ev->release_jitter_max_us = t.jitter.max_us();
+}
+
+std::string timing_line(const Timing& t) {
+  char buf[512];
+  std::snprintf(buf, sizeof buf,
+                "state->command p50 %.0f us, p99 %.0f us, p99.9 %.0f us, max %.0f us over %lld; step compute p50 %.0f us, "
+                "p99 %.0f us, p99.9 %.0f us, max %.0f us; release jitter p99 %.0f us, max %.0f us; %lld deadline misses, %lld slips",
+                t.latency.percentile_us(0.5), t.latency.percentile_us(0.99), t.latency.percentile_us(0.999), t.latency.max_us(),
+                static_cast<long long>(t.latency.count()), t.compute.percentile_us(0.5), t.compute.percentile_us(0.99),
+                t.compute.percentile_us(0.999), t.compute.max_us(), t.jitter.percentile_us(0.99), t.jitter.max_us(),
+                static_cast<long long>(t.misses), static_cast<long long>(t.slips));
+  return buf;
+}
+
+// A flight computer runs above everything else and never pages: ask for both.
+void request_realtime(int priority) {
+  if (priority <= 0) return;
+  if (mlockall(MCL_CURRENT | MCL_FUTURE) != 0)
+    std::fprintf(stderr, "ffsim-node: warning: mlockall failed (%s); memory may page\n", std::strerror(errno));
+  sched_param sp{};
+  sp.sched_priority = priority;
+  if (sched_setscheduler(0, SCHED_FIFO, &sp) != 0)
+    std::fprintf(stderr, "ffsim-node: warning: SCHED_FIFO %d refused (%s); normal scheduling\n", priority, std::strerror(errno));
+}
+
+void sleep_until(int64_t t_ns) {
+  timespec ts{static_cast<time_t>(t_ns / 1000000000), static_cast<long>(t_ns % 1000000000)};
+  while (clock_nanosleep(CLOCK_MONOTONIC, TIMER_ABSTIME, &ts, nullptr) == EINTR) {}
+}
+
+// Handle commands until the inbox holds the answer to the state just published or the deadline passes;
+// the time the answer was taken in *answered_ns. ppoll: nanosecond timeouts, not LCM's milliseconds.
+bool wait_for_answer(lcm::LCM& lcm, const ffm_node::CommandInbox& inbox, int64_t deadline_ns, int64_t* answered_ns) {
+  pollfd pfd{lcm.getFileno(), POLLIN, 0};
+  for (;;) {
+    while (lcm.handleTimeout(0) > 0) {}
+    if (inbox.answered()) { *answered_ns = mono_ns(); return true; }
+    const int64_t left = deadline_ns - mono_ns();
+    if (left <= 0) return false;
+    timespec ts{static_cast<time_t>(left / 1000000000), static_cast<long>(left % 1000000000)};
+    if (ppoll(&pfd, 1, &ts, nullptr) < 0 && errno != EINTR) die(std::string("ppoll failed: ") + std::strerror(errno));
+  }
+}
+
 static_assert(ffm::episode_event_t::VERDICT_NO_CAPTURE == FFSIM_VERDICT_NO_CAPTURE &&
                   ffm::episode_event_t::VERDICT_LEFT_REGION == FFSIM_VERDICT_LEFT_REGION &&
                   ffm::episode_event_t::VERDICT_COLLISION == FFSIM_VERDICT_COLLISION &&
@@ -330,6 +425,9 @@ int main(int argc, char** argv) {
   std::vector<std::string> results;
   write_results(opt.result_json, results);  // fail fast: the path is writable before any flight
 
+  // before LCM is opened: its receive thread inherits the policy (one left at normal priority would put the
+  // machine's load back between the runtime's command and this node)
+  request_realtime(opt.rt_priority);
   lcm::LCM lcm(opt.url);
   if (!lcm.good()) die("cannot open LCM at " + opt.url + " (is there a multicast route on lo? see README)");
   ffm_node::CommandInbox inbox(!opt.realtime, opt.hold_steps, limits);
@@ -342,8 +440,11 @@ int main(int argc, char** argv) {
 
   const double dt = cfg.control_dt;
   const int64_t period_ns = static_cast<int64_t>(std::llround(dt * 1e9));
-  int64_t total_timeouts = 0, total_slips = 0;
+  const int64_t budget_ns = static_cast<int64_t>(std::llround(opt.compute_budget_ms * 1e6));
+  if (opt.realtime && budget_ns >= period_ns) die("--compute-budget-ms must be less than the control period");
+  int64_t total_timeouts = 0;
   ffm_node::InboxCounts total;
+  static Timing timing, total_timing;  // 440 kB each: not on the stack
   bool stopped = false;
   for (int ep = 0; (opt.episodes == 0 || ep < opt.episodes) && !stopped; ++ep) {
     const uint64_t seed = opt.seed + static_cast<uint64_t>(ep);
@@ -356,30 +457,39 @@ int main(int argc, char** argv) {
 
     ffsim_state meas;
     ffm::robot_state_t msg{};
-    int64_t timeouts = 0, slips = 0, last_answered = -1;
-    int64_t next_release = mono_ns();
+    int64_t timeouts = 0, last_answered = -1;
+    timing.clear();
+    int64_t next_release = mono_ns();  // real time: the release of the period of the state about to be published
     for (int64_t seq = 0;; ++seq) {
+      if (opt.realtime) {
+        sleep_until(next_release);
+        int64_t late = mono_ns() - next_release;
+        if (late > period_ns) {  // fell behind by a whole period: count it, resynchronize
+          ++timing.slips;
+          next_release = mono_ns();
+          late = 0;
+        }
+        timing.jitter.add(static_cast<double>(late) / 1000.0);
+      }
       ffsim_get_measured(sim, &meas);
       fill_state(meas, ep, seq, &msg);
       lcm.publish(opt.state_channel, &msg);
+      const int64_t published_ns = mono_ns();
       inbox.published(seq);
       if (seq >= opt.steps) break;  // the final state is published, then the episode ends
 
       double torque[6] = {0, 0, 0, 0, 0, 0};
       if (opt.realtime) {
+        // the answer to this state, until the budget (never past the next release)
+        const int64_t deadline = std::min(published_ns + budget_ns, next_release + period_ns);
+        int64_t answered_ns = 0;
+        if (wait_for_answer(lcm, inbox, deadline, &answered_ns)) {
+          timing.latency.add(static_cast<double>(answered_ns - published_ns) / 1000.0);
+        } else {  // a deadline miss: the step holds the previous command (within --hold-steps), or zero
+          ++timing.misses;
+          if (timing.first_miss < 0) timing.first_miss = seq;
+        }
         next_release += period_ns;
-        for (;;) {  // take commands until this step's release time
-          const int64_t left_ms = (next_release - mono_ns()) / 1000000;
-          if (left_ms <= 0) break;
-          lcm.handleTimeout(static_cast<int>(left_ms));
-        }
-        while (lcm.handleTimeout(0) > 0) {}
-        timespec ts{static_cast<time_t>(next_release / 1000000000), static_cast<long>(next_release % 1000000000)};
-        while (clock_nanosleep(CLOCK_MONOTONIC, TIMER_ABSTIME, &ts, nullptr) == EINTR) {}
-        if (mono_ns() - next_release > period_ns) {  // fell behind by a whole step: count it, resynchronize
-          ++slips;
-          next_release = mono_ns();
-        }
         if (!inbox.torque_for_step(torque)) ++timeouts;  // no command fresh enough: hold zero torque
       } else {
         // Lockstep: wait for the answer to this seq; re-send the state while waiting (a runtime that
@@ -401,11 +511,14 @@ int main(int argc, char** argv) {
         if (stopped) break;
         if (answered && inbox.torque_for_step(torque)) {
           last_answered = seq;
+          timing.latency.add(static_cast<double>(mono_ns() - published_ns) / 1000.0);  // to within the 20 ms poll
         } else {
           ++timeouts;
         }
       }
+      const int64_t step_t0 = mono_ns();
       if (ffsim_step(sim, torque) != FFSIM_OK) die(ffsim_last_error(sim));
+      timing.compute.add(static_cast<double>(mono_ns() - step_t0) / 1000.0);
       if (stop_requested(sfd)) { stopped = true; break; }
       if (!opt.quiet && seq % 40 == 0) {
         std::fprintf(stderr, "\rffsim-node: episode %d  t = %5.2f s  command timeouts %lld ", ep, meas.sim_time[0], static_cast<long long>(timeouts));
@@ -421,26 +534,30 @@ int main(int argc, char** argv) {
     ev.command_timeouts = timeouts;
     ev.stopped = stopped;
     fill_end(r, c, &ev);
+    fill_timing(timing, opt.realtime ? static_cast<double>(budget_ns) / 1000.0 : 0.0, &ev);
     // the verdict file first: a launcher that trusts it never sees a verdict the bus has not been told
     results.push_back(episode_json(ev));
     write_results(opt.result_json, results);
     lcm.publish("FFM_EPISODE", &ev);  // exactly one END per episode
     total_timeouts += timeouts;
-    total_slips += slips;
+    total_timing.add(timing);
     total.add(c);
     const char* vname = ffsim_verdict_name(r.verdict);
     std::fprintf(stderr, "\rffsim-node: episode %d done: %s, min d %.3f m, min theta %.2f deg, capture %s, strict hold %.2f s, %lld command timeouts%s\n",
                  ep, vname ? vname : "UNKNOWN", r.min_distance_m, r.min_orientation_error_deg,
                  r.time_to_capture_s >= 0 ? (std::to_string(r.time_to_capture_s) + " s").c_str() : "never",
                  r.strict_longest_hold_s, static_cast<long long>(timeouts), stopped ? " (stopped)" : "");
+    if (!opt.quiet) std::fprintf(stderr, "ffsim-node: episode %d timing: %s\n", ep, timing_line(timing).c_str());
   }
+  // the timing line, then the counts line last (tests and tools read the last line)
+  std::fprintf(stderr, "ffsim-node: timing (%s): %s\n", opt.realtime ? "real time" : "lockstep", timing_line(total_timing).c_str());
   std::fprintf(stderr,
                "ffsim-node: %lld commands received, %lld accepted, %lld rejected (from_future %lld, stale %lld, wrong_episode %lld, "
                "non_finite %lld, out_of_range %lld), %lld command timeouts, %lld slips\n",
                static_cast<long long>(total.received), static_cast<long long>(total.accepted), static_cast<long long>(total.rejected()),
                static_cast<long long>(total.from_future), static_cast<long long>(total.stale), static_cast<long long>(total.wrong_episode),
                static_cast<long long>(total.non_finite), static_cast<long long>(total.out_of_range),
-               static_cast<long long>(total_timeouts), static_cast<long long>(total_slips));
+               static_cast<long long>(total_timeouts), static_cast<long long>(total_timing.slips));
   ffsim_destroy(sim);
   return 0;
 }

@@ -30,7 +30,12 @@ static const char usage_tail[] =
     "                            the start event names it; health's policy_hash is then the controller's\n"
     "                            CRC-32 (name, gains, URDF)\n"
     "  --mode lockstep|realtime  answer each state (default) or run a 40 Hz rate group on the freshest state\n"
-    "  --rate-hz HZ              real-time rate group frequency (default 40)\n"
+    "  --rate-hz HZ              real-time rate group frequency (default 40); the arrival of a fresh state\n"
+    "                            releases the tick (data-driven), a watchdog releases a stale one\n"
+    "  --watchdog-margin-ms MS   real time: no fresh state within the period + MS -> a stale tick, then one every\n"
+    "                            period (the supervisor's --stale-ticks rule) (default 10)\n"
+    "  --compute-budget-ms MS    a fresh state whose command is published more than MS after it arrived is a\n"
+    "                            deadline miss (counted; real time) (default 5, as ffsim-node's)\n"
     "  --stale-ticks N           more than N ticks without a fresh state -> safe mode (default 2)\n"
     "  --health-hz HZ            health telemetry rate (default 4)\n"
     "  --episodes N              exit after N episode END events from the simulator (default 0: run until stopped)\n"
@@ -88,6 +93,7 @@ static flight_options parse_options(int argc, char **argv, int *check_only)
     o.realtime = 0; o.controller = flight_controller_at(0); o.rate_hz = 40.0; o.health_hz = 4.0; o.stale_ticks = 2; o.episodes = 0;
     o.url = "udpm://239.255.76.67:7667?ttl=0"; o.quiet = 0;
     o.state_channel = "FFM_STATE"; o.command_channel = "FFM_COMMAND"; o.rt_priority = 0;
+    o.compute_budget_ms = 5.0; o.watchdog_margin_ms = 10.0;
     *check_only = 0;
     for (i = 1; i < argc; i++) {
         const char *a = argv[i];
@@ -115,6 +121,8 @@ static flight_options parse_options(int argc, char **argv, int *check_only)
         else if (!strcmp(a, "--stale-ticks")) o.stale_ticks = (int)parse_number(a, v, 0, 1000);
         else if (!strcmp(a, "--episodes")) o.episodes = (long)parse_number(a, v, 0, 1e9);
         else if (!strcmp(a, "--lcm-url")) o.url = v;
+        else if (!strcmp(a, "--compute-budget-ms")) o.compute_budget_ms = parse_number(a, v, 0.001, 1000.0);
+        else if (!strcmp(a, "--watchdog-margin-ms")) o.watchdog_margin_ms = parse_number(a, v, 0.0, 1000.0);
         else if (!strcmp(a, "--rt-priority")) o.rt_priority = (int)parse_number(a, v, 1, 99);
         else if (!strcmp(a, "--state-channel")) o.state_channel = v;
         else if (!strcmp(a, "--command-channel")) o.command_channel = v;
@@ -168,6 +176,9 @@ static void print_summary(const flight *f)
             "  cycle slips           %lld\n"
             "  compute time          max %.1f us, p99 %.0f us\n"
             "  tick period deviation p50 %.0f us, p99 %.0f us, max %.0f us\n"
+            "  state -> command      p50 %.0f us, p99 %.0f us, p99.9 %.0f us, max %.0f us over %lld\n"
+            "  compute percentiles   p50 %.0f us, p99.9 %.0f us\n"
+            "  deadline misses       %lld (budget %.3f ms); watchdog ticks %lld\n"
             "  states received       %lld (accepted %lld, duplicates %lld, restarts %lld)\n"
             "  rejected states       %lld (of which undecodable %lld)\n"
             "  rejected as forged    %lld sequence jumps, %lld of another episode\n"
@@ -182,6 +193,10 @@ static void print_summary(const flight *f)
             f->opt.realtime ? "real time" : "lockstep", who,
             (long long)c->ticks, (long long)c->cycle_slips, c->compute.max_us, flight_histogram_percentile_us(&c->compute, 0.99),
             flight_histogram_percentile_us(&c->jitter, 0.5), flight_histogram_percentile_us(&c->jitter, 0.99), c->jitter.max_us,
+            flight_histogram_percentile_us(&c->latency, 0.5), flight_histogram_percentile_us(&c->latency, 0.99),
+            flight_histogram_percentile_us(&c->latency, 0.999), c->latency.max_us, (long long)c->latency.count,
+            flight_histogram_percentile_us(&c->compute, 0.5), flight_histogram_percentile_us(&c->compute, 0.999),
+            (long long)c->deadline_misses, f->opt.compute_budget_ms, (long long)c->watchdog_ticks,
             (long long)c->states_received, (long long)c->states_accepted, (long long)c->duplicate_states,
             (long long)c->stream_restarts, (long long)c->rejected_states, (long long)f->decode_failures,
             (long long)c->sequence_jumps, (long long)c->other_episode_states,
@@ -206,7 +221,7 @@ static int check_compiled_policy(void)
 
 int main(int argc, char **argv)
 {
-    flight f;   /* ~32 kB, most of it the compute-time histogram and the controller's storage */
+    flight f;   /* ~52 kB, most of it the three timing histograms and the controller's storage */
     uint32_t faults;
     int sfd, check_only;
     memset(&f, 0, sizeof f);
@@ -232,13 +247,15 @@ int main(int argc, char **argv)
     }
     sfd = open_signal_fd();
     flight_supervisor_init(&f.sup, f.opt.stale_ticks);
+    /* before LCM is opened: its receive thread (udpm) is created then and inherits the policy; a thread
+     * left at normal priority would put a loaded machine's scheduling back between the state and the tick */
+    request_realtime(f.opt.rt_priority);
     if (flight_lcm_open(&f) != 0) return 2;
     {
         flight_transition t;
         t.changed = 1; t.from_mode = FLIGHT_MODE_SAFE; t.to_mode = FLIGHT_MODE_SAFE; t.reason = FLIGHT_REASON_START;
         flight_lcm_publish_event(&f, &t, 0, -1);
     }
-    request_realtime(f.opt.rt_priority);
     if (f.opt.realtime) flight_run_realtime(&f, sfd);
     else flight_run_lockstep(&f, sfd);
     flight_lcm_publish_health(&f);

@@ -22,6 +22,8 @@ typedef struct {
     const char *url;
     const char *state_channel, *command_channel;
     int rt_priority;
+    double compute_budget_ms;      /* a fresh state's command published later than this after it arrived: a deadline miss */
+    double watchdog_margin_ms;     /* real time: no fresh state within period + this -> a stale tick (the watchdog) */
     int quiet;
 } flight_options;
 
@@ -40,6 +42,7 @@ typedef struct {
     int new_stream;                 /* a stream (re)started since the last valid state: the controller resets */
     flight_supervisor sup;
     ffm_robot_state_t newest;       /* newest accepted state, not yet acted on when have_fresh */
+    int64_t newest_recv_ns;         /* CLOCK_MONOTONIC when it was received (decoded and adopted) */
     int have_fresh;
     int resend;                     /* lockstep: the simulator re-sent the state we answered */
     int64_t answered_seq;

@@ -34,6 +34,7 @@ void flight_lcm_on_state_bytes(flight *f, const void *bytes, size_t len)
     cls = flight_supervisor_offer(&f->sup, msg.episode, msg.seq);
     if (flight_state_is_fresh(cls)) {       /* a rejected state is neither acted on nor answered */
         f->newest = msg;
+        f->newest_recv_ns = flight_mono_ns();
         f->have_fresh = 1;
         if (cls == FLIGHT_STATE_RESTART) f->new_stream = 1;
     } else if (cls == FLIGHT_STATE_DUPLICATE && f->have_cmd && msg.seq == f->answered_seq && msg.episode == f->answered_episode) {
@@ -143,5 +144,13 @@ void flight_lcm_publish_health(flight *f)
     h.tick_jitter_max_us = c->jitter.max_us;
     h.tick_period_last_us = f->last_period_us;
     h.policy_hash = (int64_t)f->controller_hash;
+    h.state_to_command_p50_us = flight_histogram_percentile_us(&c->latency, 0.50);
+    h.state_to_command_p99_us = flight_histogram_percentile_us(&c->latency, 0.99);
+    h.state_to_command_p999_us = flight_histogram_percentile_us(&c->latency, 0.999);
+    h.state_to_command_max_us = c->latency.max_us;
+    h.compute_time_p50_us = flight_histogram_percentile_us(&c->compute, 0.50);
+    h.compute_time_p999_us = flight_histogram_percentile_us(&c->compute, 0.999);
+    h.tick_jitter_p999_us = flight_histogram_percentile_us(&c->jitter, 0.999);
+    h.compute_budget_us = f->opt.compute_budget_ms * 1000.0;
     if (ffm_runtime_health_t_publish(f->io.lcm, "FFM_HEALTH", &h) != 0) f->publish_failures++;
 }

@@ -1,6 +1,8 @@
 /* ffm-flight's loop. Lockstep: answers each robot state as it arrives. Real time: a 40 Hz rate group
- * released from absolute deadlines (clock_nanosleep, TIMER_ABSTIME, CLOCK_MONOTONIC) that acts on the
- * freshest state. Modes nominal and safe (zero torque): flight_supervisor.c decides. It knows one
+ * released by the data (cf. F Prime's RateGroupDriver driven by the sensor data, cFS SCH's frame sync): the
+ * arrival of a fresh state releases the tick, which acts on it at once; a watchdog deadline on CLOCK_MONOTONIC
+ * (the period plus --watchdog-margin-ms after the last release, then every period) releases a stale tick when
+ * no fresh state came, so the supervisor's stale/SAFE rules run on time. Modes nominal and safe (zero torque): flight_supervisor.c decides. It knows one
  * controller interface (controller.h) and the LCM adapter's functions (flight_lcm.c), nothing else. */
 #define _POSIX_C_SOURCE 200809L
 #include <errno.h>
@@ -101,6 +103,11 @@ void flight_run_tick(flight *f)
     f->have_cmd = 1;
     flight_lcm_publish_command(f, &f->last_cmd);
     f->commands_published++;
+    if (fresh) {   /* state received -> its command published */
+        double us = (double)(flight_mono_ns() - f->newest_recv_ns) / 1000.0;
+        flight_histogram_add(&f->sup.c.latency, us);
+        if (f->opt.realtime && us > f->opt.compute_budget_ms * 1000.0) f->sup.c.deadline_misses++;
+    }
 }
 
 static int stop_requested(int sfd)
@@ -112,21 +119,45 @@ static int stop_requested(int sfd)
 void flight_run_realtime(flight *f, int sfd)
 {
     const int64_t period = (int64_t)llround(1e9 / f->opt.rate_hz);
+    const int64_t margin = (int64_t)llround(f->opt.watchdog_margin_ms * 1e6);
     const int64_t health_every = (int64_t)llround(f->opt.rate_hz / f->opt.health_hz);
-    int64_t release = flight_mono_ns();
+    int64_t watchdog = flight_mono_ns() + period + margin;
+    struct pollfd fds[2];
+    fds[0].fd = flight_lcm_fileno(f);
+    fds[0].events = POLLIN;
+    fds[1].fd = sfd;
+    fds[1].events = POLLIN;
     for (;;) {
-        struct timespec ts;
-        release += period;
-        ts.tv_sec = (time_t)(release / 1000000000);
-        ts.tv_nsec = (long)(release % 1000000000);
-        while (clock_nanosleep(CLOCK_MONOTONIC, TIMER_ABSTIME, &ts, NULL) == EINTR) {}
-        flight_lcm_drain(f);
+        int64_t release, left = watchdog - flight_mono_ns();
+        int n = 0;
+        if (left > 0) {
+            /* poll returns at once on a datagram (the release); its millisecond timeout only bounds the
+             * watchdog, rounded up (an early return loops) */
+            n = poll(fds, 2, (int)((left + 999999) / 1000000));
+            if (n < 0 && errno != EINTR) {
+                fprintf(stderr, "ffm-flight: poll failed (%s)\n", strerror(errno));
+                exit(2);
+            }
+            if (n > 0 && (fds[1].revents & POLLIN)) break;
+        }
+        if (n > 0 && (fds[0].revents & POLLIN)) {
+            flight_lcm_drain(f);              /* every pending datagram: a fresh state releases the tick */
+            if (!f->have_fresh) continue;     /* events, duplicates, rejected states: no release */
+            release = f->newest_recv_ns;
+            watchdog = release + period + margin;
+        } else if (flight_mono_ns() >= watchdog) {
+            release = watchdog;               /* no fresh state within the period (+ margin): a stale tick */
+            watchdog += period;
+            f->sup.c.watchdog_ticks++;
+        } else {
+            continue;                         /* EINTR */
+        }
         flight_run_tick(f);
         if (health_every > 0 && f->sup.c.ticks % health_every == 0) flight_lcm_publish_health(f);
         if (flight_mono_ns() > release + period) {
-            /* this tick's work ended after the next release: a cycle slip; skip the missed releases */
+            /* this tick's work ended after the next nominal release: a cycle slip */
             f->sup.c.cycle_slips++;
-            while (release + period < flight_mono_ns()) release += period;
+            while (watchdog < flight_mono_ns()) watchdog += period;   /* skip the missed watchdog releases */
         }
         if (stop_requested(sfd)) break;
         if (f->opt.episodes > 0 && f->episodes_ended >= f->opt.episodes) break;

@@ -85,6 +85,7 @@ typedef struct {
 #undef FLIGHT_X
     flight_histogram compute;   /* core time per tick (observation, guards, forward pass) */
     flight_histogram jitter;    /* |tick period - nominal period|, real time only */
+    flight_histogram latency;   /* state received -> its command published (flight_loop.c measures, not the supervisor) */
 } flight_counters;
 
 typedef struct {              /* a rejected stream, tracked for the resync rule */
