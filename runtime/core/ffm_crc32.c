@@ -18,8 +18,8 @@ static uint32_t step(uint32_t c_in, unsigned char b)
 uint32_t ffm_crc32_bytes(uint32_t crc, const unsigned char *p, size_t n)
 {
     uint32_t c = ~crc;
-    size_t i;
     if (p != NULL) {
+        size_t i;
         for (i = 0; i < n; i++) {
             c = step(c, p[i]);
         }
@@ -30,9 +30,9 @@ uint32_t ffm_crc32_bytes(uint32_t crc, const unsigned char *p, size_t n)
 uint32_t ffm_crc32_floats(uint32_t crc, const float *x, size_t n)
 {
     uint32_t c = ~crc;
-    uint32_t u;
-    size_t i;
     if (x != NULL) {
+        uint32_t u;
+        size_t i;
         for (i = 0; i < n; i++) {
             (void)memcpy(&u, &x[i], sizeof u);
             c = step(c, (unsigned char)(u & 0xFFu));

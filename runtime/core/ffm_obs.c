@@ -83,7 +83,6 @@ static void quat_canonical(double q[4], uint32_t *faults)
 {
     double norm = sqrt((((q[0] * q[0]) + (q[1] * q[1])) + (q[2] * q[2])) + (q[3] * q[3]));
     int zero = 0;
-    int i;
     if (!(fabs(norm - 1.0) <= FFM_OBS_QUAT_NORM_TOL)) {
         *faults |= FFM_FAULT_INPUT_QUAT;
         if (!(norm > 1e-9)) {
@@ -93,6 +92,7 @@ static void quat_canonical(double q[4], uint32_t *faults)
     }
     if (zero == 0) {
         int first = 4;
+        int i;
         for (i = 0; i < 4; i++) {
             q[i] /= norm;
         }
@@ -169,14 +169,14 @@ uint32_t ffm_obs_build(float *obs, const ffm_state *state)
 uint32_t ffm_obs_check(const float *obs)
 {
     uint32_t faults = 0u;
-    int f;
-    int k;
     if (obs == NULL) {
         faults = FFM_FAULT_NULL_ARG;
     } else {
+        int f;
         for (f = 0; f < FFM_OBS_NFIELDS; f++) {
             const ffm_field *fl = &fields[f];
             double n2 = 0.0;
+            int k;
             for (k = 0; k < fl->n; k++) {
                 double v = obs[fl->obs_off + k];
                 double lo = (fl->kind == FFM_KIND_ANGLE) ? -FFM_PI : fl->lo;
@@ -201,10 +201,10 @@ uint32_t ffm_obs_check(const float *obs)
 uint32_t ffm_obs_build_batch(float *obs, const ffm_state *states, size_t n, uint32_t *faults)
 {
     uint32_t all = 0u;
-    size_t i;
     if ((obs == NULL) || (states == NULL)) {
         all = FFM_FAULT_NULL_ARG;
     } else {
+        size_t i;
         for (i = 0; i < n; i++) {
             uint32_t f = ffm_obs_build(&obs[i * (size_t)FFM_OBS_DIM], &states[i]);
             if (faults != NULL) {

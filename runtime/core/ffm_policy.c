@@ -38,7 +38,6 @@ uint32_t ffm_policy_crc32(const ffm_policy *p)
 uint32_t ffm_policy_check(const ffm_policy *p)
 {
     uint32_t faults = 0u;
-    int i;
     if (p == NULL) {
         faults = FFM_FAULT_NULL_ARG;
     } else if ((p->mlp.obs_mean == NULL) || (p->mlp.obs_std == NULL) || (p->mlp.w1 == NULL) ||
@@ -50,6 +49,7 @@ uint32_t ffm_policy_check(const ffm_policy *p)
         faults = FFM_FAULT_POLICY_SHAPE; /* nothing below may index by these dims */
     } else {
         const ffm_mlp *m = &p->mlp;
+        int i;
         if ((p->layout_version != FFM_OBS_LAYOUT_VERSION) || (p->layout_hash != ffm_obs_layout_hash())) {
             faults |= FFM_FAULT_POLICY_LAYOUT;
         }
@@ -74,8 +74,8 @@ uint32_t ffm_policy_check(const ffm_policy *p)
 uint32_t ffm_runtime_init(ffm_runtime *rt, const ffm_policy *p)
 {
     uint32_t faults = FFM_FAULT_NULL_ARG;
-    int i;
     if (rt != NULL) {
+        int i;
         rt->policy = p;
         for (i = 0; i < FFM_MLP_MAX_OUT; i++) {
             rt->action[i] = 0.0f;
@@ -92,9 +92,9 @@ static uint32_t act_from_obs(float *torque, ffm_runtime *rt, const float *obs)
     const ffm_mlp *m = &rt->policy->mlp;
     float a[FFM_ACT_DIM];
     uint32_t faults;
-    int i;
     faults = ffm_mlp_forward(a, m, obs, &rt->ws);
     if (faults == 0u) {
+        int i;
         for (i = 0; i < FFM_ACT_DIM; i++) {
             float t = a[i] * m->action_scale[i];
             if ((isfinite(a[i]) == 0) || (isfinite(t) == 0)) {
@@ -126,11 +126,11 @@ static uint32_t ready(const float *torque, const ffm_runtime *rt)
 
 uint32_t ffm_act(float *torque, ffm_runtime *rt, const ffm_state *state)
 {
-    float obs[FFM_OBS_DIM];
     uint32_t faults = ready(torque, rt);
     if (torque == NULL) {
         faults |= FFM_FAULT_NULL_ARG;
     } else {
+        float obs[FFM_OBS_DIM];
         if (faults == 0u) {
             faults = ffm_obs_build(obs, state);
         }
