@@ -3,7 +3,7 @@
     python -m ffm.training.sweep training/sweeps/cases_seeds.toml --out runs/sweep-x [--num-cpus N]
     make sweep [GRID=training/sweeps/cases_seeds.toml] [OUT=runs/sweep-<date>] [ARGS="--num-cpus 2"]
 
-A grid file (TOML) names the algorithm, the cases and the training seeds, optionally a training budget and a
+A grid file (TOML; read and validated by training/config.py, load_grid) names the algorithm, the cases and the training seeds, optionally a training budget and a
 cartesian product of overrides, and how to evaluate each trained policy:
 
     algo  = "dagger"                 # dagger (training.imitation) | ddpg | td3 (training.train)
@@ -21,8 +21,8 @@ cartesian product of overrides, and how to evaluate each trained policy:
 
 Each grid point (case x seed x override combination) is one Ray task (num_cpus=1): it trains in a
 subprocess (`python -m ffm.training.train ... --no-progress` or `python -m ffm.training.imitation ...`), then flies
-the checkpoint through training.flight_eval.fly (the real C runtime over LCM, in a private network
-namespace) once per evaluation noise x seed, and returns one row per flight with the grid point, what the
+the checkpoint through training.flight_eval.fly (the flight launcher, ffm.flight.launcher: the real C
+runtime over LCM, in a private network namespace) once per evaluation noise x seed, and returns one row per flight with the grid point, what the
 training cost (wall time, env steps, episodes; for train.py the first captured-and-held evaluation from its
 summary.json) and the flight metrics. A failed training or flight becomes a row carrying its error; the
 other tasks go on, and the exit status is 1.
@@ -54,222 +54,26 @@ import csv
 import ctypes
 import datetime
 import io
-import itertools
 import json
-import math
 import os
 import signal
 import socket
 import subprocess
 import sys
 import time
-import tomllib
 from pathlib import Path
 
 from ffm.training import flight_eval
+from ffm.training.config import (  # noqa: F401 - the grid format lives with the configs (re-exported)
+    ALGOS, BUDGET, DAGGER_SET, EVAL_KEYS, RESERVED_SET, TOP_KEYS, GridError, load_grid, points, toml_value,
+    train_overrides)
 
 REPO = Path(__file__).resolve().parent.parent
 CONFIGS = REPO / "training" / "configs"
-ALGOS = ("dagger", "ddpg", "td3")
-TOP_KEYS = ("description", "algo", "cases", "seeds", "train", "grid", "evaluation")
-BUDGET = {"ddpg": {"total_steps": 1}, "td3": {"total_steps": 1},
-          "dagger": {"iterations": 0, "episodes": 1, "fit_steps": 1}}      # key -> minimum (all ints)
-# imitation options a dagger grid may vary ([grid.set]), with their types; ranges are imitation's to check
-DAGGER_SET = {"iterations": int, "episodes": int, "fit_steps": int, "noise_fraction": float,
-              "action_noise": float, "delay_fraction": float, "substep": float}
-# train.py overrides the grid sets elsewhere
-RESERVED_SET = {"run.seed": "the seeds list", "run.total_steps": "[train] total_steps", "run.algo": "algo"}
-EVAL_KEYS = ("noise", "seeds", "mode", "checkpoint")
 FLIGHT_KEYS = ("success", "min_distance_m", "min_orientation_error_deg", "time_to_capture_s",
                "capture_hold_fraction", "peak_joint_speed_sq", "min_obstacle_clearance_m", "self_collisions",
                "cycle_slips", "safe_mode_ticks", "stale_ticks", "policy_hash")
 RESULT_FILES = ("sweep.json", "results.jsonl", "table.md", "results.csv", "points")
-
-
-class GridError(ValueError):
-    """A grid file that does not match the format; the message names the file and the key."""
-
-
-# ----------------------------------------------------------------------------------------------- grid
-
-
-def _type_name(v) -> str:
-    return type(v).__name__
-
-
-def _is_int(v) -> bool:
-    return isinstance(v, int) and not isinstance(v, bool)
-
-
-def _nonempty_list(src, where, v) -> list:
-    if not isinstance(v, list):
-        raise GridError(f"{src}: {where}: expected a list, got {_type_name(v)} {v!r}")
-    if not v:
-        raise GridError(f"{src}: {where}: empty list (give at least one value)")
-    return v
-
-
-def _int_list(src, where, v, minimum=0) -> list[int]:
-    out = []
-    for i, x in enumerate(_nonempty_list(src, where, v)):
-        if not _is_int(x):
-            raise GridError(f"{src}: {where}[{i}] = {x!r}: expected int, got {_type_name(x)}")
-        if x < minimum:
-            raise GridError(f"{src}: {where}[{i}] = {x}: must be >= {minimum}")
-        if x in out:
-            raise GridError(f"{src}: {where}[{i}] = {x}: listed twice")
-        out.append(x)
-    return out
-
-
-def _table(src, where, v) -> dict:
-    if not isinstance(v, dict):
-        raise GridError(f"{src}: {where}: expected a table, got {_type_name(v)} {v!r}")
-    return v
-
-
-def _unknown(src, where, d, allowed):
-    for k in d:
-        if k not in allowed:
-            raise GridError(f"{src}: {where}unknown key {k!r} (expected one of: {', '.join(allowed)})")
-
-
-def toml_value(v) -> str:
-    """A value as a TOML literal (what train.py --set parses)."""
-    if isinstance(v, bool):
-        return "true" if v else "false"
-    if isinstance(v, (int, float)):
-        return repr(v) if not isinstance(v, float) or math.isfinite(v) else ("nan" if v != v else ("inf" if v > 0 else "-inf"))
-    if isinstance(v, str):
-        return json.dumps(v)
-    if isinstance(v, list):
-        return "[" + ", ".join(toml_value(x) for x in v) + "]"
-    raise TypeError(f"cannot write {v!r} as a TOML value")
-
-
-def load_grid(path) -> dict:
-    """Read and validate a grid file. Returns the normalized grid (a plain dict, JSON-able)."""
-    src = str(path)
-    try:
-        raw = tomllib.loads(Path(path).read_text())
-    except FileNotFoundError:
-        raise GridError(f"grid file {src} not found") from None
-    except tomllib.TOMLDecodeError as e:
-        raise GridError(f"{src}: not valid TOML ({e})") from None
-    _unknown(src, "", raw, TOP_KEYS)
-    for k in ("algo", "cases", "seeds", "evaluation"):
-        if k not in raw:
-            raise GridError(f"{src}: missing key {k!r}")
-    description = raw.get("description", "")
-    if not isinstance(description, str):
-        raise GridError(f"{src}: description: expected str, got {_type_name(description)}")
-    algo = raw["algo"]
-    if not isinstance(algo, str) or algo not in ALGOS:
-        raise GridError(f"{src}: algo = {algo!r}: expected one of {', '.join(ALGOS)}")
-    cases = _int_list(src, "cases", raw["cases"], minimum=0)
-    for i, c in enumerate(cases):
-        if not (CONFIGS / f"case{c}.toml").is_file():
-            known = sorted(int(p.stem[4:]) for p in CONFIGS.glob("case*.toml") if p.stem[4:].isdigit())
-            raise GridError(f"{src}: cases[{i}] = {c}: unknown case (no training/configs/case{c}.toml; "
-                            f"known: {', '.join(map(str, known))})")
-    seeds = _int_list(src, "seeds", raw["seeds"], minimum=0)
-
-    train = dict(_table(src, "[train]", raw.get("train", {})))
-    for k, v in train.items():
-        if k not in BUDGET[algo]:
-            raise GridError(f"{src}: [train].{k}: not a {algo} budget key (expected one of: {', '.join(BUDGET[algo])})")
-        if not _is_int(v):
-            raise GridError(f"{src}: [train].{k} = {v!r}: expected int, got {_type_name(v)}")
-        if v < BUDGET[algo][k]:
-            raise GridError(f"{src}: [train].{k} = {v}: must be >= {BUDGET[algo][k]}")
-
-    grid = _table(src, "[grid]", raw.get("grid", {}))
-    _unknown(src, "[grid]: ", grid, ("set",))
-    gset = _table(src, "[grid.set]", grid.get("set", {}))
-    overrides: dict[str, list] = {}
-    for k, values in gset.items():
-        where = f"[grid.set].{k!r}" if "." in k else f"[grid.set].{k}"
-        if isinstance(values, dict):
-            raise GridError(f"{src}: {where}: expected a list of values, got a table (quote dotted keys: "
-                            f"\"reward.p_j\" = [...])")
-        values = _nonempty_list(src, where, values)
-        if k in train:
-            raise GridError(f"{src}: {where}: also set in [train]; give it in one place")
-        if algo == "dagger":
-            if k not in DAGGER_SET:
-                raise GridError(f"{src}: {where}: not an imitation option (expected one of: {', '.join(DAGGER_SET)})")
-            want = DAGGER_SET[k]
-            for i, v in enumerate(values):
-                ok = _is_int(v) if want is int else (isinstance(v, (int, float)) and not isinstance(v, bool))
-                if not ok:
-                    raise GridError(f"{src}: {where}[{i}] = {v!r}: expected {want.__name__}, got {_type_name(v)}")
-        else:
-            if k.count(".") != 1 or not all(k.split(".")):
-                raise GridError(f"{src}: {where}: expected a config key section.key (e.g. \"reward.p_j\")")
-            if k in RESERVED_SET:
-                raise GridError(f"{src}: {where}: set by {RESERVED_SET[k]}, not by [grid.set]")
-        for i, v in enumerate(values):
-            if values.index(v) != i:
-                raise GridError(f"{src}: {where}[{i}] = {v!r}: listed twice")
-        overrides[k] = values
-
-    ev = _table(src, "[evaluation]", raw["evaluation"])
-    _unknown(src, "[evaluation]: ", ev, EVAL_KEYS)
-    for k in ("noise", "seeds"):
-        if k not in ev:
-            raise GridError(f"{src}: [evaluation]: missing key {k!r}")
-    noise = []
-    for i, n in enumerate(_nonempty_list(src, "[evaluation].noise", ev["noise"])):
-        if n not in ("off", "on") or not isinstance(n, str):
-            raise GridError(f"{src}: [evaluation].noise[{i}] = {n!r}: expected \"off\" or \"on\"")
-        if (n == "on") in noise:
-            raise GridError(f"{src}: [evaluation].noise[{i}] = {n!r}: listed twice")
-        noise.append(n == "on")
-    eval_seeds = _int_list(src, "[evaluation].seeds", ev["seeds"], minimum=0)
-    mode = ev.get("mode", "lockstep")
-    if mode not in ("lockstep", "realtime"):
-        raise GridError(f"{src}: [evaluation].mode = {mode!r}: expected \"lockstep\" or \"realtime\"")
-    checkpoint = ev.get("checkpoint", "best")
-    if checkpoint not in ("best", "last"):
-        raise GridError(f"{src}: [evaluation].checkpoint = {checkpoint!r}: expected \"best\" or \"last\"")
-
-    g = {"source": src, "description": description, "algo": algo, "cases": cases, "seeds": seeds, "train": train,
-         "set": overrides, "evaluation": {"noise": noise, "seeds": eval_seeds, "mode": mode, "checkpoint": checkpoint}}
-    if algo != "dagger":
-        # Every combination must make a valid config: the config's own checks name the section and key.
-        from ffm.training import config as config_mod
-        for p in points(g):
-            try:
-                config_mod.load(CONFIGS / f"case{p['case']}.toml", train_overrides(p))
-            except config_mod.ConfigError as e:
-                raise GridError(f"{src}: [grid.set] {p['name']}: {e}") from None
-    return g
-
-
-def _slug(text: str) -> str:
-    return "".join(c if c.isalnum() or c in "._=-" else "_" for c in text)
-
-
-def points(g: dict) -> list[dict]:
-    """The grid points, case-major: case x seed x every combination of [grid.set]. A point's name carries
-    the [grid.set] keys that take more than one value (a single value is the same for every point)."""
-    keys = list(g["set"])
-    varied = [k for k in keys if len(g["set"][k]) > 1]
-    out = []
-    for case in g["cases"]:
-        for seed in g["seeds"]:
-            for combo in itertools.product(*(g["set"][k] for k in keys)):
-                i = len(out)
-                sets = dict(zip(keys, combo))
-                name = f"p{i:03d}-case{case}-seed{seed}" + "".join(f"-{_slug(k)}={_slug(str(sets[k]))}" for k in varied)
-                out.append({"index": i, "name": name, "algo": g["algo"], "case": case, "seed": seed, "set": sets,
-                            "train": dict(g["train"])})
-    return out
-
-
-def train_overrides(p: dict) -> list[str]:
-    """train.py --set values of a ddpg/td3 point (the seed and budget go through their own flags)."""
-    return [f"run.algo={toml_value(p['algo'])}"] + [f"{k}={toml_value(v)}" for k, v in p["set"].items()]
 
 
 def training_command(p: dict, run_dir: Path, python: str = sys.executable) -> list[str]:
@@ -305,9 +109,9 @@ def _die_with_parent():
 @contextlib.contextmanager
 def _signals_unblocked():
     """A Ray worker runs its task with SIGINT blocked, and a blocked signal stays blocked across fork and
-    exec: every process a flight starts would inherit it, and tools/flight_run.sh ends lcm-logger with
-    SIGINT, so the flight would wait for the logger forever. Children forked inside this block get an
-    empty mask; the worker's own mask is restored after."""
+    exec. The flight launcher undoes that for itself and its children (it stops them with SIGTERM, and
+    gives each a normal mask); children forked inside this block get an empty mask anyway, so nothing a
+    task starts depends on that. The worker's own mask is restored after."""
     old = signal.pthread_sigmask(signal.SIG_SETMASK, [])
     try:
         yield
