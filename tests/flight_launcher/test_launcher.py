@@ -250,3 +250,29 @@ def test_two_concurrent_runs_of_same_named_checkpoints_fly_their_own(tmp_path):
         crcs[k] = crc
     assert crcs["shipped"] != crcs["seed3"]
     assert results["shipped"][1] == 0
+
+
+def _as_a_ray_worker():
+    """What a Ray worker passes on: SIGINT (and here SIGTERM too) blocked, SIGINT ignored."""
+    signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT, signal.SIGTERM})
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+
+
+def test_a_caller_with_signals_blocked_still_flies_and_stops_its_children(tmp_path):
+    rd = tmp_path / "run"
+    p = subprocess.run(fly_cmd("--mode", "lockstep", "--run-dir", rd), cwd=REPO, capture_output=True, text=True,
+                       timeout=SAFETY_S, preexec_fn=_as_a_ray_worker)
+    assert p.returncode == 0, p.stderr
+    assert "ffm-fly: SUCCESS" in p.stderr
+
+
+def test_a_header_policy_is_copied_into_the_run_and_flies(tmp_path):
+    header = tmp_path / "mine" / "policy.h"
+    header.parent.mkdir()
+    subprocess.run([sys.executable, "-m", "ffm.export.ffm_export", str(SHIPPED_PT), "-o", str(header)], cwd=REPO,
+                   check=True, capture_output=True, timeout=SAFETY_S)
+    rd = tmp_path / "run"
+    p = fly("--mode", "lockstep", "--policy", header, "--run-dir", rd)
+    assert p.returncode == 0, p.stderr
+    assert (rd / "policy.h").read_bytes() == header.read_bytes()
+    assert json.loads((rd / "summary.json").read_text())["policy_hash"] == launcher.header_crc(header)
