@@ -108,10 +108,8 @@ uint32_t ffm_mlp_forward(float *action, const ffm_mlp *m, const float *obs, ffm_
 {
     uint32_t faults = 0u;
     int i;
-    if ((action == NULL) || (m == NULL) || (obs == NULL) || (ws == NULL)) {
-        faults = FFM_FAULT_NULL_ARG;
-    } else if ((m->obs_mean == NULL) || (m->obs_std == NULL) || (m->w1 == NULL) || (m->b1 == NULL) ||
-               (m->w2 == NULL) || (m->b2 == NULL) || (m->w3 == NULL) || (m->b3 == NULL)) {
+    if ((action == NULL) || (m == NULL) || (obs == NULL) || (ws == NULL) || (m->obs_mean == NULL) ||
+        (m->obs_std == NULL) || (m->w1 == NULL) || (m->b1 == NULL) || (m->w2 == NULL) || (m->b2 == NULL) || (m->w3 == NULL) || (m->b3 == NULL)) {
         faults = FFM_FAULT_NULL_ARG;
     } else if ((m->n_in < 1) || (m->n_in > FFM_MLP_MAX_IN) || (m->n_h1 < 1) || (m->n_h1 > FFM_MLP_MAX_H1) ||
                (m->n_h2 < 1) || (m->n_h2 > FFM_MLP_MAX_H2) || (m->n_out < 1) || (m->n_out > FFM_MLP_MAX_OUT)) {

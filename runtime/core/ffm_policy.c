@@ -38,11 +38,9 @@ uint32_t ffm_policy_crc32(const ffm_policy *p)
 uint32_t ffm_policy_check(const ffm_policy *p)
 {
     uint32_t faults = 0u;
-    if (p == NULL) {
-        faults = FFM_FAULT_NULL_ARG;
-    } else if ((p->mlp.obs_mean == NULL) || (p->mlp.obs_std == NULL) || (p->mlp.w1 == NULL) ||
-               (p->mlp.b1 == NULL) || (p->mlp.w2 == NULL) || (p->mlp.b2 == NULL) || (p->mlp.w3 == NULL) ||
-               (p->mlp.b3 == NULL) || (p->mlp.action_scale == NULL)) {
+    if ((p == NULL) || (p->mlp.obs_mean == NULL) || (p->mlp.obs_std == NULL) || (p->mlp.w1 == NULL) ||
+        (p->mlp.b1 == NULL) || (p->mlp.w2 == NULL) || (p->mlp.b2 == NULL) || (p->mlp.w3 == NULL) ||
+        (p->mlp.b3 == NULL) || (p->mlp.action_scale == NULL)) {
         faults = FFM_FAULT_NULL_ARG;
     } else if ((p->mlp.n_in != FFM_OBS_DIM) || (p->mlp.n_h1 != FFM_HIDDEN1) || (p->mlp.n_h2 != FFM_HIDDEN2) ||
                (p->mlp.n_out != FFM_ACT_DIM)) {
