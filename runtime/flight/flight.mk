@@ -66,10 +66,11 @@ test-flight: $(BIN)/tests/test_flight_supervisor $(BIN)/tests/test_lcm_url $(BIN
 
 TESTS += test-flight
 
-FLIGHT_BENCH_TICKS ?= 2000
+# issue 16: the same real-time flight without and with --rt-priority, idle and under load (docs/flight.md)
+FLIGHT_BENCH_TICKS ?= 1200
 .PHONY: bench-flight
 bench-flight: $(BIN)/ffm-flight $(BIN)/ffsim-node $(LCM_STAMP) | $(DEPS_STAMP)
-	FFM_BIN=$(CURDIR)/$(BIN) tools/netns_run.sh $(PY) -m ffm.flight.bench --ticks $(FLIGHT_BENCH_TICKS)
+	FFM_BIN=$(CURDIR)/$(BIN) FFM_LCM_PY=$(CURDIR)/$(LCM_GEN_DIR)/python tools/netns_run.sh $(PY) -m ffm.flight.bench --ticks $(FLIGHT_BENCH_TICKS)
 
 BENCHES += bench-flight
 
@@ -79,3 +80,10 @@ BENCHES += bench-flight
 .PHONY: soak
 soak: $(BIN)/ffm-flight $(BIN)/ffsim-node | $(DEPS_STAMP)
 	SOAK_SECONDS=$(or $(SOAK_SECONDS),1800) BIN=$(BIN) tools/soak.sh
+
+# Not part of the tests (issue 16): SOAK_EPISODES (360: 144,000 control cycles, one hour at 40 Hz) real-time
+# episodes back to back under load with --rt-priority; deadline misses, slips, compute p99.9, RSS at start
+# and end (docs/flight.md). SOAK_LOAD=0 without the hogs, SOAK_LOG=1 records the log too, SOAK_DIR=dir.
+.PHONY: soak-rt
+soak-rt: $(BIN)/ffm-flight $(BIN)/ffsim-node $(LCM_STAMP) | $(DEPS_STAMP)
+	SOAK_EPISODES=$(or $(SOAK_EPISODES),360) BIN=$(BIN) PY=$(PY) FFM_LCM_PY=$(CURDIR)/$(LCM_GEN_DIR)/python tools/soak.sh
