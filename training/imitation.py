@@ -14,6 +14,7 @@ exports to the flight header. (Fine-tuning it with DDPG, warm-starting the actor
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import math
 import sys
 import time
@@ -49,18 +50,20 @@ class Rollouts:
 
 
 def collect(student, teacher, n_episodes, rng, beta, action_noise, max_substep, noise_fraction, steps=400, batch=4,
-            delay_fraction=0.0):
+            delay_fraction=0.0, scenario_fn=None):
     """Roll out (teacher with probability beta per episode, else the student), label every visited state
     with the teacher's action. Returns observations (N, 43) and normalized actions (N, 6). In a
     delay_fraction of the episodes the executed action is the previous step's, as when the real-time
-    runtime's tick falls just before the node publishes: the student then sees that latency too."""
+    runtime's tick falls just before the node publishes: the student then sees that latency too.
+    scenario_fn(seed) -> ffsim.Scenario gives each episode's scenario (None: the paper's)."""
     obs_all, act_all = [], []
     for start in range(0, n_episodes, batch):
         n = min(batch, n_episodes - start)
         noise_on = rng.random() < noise_fraction
         ro = Rollouts(n, max_substep, noise_on)
         for s in ro.sims:
-            s.reset(seed=int(rng.integers(2**31)))
+            seed = int(rng.integers(2**31))
+            s.reset(scenario_fn(seed) if scenario_fn else None, seed=seed)
         use_teacher = rng.random(n) < beta
         delayed = rng.random(n) < delay_fraction
         previous = np.zeros((n, 6))
@@ -97,12 +100,12 @@ def fit(actor, obs, act, steps, lr, batch, rng):
     return float(np.mean(losses[-100:]))
 
 
-def evaluate(actor, seeds, noise_on, max_substep=None):
+def evaluate(actor, seeds, noise_on, max_substep=None, scenario_fn=None):
     """Greedy episodes at the flight-default substep (unless given): the simulator's own episode result."""
     out = []
     ro = Rollouts(len(seeds), max_substep or ffsim.default_substep(), noise_on)
     for s, seed in zip(ro.sims, seeds):
-        s.reset(seed=seed)
+        s.reset(scenario_fn(seed) if scenario_fn else None, seed=seed)
     for _ in range(400):
         obs, faults, _ = ro.observe()
         with torch.no_grad():
@@ -122,7 +125,9 @@ def main(argv=None):
     ap.add_argument("--fit-steps", type=int, default=3000, help="gradient steps per iteration (default 3000)")
     ap.add_argument("--config", type=Path, default=None,
                     help="a case config (training/configs/caseN.toml): its env.noise_on sets the default --noise-fraction "
-                         "(1 with noise, 0 without); the reward does not enter imitation")
+                         "(1 with noise, 0 without); with env.scenario = \"distribution\" (training/configs/random.toml) "
+                         "every episode is a new draw of its [task] (training/scenarios.py, training seed domain); "
+                         "the reward does not enter imitation")
     ap.add_argument("--noise-fraction", type=float, default=None,
                     help="share of episodes with sensor noise on (default 0.5, or from --config)")
     ap.add_argument("--action-noise", type=float, default=0.1, help="Gaussian exploration on the executed action (default 0.1)")
@@ -162,8 +167,23 @@ def _imitate(args):
     teacher = ResolvedRate()
     lay = obs_layout()
     t0 = time.time()
+    scenario_fn, task = None, None
+    if args.config is not None:
+        from ffm.training import config as config_mod
+        try:
+            cfg = config_mod.load(args.config)
+        except (OSError, config_mod.ConfigError) as e:
+            sys.exit(f"imitation: --config {args.config}: {e}")
+        if cfg.env.scenario == "distribution":   # goal-conditioned: a new validated draw every episode
+            from ffm.training.scenarios import TaskSampler
+            sampler, task = TaskSampler(cfg.task), cfg.task
+
+            def scenario_fn(seed):
+                return sampler.sample(seed).scenario
+        elif cfg.env.scenario != "paper":
+            sys.exit(f"imitation: [env].scenario = {cfg.env.scenario!r}: only \"paper\" and \"distribution\"")
     obs, act = collect(None, teacher, args.episodes, rng, 1.0, args.action_noise, args.substep, args.noise_fraction,
-                       delay_fraction=args.delay_fraction)
+                       delay_fraction=args.delay_fraction, scenario_fn=scenario_fn)
     mean = obs.mean(axis=0)
     std = np.maximum(obs.std(axis=0), 0.05)   # constant features (the fixed target) must not blow up noise
     actor = ffm_checkpoint.Actor(lay.dim)
@@ -175,10 +195,10 @@ def _imitate(args):
         if it > 0:
             beta = 0.5 ** it
             o, a = collect(actor, teacher, args.episodes, rng, beta, args.action_noise * 0.5, args.substep, args.noise_fraction,
-                           delay_fraction=args.delay_fraction)
+                           delay_fraction=args.delay_fraction, scenario_fn=scenario_fn)
             obs, act = np.concatenate([obs, o]), np.concatenate([act, a])
         loss = fit(actor, obs, act, args.fit_steps, 1e-3 if it < 3 else 3e-4, 256, rng)
-        ev = evaluate(actor, [1000 + it], noise_on=False, max_substep=args.substep)[0]
+        ev = evaluate(actor, [1000 + it], noise_on=False, max_substep=args.substep, scenario_fn=scenario_fn)[0]
         row = {"iteration": it, "samples": len(obs), "loss": loss, "wall_s": time.time() - t0,
                "min_d": ev["min_distance_m"], "min_theta_deg": ev["min_orientation_error_deg"],
                "time_to_capture_s": ev["time_to_capture_s"], "hold": ev["capture_hold_fraction"],
@@ -186,12 +206,13 @@ def _imitate(args):
         history.append(row)
         bar.set_postfix(loss=f"{loss:.4f}", min_d=f"{row['min_d']:.3f}", hold=f"{row['hold']:.2f}")
         config = {"algo": "dagger", "teacher": teacher.__dict__, "args": {k: str(v) for k, v in vars(args).items()},
-                  "iteration": it}
+                  "iteration": it, "task": dataclasses.asdict(task) if task is not None else None}
         ck = ffm_checkpoint.make(actor.mlp_state_dict(), actor.obs_mean, actor.obs_std, lay.version, lay.hash,
                                  config=config, provenance={"source": "training.imitation"})
         ffm_checkpoint.save(args.out / "checkpoint.pt", ck)
         atomic_write_json(args.out / "history.json", _json_safe(history))
-    final = {"noise_off": evaluate(actor, [1, 2, 3], noise_on=False), "noise_on": evaluate(actor, [1, 2, 3], noise_on=True)}
+    final = {"noise_off": evaluate(actor, [1, 2, 3], noise_on=False, scenario_fn=scenario_fn),
+             "noise_on": evaluate(actor, [1, 2, 3], noise_on=True, scenario_fn=scenario_fn)}
     atomic_write_json(args.out / "evaluation.json", _json_safe(final))
     for k, rs in final.items():
         for r in rs:
