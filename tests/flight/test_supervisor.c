@@ -123,6 +123,25 @@ static void compute_time_percentiles(void **unused)
     assert_int_equal(h->bins[0], 1);
 }
 
+/* issue 16: the state -> command histogram and p99.9: one slow answer in 1000 is the p99.9, two are beyond it */
+static void latency_p999_reads_the_tail(void **unused)
+{
+    flight_supervisor s = sup(2);
+    flight_histogram *h = &s.c.latency;
+    int i;
+    (void)unused;
+    for (i = 0; i < 998; i++) flight_histogram_add(h, 120.4);
+    flight_histogram_add(h, 480.0);
+    flight_histogram_add(h, 2500.0);
+    assert_true(flight_histogram_percentile_us(h, 0.5) == 121.0);
+    assert_true(flight_histogram_percentile_us(h, 0.99) == 121.0);
+    assert_true(flight_histogram_percentile_us(h, 0.999) == 481.0);
+    assert_true(flight_histogram_percentile_us(h, 1.0) == 2501.0);
+    assert_true(h->max_us == 2500.0);
+    assert_int_equal(s.c.deadline_misses, 0);   /* a health counter of the .lcm file, in flight_counters */
+    assert_int_equal(s.c.watchdog_ticks, 0);
+}
+
 /* ---- the bus is not an authority (issue 13): forged, replayed and absurd states ---------------------- */
 
 /* A stream of episode `ep` from seq `from` to `to`, each state acted on in its own tick; 1 when all fresh. */
@@ -368,6 +387,7 @@ int main(void)
         cmocka_unit_test(after_a_flood_the_real_stream_takes_over),
         cmocka_unit_test(a_coherent_forged_stream_cannot_take_over_a_fresh_one),
         cmocka_unit_test(a_silent_stale_entry_says_stale_only),
+        cmocka_unit_test(latency_p999_reads_the_tail),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);
 }
