@@ -28,12 +28,15 @@ def lockstep_flight(procs, tmp_path, noise=0, seed=0):
 
 def unique_states(log):
     """The node's states, each once, in seq order. Under load the lockstep node re-sends a state it has no
-    answer to after 100 ms, so the log can hold a state twice: a resend is the same message (the same bytes),
-    not a fault of the flight; two different messages with one seq would be."""
+    answer to after 100 ms, so the log can hold a state twice: a resend is the same state (every field but
+    the publish time utime), not a fault of the flight; two different states with one seq would be."""
     by_seq = {}
+
+    def content(s):
+        return {k: getattr(s, k) for k in s.__slots__ if k != "utime"}
     for s in log.messages("FFM_STATE"):
         prev = by_seq.setdefault(s.seq, s)
-        assert prev.encode() == s.encode(), f"two different states with seq {s.seq}"
+        assert content(prev) == content(s), f"two different states with seq {s.seq}"
     return [by_seq[k] for k in sorted(by_seq)]
 
 
