@@ -3,6 +3,9 @@
 LCM_DEFS    := $(wildcard lcmtypes/*.lcm)
 LCM_GEN_DIR := $(GEN)/lcm
 LCM_STAMP   := $(LCM_GEN_DIR)/.stamp
+# Python (ffm.lcmtypes) reads the classes this build generated, whatever BUILD is (an environment variable for
+# the recipes, not a path edit).
+export FFM_LCM_PY := $(abspath $(LCM_GEN_DIR)/python)
 LCM_C_SRCS   = $(patsubst lcmtypes/%.lcm,$(LCM_GEN_DIR)/c/ffm_%.c,$(LCM_DEFS))
 LCM_CFLAGS   = -I$(LCM_GEN_DIR)/c -I$(LCM_GEN_DIR)/cpp -I$(LCM_GEN_DIR)/fields $(shell pkg-config --cflags lcm 2>/dev/null)
 LCM_LIBS     = $(shell pkg-config --libs lcm 2>/dev/null || echo -llcm)

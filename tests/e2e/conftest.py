@@ -48,6 +48,8 @@ class Procs:
 
     def logger(self, path):
         p = self.start("logger", "lcm-logger", f"--lcm-url={URL}", "-f", path)
+        from ffm.flight.launcher import raise_logger_priority
+        raise_logger_priority(p.pid)   # a starved logger drops datagrams on a loaded machine
         time.sleep(0.3)
         return p
 

@@ -236,6 +236,16 @@ def _say(plan: Plan, msg: str) -> None:
         print(f"ffm-fly: {msg}", file=sys.stderr, flush=True)
 
 
+def raise_logger_priority(pid: int) -> None:
+    """Let the logger run before busy processes: lcm-logger reads a UDP socket, and a logger starved of CPU
+    by a loaded machine overflows that socket's buffer and drops datagrams (seen: 22 lockstep states lost
+    under two CPU hogs). nice -10 when allowed (root or CAP_SYS_NICE); otherwise it stays as it is."""
+    try:
+        os.setpriority(os.PRIO_PROCESS, pid, -10)
+    except OSError:
+        pass
+
+
 def _describe_status(rc: int) -> str:
     if rc < 0:
         try:
@@ -545,7 +555,8 @@ class Flight:
 
     def fly(self) -> None:
         plan = self.plan
-        self.start("logger", ["lcm-logger", f"--lcm-url={LCM_URL}", str(self.log)])
+        logger = self.start("logger", ["lcm-logger", f"--lcm-url={LCM_URL}", str(self.log)])
+        raise_logger_priority(logger.pid)
         self.logger_sync("lcm-logger to write a probe into the log")
         _say(plan, f"lcm-logger ready (pid {self.procs['logger'].pid}): {self.log}")
 
