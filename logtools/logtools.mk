@@ -8,7 +8,7 @@ inspect: $(LCM_STAMP) | $(DEPS_STAMP)
 	@test -n "$(LOG)" || { echo "usage: make inspect LOG=path/to/flight.lcmlog [OUT=dir]" >&2; exit 2; }
 	$(PY) -m ffm.logtools all "$(LOG)" $(if $(OUT),-o "$(OUT)")
 
-# Flies one lockstep episode (tools/flight_run.sh, in its own private netns) and crafts bad logs.
+# Flies one lockstep episode (ffm.flight.launcher, in its own private netns) and crafts bad logs.
 test-logtools: $(BIN)/ffsim-node $(BIN)/ffm-flight $(LCM_STAMP) | $(DEPS_STAMP)
 	FFM_BIN=$(CURDIR)/$(BIN) $(PY) -m pytest -q tests/logtools
 

@@ -157,7 +157,7 @@ log had warnings."""
 
 
 def main(argv=None):
-    """The call tools/flight_run.sh makes: the metrics table, summary.json, exit 1 when the episode failed."""
+    """What `python -m ffm.logtools.summary` does: the metrics table, summary.json, exit 1 when the episode failed."""
     ap = argparse.ArgumentParser(description=__doc__, epilog=EXIT_HELP,
                                  formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("log")

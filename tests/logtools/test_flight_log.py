@@ -1,4 +1,4 @@
-"""The inspection tools on logs that the flight loop writes (tools/flight_run.sh, lockstep): summary, export,
+"""The inspection tools on logs that the flight loop writes (ffm.flight.launcher, lockstep): summary, export,
 plot, compare and the `all` bundle that `make inspect` runs."""
 import csv
 import json
