@@ -26,7 +26,6 @@ from tqdm import tqdm
 
 REPO = Path(__file__).resolve().parent.parent
 CONTROLLERS = ("mlp", "pd-ik", "resolved-rate")
-CAPTURE_HOLD_MIN = 0.9     # the issue's "held": at least 90 % of the ticks after first entry
 
 
 class FlightError(RuntimeError):
@@ -86,14 +85,6 @@ def fly(run_dir: Path, *, policy: Path | None = None, controller: str = "mlp", n
     r["verdict"] = (verdict.get("node") or {}).get("verdict")
     r["verdict_why"] = verdict.get("why")
     return r
-
-
-def success(r: dict) -> bool:
-    """The evaluation's old bar (captured, held for at least 90 % of the ticks after the first entry, no
-    self-collision, clear of the obstacle). Not the verdict: fly()'s `success` is the launcher's, i.e. the
-    simulator's own (issue 12: one verdict, computed once)."""
-    return (r.get("time_to_capture_s") is not None and r.get("capture_hold_fraction", 0.0) >= CAPTURE_HOLD_MIN
-            and r.get("self_collisions", 1) == 0 and r.get("min_obstacle_clearance_m", -1.0) > 0.0)
 
 
 def stats(vals):

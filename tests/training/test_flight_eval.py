@@ -12,15 +12,6 @@ from ffm.training import flight_eval
 ROOT = flight_eval.REPO
 
 
-def test_success_needs_capture_hold_and_no_collision():
-    ok = {"time_to_capture_s": 8.0, "capture_hold_fraction": 0.95, "self_collisions": 0, "min_obstacle_clearance_m": 0.5}
-    assert flight_eval.success(ok)
-    assert not flight_eval.success(dict(ok, time_to_capture_s=None))
-    assert not flight_eval.success(dict(ok, capture_hold_fraction=0.89))
-    assert not flight_eval.success(dict(ok, self_collisions=1))
-    assert not flight_eval.success(dict(ok, min_obstacle_clearance_m=0.0))
-
-
 def test_table_aggregates_over_seeds():
     rows = [dict(name="a", noise=False, success=True, min_distance_m=d, time_to_capture_s=None) for d in (0.05, 0.07)]
     md = flight_eval.table(rows + [dict(name="a", noise=True, noise_frame="inertial", success=False, min_distance_m=0.3)])
