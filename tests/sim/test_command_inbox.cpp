@@ -5,17 +5,9 @@
 #include <cstdio>
 
 #include "command_inbox.hpp"
+#include "check.hpp"
 
 namespace {
-
-int failures = 0;
-#define CHECK(cond)                                                                         \
-  do {                                                                                      \
-    if (!(cond)) {                                                                          \
-      std::fprintf(stderr, "%s:%d: CHECK failed: %s\n", __FILE__, __LINE__, #cond);       \
-      ++failures;                                                                           \
-    }                                                                                       \
-  } while (0)
 
 using ffm_node::CommandInbox;
 using V = CommandInbox::Verdict;
@@ -111,10 +103,5 @@ int main() {
   a_forged_future_seq_does_not_shut_out_lockstep();
   real_time_hold_rule_and_replays();
   episode_finite_and_bounds();
-  if (failures) {
-    std::fprintf(stderr, "test-command-inbox: %d check(s) failed\n", failures);
-    return 1;
-  }
-  std::printf("test-command-inbox: all checks passed\n");
-  return 0;
+  return check_summary("test-command-inbox");
 }

@@ -9,17 +9,9 @@
 
 #include "episode_metrics.hpp"
 #include "ffsim.h"
+#include "check.hpp"
 
 namespace {
-
-int failures = 0;
-#define CHECK(cond)                                                        \
-  do {                                                                     \
-    if (!(cond)) {                                                         \
-      std::fprintf(stderr, "%s:%d: CHECK failed: %s\n", __FILE__, __LINE__, #cond); \
-      ++failures;                                                          \
-    }                                                                      \
-  } while (0)
 
 constexpr double kDt = 0.025;
 
@@ -170,10 +162,5 @@ int main() {
   a_collision_fails_both_rules();
   non_finite_never_reads_as_success();
   the_c_abi_reports_the_same_verdict();
-  if (failures) {
-    std::fprintf(stderr, "test-verdict: %d check(s) failed\n", failures);
-    return 1;
-  }
-  std::printf("test-verdict: all checks passed\n");
-  return 0;
+  return check_summary("test-verdict");
 }
