@@ -14,7 +14,7 @@ import sys
 import numpy as np
 
 from ffm.fileio import WriteError, atomic_write_json
-from ffm.logtools import flightlog
+from ffm.logtools import flightlog, latency
 
 
 def quat_angle_deg(a, b):
@@ -88,6 +88,8 @@ def metrics(log: flightlog.FlightLog, episode: int | None = None) -> dict:
         if found:
             out["controller"] = found.group(1)
             break
+    # state -> command latency measured independently of both programs, from lcm-logger's receive times
+    out["latency_from_log"] = latency.state_to_command(log, episode)
     out["log_warnings"] = list(log.warnings)
     return out
 
@@ -116,6 +118,18 @@ def table(m: dict) -> str:
     ]
     if "controller" in m:
         rows.append(("controller", m["controller"]))
+    if "paper_success" in m:   # the simulator's verdict: both capture rules, side by side
+        def rule(ok, hold):
+            return f"{'yes' if ok else 'no'} (longest hold {fmt(hold, ' s', 2)})"
+        rows.append((f"paper capture ({fmt(m.get('capture_d0_m'), ' m', 2)}, {fmt(m.get('capture_theta0_deg'), ' deg', 0)}, stayed in)",
+                     rule(m["paper_success"], m.get("paper_longest_hold_s"))))
+        rows.append((f"strict docking ({fmt(m.get('strict_d_m'), ' m', 2)}, {fmt(m.get('strict_theta_deg'), ' deg', 0)}, "
+                     f"held {fmt(m.get('strict_hold_s'), ' s', 1)})", rule(m.get("strict_success"), m.get("strict_longest_hold_s"))))
+        rows.append(("verdict", str(m.get("verdict_name"))))
+    lat = m.get("latency_from_log")
+    if lat and lat.get("answered"):
+        rows.append(("state -> command (log)", f"p50 {lat['p50_ms']:.3f} / p99 {lat['p99_ms']:.3f} / "
+                     f"p99.9 {lat['p999_ms']:.3f} / max {lat['max_ms']:.3f} ms"))
     w = max(len(k) for k, _ in rows)
     return "\n".join(f"  {k:<{w}}  {v}" for k, v in rows)
 
