@@ -39,7 +39,6 @@ back to the target pose) instead of searching; a file without it gets an IK sear
 from __future__ import annotations
 
 import argparse
-import dataclasses
 import math
 import re
 import sys
