@@ -35,6 +35,36 @@ def publish_state(lc, seq, episode=0, **override):
     lc.publish("FFM_STATE", m.encode())
 
 
+def lockstep_flight(procs, tmp_path, noise=0, seed=0, runtime_args=("--episodes", "1")):
+    """One lockstep episode: lcm-logger, ffm-flight with runtime_args, then ffsim-node --episodes 1 to its end;
+    the log, read."""
+    log = tmp_path / "flight.lcmlog"
+    logger = procs.logger(log)
+    runtime = procs.start("runtime", BIN / "ffm-flight", *runtime_args)
+    time.sleep(0.3)
+    return procs.fly_node(logger, log, runtime, "--episodes", "1", "--noise", str(noise), "--seed", str(seed))
+
+
+def commanded_runtime(procs, *runtime_args):
+    """ffm-flight started with runtime_args and an LCM subscribed to its commands: (runtime, lc, cmds), cmds
+    filled as lc handles messages (publish_state, collect)."""
+    import lcm
+    from ffm.lcmtypes import joint_command_t
+    runtime = procs.start("runtime", BIN / "ffm-flight", *runtime_args)
+    time.sleep(0.3)
+    lc = lcm.LCM(URL)
+    cmds = []
+    lc.subscribe("FFM_COMMAND", lambda ch, data: cmds.append(joint_command_t.decode(data)))
+    return runtime, lc, cmds
+
+
+def collect(lc, cmds, n, timeout=2.0):
+    """Handle lc until cmds holds n commands or timeout (s) has passed."""
+    deadline = time.time() + timeout
+    while len(cmds) < n and time.time() < deadline:
+        lc.handle_timeout(50)
+
+
 class Procs:
     def __init__(self, tmp: Path):
         self.tmp = tmp
@@ -55,11 +85,23 @@ class Procs:
 
     def finish(self, logger, log_path, *running):
         """SIGTERM the processes still running (clean exit, summary), then close the log and read it."""
-        from ffm.logtools import flightlog
         for p in running:
             if p.poll() is None:
                 p.send_signal(15)
             p.wait(10)
+        return self.close_log(logger, log_path)
+
+    def fly_node(self, logger, log_path, runtime, *node_args, timeout=120, runtime_timeout=20):
+        """ffsim-node with node_args (and --quiet) to its end, which must be exit 0; then the runtime's own end
+        (its episodes are done), and the log, closed and read."""
+        node = subprocess.run([BIN / "ffsim-node", *node_args, "--quiet"], capture_output=True, text=True, timeout=timeout)
+        assert node.returncode == 0, node.stderr
+        runtime.wait(runtime_timeout)
+        return self.close_log(logger, log_path)
+
+    def close_log(self, logger, log_path):
+        """Stop lcm-logger once the last messages have reached it, and read its log."""
+        from ffm.logtools import flightlog
         time.sleep(0.3)                     # the last messages reach the logger
         logger.send_signal(2)
         logger.wait(5)

@@ -2,17 +2,14 @@
 supervisor and logs as the policy, lockstep. docs/baselines.md has what they are and how they fly."""
 import os
 import re
-import subprocess
 import time
 from pathlib import Path
 
-import lcm
 import numpy as np
 import pytest
-from conftest import BIN, URL, publish_state
+from conftest import collect, commanded_runtime, lockstep_flight, publish_state
 
-from ffm.logtools import flightlog, summary
-from ffm.lcmtypes import joint_command_t
+from ffm.logtools import summary
 
 BOUNDS = np.array([6.0, 6.0, 6.0, 3.0, 3.0, 3.0])
 # the CRC of the weights compiled into ffm-flight, read from the shipped header (it changes with the policy)
@@ -21,20 +18,10 @@ SHIPPED_POLICY_CRC = re.search(r"#define FFM_POLICY_CRC32 (0x[0-9a-f]+)u",
 
 
 def baseline_flight(procs, tmp_path, controller, noise=0, seed=0):
-    log = tmp_path / "flight.lcmlog"
-    logger = procs.logger(log)
     # --stale-ticks 40: on a loaded machine the node can take longer than the default 75 ms for a step, and
     # that (correct) STALE safe mode is not what these tests are about; tests/e2e/test_faults.py is
-    runtime = procs.start("runtime", BIN / "ffm-flight", "--controller", controller, "--episodes", "1", "--stale-ticks", "40")
-    time.sleep(0.3)
-    node = subprocess.run([BIN / "ffsim-node", "--episodes", "1", "--noise", str(noise), "--seed", str(seed), "--quiet"],
-                          capture_output=True, text=True, timeout=120)
-    assert node.returncode == 0, node.stderr
-    runtime.wait(20)
-    time.sleep(0.3)
-    logger.send_signal(2)
-    logger.wait(5)
-    return flightlog.read(log)
+    return lockstep_flight(procs, tmp_path, noise, seed,
+                           runtime_args=("--controller", controller, "--episodes", "1", "--stale-ticks", "40"))
 
 
 def check_clean_flight(log, controller):
@@ -81,18 +68,12 @@ def test_bad_base_attitude_gives_safe_mode_and_a_restart_solves_the_goal_again(p
     """The policy never reads the base attitude; the baselines do, so they check it: a non-unit base quaternion
     is SAFE with the quaternion fault bit (0x8), and so is a NaN anywhere in the state. pd-ik solves its goal on
     the first valid state of each stream, and only then."""
-    procs.start("runtime", BIN / "ffm-flight", "--controller", controller, "--mode", "lockstep", "--stale-ticks", "40")
-    time.sleep(0.3)
-    lc = lcm.LCM(URL)
-    cmds = []
-    lc.subscribe("FFM_COMMAND", lambda ch, data: cmds.append(joint_command_t.decode(data)))
+    _, lc, cmds = commanded_runtime(procs, "--controller", controller, "--mode", "lockstep", "--stale-ticks", "40")
     plan = [(0, dict(base_quat=[0.5, 0.0, 0.0, 0.0])), (0, dict(obstacle_pos=[float("nan")] * 3)), (0, dict()), (0, dict()),
             (0, dict(base_quat=[1.0, 0.0, 0.0, 2.0])), (0, dict()), (1, dict())]   # the last: a new episode, seq 0
     for i, (episode, override) in enumerate(plan):
         publish_state(lc, 0 if i == 6 else i, episode, **override)
-        deadline = time.time() + 2
-        while len(cmds) <= i and time.time() < deadline:
-            lc.handle_timeout(50)
+        collect(lc, cmds, i + 1)
     assert [c.mode for c in cmds] == [1, 1, 0, 0, 1, 0, 0], [(c.state_seq, c.mode, c.fault_flags) for c in cmds]
     assert cmds[0].fault_flags & 0x8 and cmds[4].fault_flags & 0x8, [hex(c.fault_flags) for c in cmds]
     assert cmds[1].fault_flags & 0x2

@@ -5,25 +5,10 @@ import time
 import lcm
 import numpy as np
 import pytest
-from conftest import BIN, URL, publish_state
+from conftest import BIN, URL, collect, commanded_runtime, lockstep_flight, publish_state
 
-from ffm.logtools import flightlog, summary
-from ffm.lcmtypes import joint_command_t, robot_state_t
-
-
-def lockstep_flight(procs, tmp_path, noise=0, seed=0):
-    log = tmp_path / "flight.lcmlog"
-    logger = procs.logger(log)
-    runtime = procs.start("runtime", BIN / "ffm-flight", "--episodes", "1")
-    time.sleep(0.3)
-    node = subprocess.run([BIN / "ffsim-node", "--episodes", "1", "--noise", str(noise), "--seed", str(seed), "--quiet"],
-                          capture_output=True, text=True, timeout=120)
-    assert node.returncode == 0, node.stderr
-    runtime.wait(20)
-    time.sleep(0.3)
-    logger.send_signal(2)
-    logger.wait(5)
-    return flightlog.read(log)
+from ffm.logtools import summary
+from ffm.lcmtypes import robot_state_t
 
 
 def unique_states(log):
@@ -143,17 +128,11 @@ def test_stopped_runtime_makes_the_node_hold_zero_torque(procs, tmp_path):
 
 
 def test_nan_state_gives_safe_mode_and_never_a_nonfinite_command(procs, tmp_path):
-    runtime = procs.start("runtime", BIN / "ffm-flight", "--mode", "lockstep")
-    time.sleep(0.3)
-    lc = lcm.LCM(URL)
-    cmds = []
-    lc.subscribe("FFM_COMMAND", lambda ch, data: cmds.append(joint_command_t.decode(data)))
+    _, lc, cmds = commanded_runtime(procs, "--mode", "lockstep")
     plan = [dict(), dict(), dict(joint_vel=[float("nan")] * 6), dict(ee_pos=[float("inf"), 0.0, 2.675]), dict(), dict()]
     for seq, override in enumerate(plan):
         publish_state(lc, seq, **override)
-        deadline = time.time() + 2
-        while len(cmds) <= seq and time.time() < deadline:
-            lc.handle_timeout(50)
+        collect(lc, cmds, seq + 1)
     assert [c.state_seq for c in cmds] == list(range(len(plan)))
     modes = [c.mode for c in cmds]
     assert modes == [0, 0, 1, 1, 0, 0], modes

@@ -11,15 +11,12 @@ up to the first miss (state k is published before step k holds the previous comm
 did not apply the answer to its own state must be one of the node's counted misses.
 """
 import json
-import subprocess
 import time
 
 import lcm
 import numpy as np
 import pytest
 from conftest import BIN, URL
-
-from ffm.logtools import flightlog
 
 STEPS = 200          # 5 s of real time per flight
 BUDGET_MS = "20"
@@ -45,15 +42,10 @@ def flight(procs, tmp_path, mode, noise, seed):
         lc.handle_timeout(50)
     lc.unsubscribe(sub)
     assert started, "the runtime never published its start event"
-    node = subprocess.run([BIN / "ffsim-node", "--mode", mode, "--steps", str(STEPS), "--noise", str(noise),
-                           "--seed", str(seed), "--compute-budget-ms", BUDGET_MS, "--result-json", result, "--quiet"],
-                          capture_output=True, text=True, timeout=300)
-    assert node.returncode == 0, node.stderr
-    runtime.wait(30)
-    time.sleep(0.3)
-    logger.send_signal(2)
-    logger.wait(5)
-    return flightlog.read(log_path), json.loads(result.read_text())[0]
+    log = procs.fly_node(logger, log_path, runtime, "--mode", mode, "--steps", str(STEPS), "--noise", str(noise),
+                         "--seed", str(seed), "--compute-budget-ms", BUDGET_MS, "--result-json", result,
+                         timeout=300, runtime_timeout=30)
+    return log, json.loads(result.read_text())[0]
 
 
 def states_by_seq(log):

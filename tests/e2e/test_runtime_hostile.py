@@ -3,25 +3,13 @@ published beside the real stream never take the runtime over, are never answered
 recovers to NOMINAL when real states continue."""
 import time
 
-import lcm
 import numpy as np
 
-from conftest import BIN, URL, publish_state
-from ffm.lcmtypes import joint_command_t
-
-
-def collect(lc, cmds, n, timeout=2.0):
-    deadline = time.time() + timeout
-    while len(cmds) < n and time.time() < deadline:
-        lc.handle_timeout(50)
+from conftest import collect, commanded_runtime, publish_state
 
 
 def test_forged_states_are_never_answered_and_never_lock_the_runtime_out(procs, tmp_path):
-    runtime = procs.start("runtime", BIN / "ffm-flight", "--mode", "lockstep")
-    time.sleep(0.3)
-    lc = lcm.LCM(URL)
-    cmds = []
-    lc.subscribe("FFM_COMMAND", lambda ch, data: cmds.append(joint_command_t.decode(data)))
+    runtime, lc, cmds = commanded_runtime(procs, "--mode", "lockstep")
     forged = [(0, 10**12), (0, 2**62), (0, -1), (-1, 3), (0, 5000), (7, 3), (2**31 - 1, 0), (0, 10**6 + 1)]
     real = 0
     for seq in range(12):
