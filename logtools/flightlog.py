@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import os
 import struct
+import sys
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -214,6 +215,16 @@ def read(path: str | os.PathLike, progress=None) -> FlightLog:
         log.warnings.append(f"{path}: unknown channels skipped: "
                             + ", ".join(f"{c} ({n} messages)" for c, n in sorted(unknown.items())))
     return log
+
+
+def read_or_report(path: str | os.PathLike, prog: str) -> FlightLog | None:
+    """read(path) for a command's main: None when the log cannot be read, its LogError printed on stderr as
+    "prog: message" (the command then exits 2)."""
+    try:
+        return read(path)
+    except LogError as e:
+        print(f"{prog}: {e}", file=sys.stderr)
+        return None
 
 
 # --- Episodes and time ------------------------------------------------------------------------------------

@@ -87,10 +87,8 @@ def main(argv=None) -> int:
     ap.add_argument("--episode", type=int, default=None, help="one episode (default: every episode in the log)")
     ap.add_argument("--json", help="write the numbers as JSON here")
     args = ap.parse_args(argv)
-    try:
-        log = flightlog.read(args.log)
-    except flightlog.LogError as e:
-        print(f"logtools.latency: {e}", file=sys.stderr)
+    log = flightlog.read_or_report(args.log, "logtools.latency")
+    if log is None:
         return 2
     r = state_to_command(log, args.episode)
     print(line(r))

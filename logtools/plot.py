@@ -174,6 +174,16 @@ def _save(fig, path: Path) -> Path:
     return path
 
 
+def _save_panels(fig, axes, title: str, path: Path) -> Path:
+    """Side-by-side panels: each gridded, with its legend and a small title; the figure titled and saved."""
+    for ax in axes:
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=8)
+        ax.title.set_fontsize(10)
+    fig.suptitle(title, fontsize=11)
+    return _save(fig, path)
+
+
 def _shade_safe(ax, safe, label=True):
     for i, (a, b) in enumerate(safe):
         ax.axvspan(a, b, color="0.85", zorder=0, label="runtime safe mode" if (label and i == 0) else None)
@@ -257,12 +267,7 @@ def fig_base_drift(f: Flight, path: Path) -> Path:
     aa.set(xlabel="time (s)", ylabel="base attitude change (deg)",
            title="Base attitude from the start (rotation vector, inertial)")
     ap.set(xlabel="time (s)", ylabel="base position drift (mm)", title="Base position from the start (inertial)")
-    for ax in (aa, ap):
-        ax.grid(alpha=0.3)
-        ax.legend(fontsize=8)
-        ax.title.set_fontsize(10)
-    fig.suptitle(f"Free-floating base, {f.label}", fontsize=11)
-    return _save(fig, path)
+    return _save_panels(fig, (aa, ap), f"Free-floating base, {f.label}", path)
 
 
 def fig_runtime(f: Flight, path: Path) -> Path:
@@ -278,12 +283,7 @@ def fig_runtime(f: Flight, path: Path) -> Path:
     slips = int(f.slips[-1]) if f.slips.size else 0
     at.set(xlabel="time from the episode start (s, wall clock)", ylabel="tick period (ms)",
            title=f"Tick period; cycle slips: {slips}")
-    for ax in (ac, at):
-        ax.grid(alpha=0.3)
-        ax.legend(fontsize=8)
-        ax.title.set_fontsize(10)
-    fig.suptitle(f"Flight runtime, {f.label}", fontsize=11)
-    return _save(fig, path)
+    return _save_panels(fig, (ac, at), f"Flight runtime, {f.label}", path)
 
 
 # --- 3D snapshots ----------------------------------------------------------------------------------------

@@ -177,10 +177,8 @@ def main(argv=None):
     ap.add_argument("log")
     ap.add_argument("--json", help="write the metrics as JSON here (written atomically)")
     args = ap.parse_args(argv)
-    try:
-        log = flightlog.read(args.log)
-    except flightlog.LogError as e:
-        print(f"logtools.summary: {e}", file=sys.stderr)
+    log = flightlog.read_or_report(args.log, "logtools.summary")
+    if log is None:
         return 2
     for w in log.warnings:
         print(f"warning: {w}", file=sys.stderr)
