@@ -131,33 +131,29 @@ def test_out_onto_a_device_is_refused(tmp_path):
 SHIPPED = ROOT / "runtime" / "policy" / "default_policy.pt"
 
 
-@pytest.mark.parametrize("args,needle", [
-    (["--substep", "nan"], "--substep must be a finite number"),
-    (["--noise-fraction", "inf"], "--noise-fraction must be a finite number"),
-    (["--action-noise", "-1"], "--action-noise must be a finite number"),
-    (["--delay-fraction", "nan"], "--delay-fraction"),
-    (["--episodes", "0"], "--episodes"),
-    (["--seed", "-1"], "--seed"),
-])
-def test_imitation_cli_refuses_bad_numbers_before_any_work(tmp_path, args, needle):
-    out = tmp_path / "im"
-    p = subprocess.run([sys.executable, "-m", "ffm.training.imitation", "--out", str(out), *args],
-                       capture_output=True, text=True, cwd=ROOT, timeout=120)
-    assert p.returncode == 2 and needle in p.stderr and "Traceback" not in p.stderr, p.stderr
-    assert not out.exists()
+CLI_ARGS = {"imitation": [], "evaluate": [str(SHIPPED)]}   # each CLI's own arguments, before --out
 
 
-@pytest.mark.parametrize("args,needle", [
-    (["--seeds", "0"], "--seeds 0: must be in"),
-    (["--threads", "0"], "--threads 0: must be in"),
-    (["--set", "reward.d0=nan"], "[reward].d0 = nan: must be a finite number"),
-    (["--set", "env.max_substep=inf"], "[env].max_substep = inf: must be a finite number"),
-    (["--set", "oops"], "expected section.key=value"),
+@pytest.mark.parametrize("cli,args,needle", [
+    ("imitation", ["--substep", "nan"], "--substep must be a finite number"),
+    ("imitation", ["--noise-fraction", "inf"], "--noise-fraction must be a finite number"),
+    ("imitation", ["--action-noise", "-1"], "--action-noise must be a finite number"),
+    ("imitation", ["--delay-fraction", "nan"], "--delay-fraction"),
+    ("imitation", ["--episodes", "0"], "--episodes"),
+    ("imitation", ["--seed", "-1"], "--seed"),
+    ("evaluate", ["--seeds", "0"], "--seeds 0: must be in"),
+    ("evaluate", ["--threads", "0"], "--threads 0: must be in"),
+    ("evaluate", ["--set", "reward.d0=nan"], "[reward].d0 = nan: must be a finite number"),
+    ("evaluate", ["--set", "env.max_substep=inf"], "[env].max_substep = inf: must be a finite number"),
+    ("evaluate", ["--set", "oops"], "expected section.key=value"),
 ])
-def test_evaluate_cli_refuses_bad_input_before_any_work(tmp_path, args, needle):
-    out = tmp_path / "ev"
-    p = subprocess.run([sys.executable, "-m", "ffm.training.evaluate", str(SHIPPED), "--out", str(out), *args],
+def test_training_cli_refuses_bad_input_before_any_work(tmp_path, cli, args, needle):
+    """The imitation CLI exits 2 on a bad number; evaluate exits non-zero. One line, no traceback, no --out."""
+    out = tmp_path / cli
+    p = subprocess.run([sys.executable, "-m", f"ffm.training.{cli}", *CLI_ARGS[cli], "--out", str(out), *args],
                        capture_output=True, text=True, cwd=ROOT, timeout=120)
+    if cli == "imitation":
+        assert p.returncode == 2, p.stderr
     assert p.returncode != 0 and needle in p.stderr and "Traceback" not in p.stderr, p.stderr
     assert not out.exists()
 
