@@ -6,6 +6,7 @@ episode is made far longer than the test (--steps 100000) and the kill is sent o
 that all three children are ready; timeouts are safety nets only (generous, for a loaded machine)."""
 from __future__ import annotations
 
+import contextlib
 import json
 import os
 import re
@@ -72,21 +73,24 @@ def alive(pid: int) -> bool:
 # --------------------------------------------------------------------------- options, run folders
 
 
-@pytest.mark.parametrize("args, option", [
-    (["--mode", "fast"], "--mode"),
-    (["--noise", "2"], "--noise"),
-    (["--noise-frame", "camera"], "--noise-frame"),
-    (["--seed", "-3"], "--seed"),
-    (["--seed", "x"], "--seed"),
-    (["--controller", "lqr"], "--controller"),
-    (["--controller", "pd-ik", "--policy", str(SHIPPED_PT)], "--policy"),
-    (["--policy", "README.md"], "--policy"),
-    (["--policy", "/nonexistent/p.pt"], "--policy"),
-    (["--scenario", "sim_ode/scenarios"], "--scenario"),
-    (["--steps", "0"], "--steps"),
-    (["--timeout", "nan"], "--timeout"),
-    (["--run-dir", "/tmp/a dir with spaces"], "--run-dir"),
-])
+BAD_VALUES = {                                  # an option: the values of it that the launcher refuses
+    "--mode": ["fast"],
+    "--noise": ["2"],
+    "--noise-frame": ["camera"],
+    "--seed": ["-3", "x"],
+    "--controller": ["lqr"],
+    "--policy": ["README.md", "/nonexistent/p.pt"],
+    "--scenario": ["sim_ode/scenarios"],
+    "--steps": ["0"],
+    "--timeout": ["nan"],
+    "--run-dir": ["/tmp/a dir with spaces"],
+}
+BAD_OPTIONS = [([option, value], option) for option, values in BAD_VALUES.items() for value in values] + [
+    (["--controller", "pd-ik", "--policy", str(SHIPPED_PT)], "--policy"),   # a policy with a baseline controller
+]
+
+
+@pytest.mark.parametrize("args, option", BAD_OPTIONS)
 def test_a_bad_option_fails_before_anything_starts(tmp_path, args, option):
     rd = tmp_path / "run"
     if "--run-dir" not in args:
@@ -176,26 +180,36 @@ def test_make_run_shipped_exits_0_and_pd_ik_fails_saying_why(tmp_path):
 
 # --------------------------------------------------------------------------- a child that dies
 
+CHILDREN = ("lcm-logger", "ffm-flight", "ffsim-node")
 
-@pytest.mark.parametrize("victim", ["lcm-logger", "ffm-flight", "ffsim-node"])
-def test_kill_9_of_any_child_fails_the_flight_naming_it(tmp_path, victim):
-    rd = tmp_path / "run"
+
+@contextlib.contextmanager
+def ready_long_flight(rd):
+    """A lockstep flight far longer than the test into rd: yields (the launcher, {child: pid}) once the launcher
+    has said that all three children are ready; the launcher is killed if it is still running afterwards."""
     p = subprocess.Popen(fly_cmd("--mode", "lockstep", "--steps", 100000, "--run-dir", rd, "--timeout", SAFETY_S),
                          cwd=REPO, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     try:
         deadline = time.monotonic() + SAFETY_S
         pids = {}
-        for name in ("lcm-logger", "ffm-flight", "ffsim-node"):
+        for name in CHILDREN:
             m, _ = read_until(p, rf"{name} ready \(pid (\d+)\)", deadline)
             pids[name] = int(m.group(1))
-        os.kill(pids[victim], signal.SIGKILL)
-        err = p.stderr.read()
-        out = p.stdout.read()
-        rc = p.wait(timeout=SAFETY_S)
+        yield p, pids
     finally:
         if p.poll() is None:
             p.kill()
             p.wait()
+
+
+@pytest.mark.parametrize("victim", CHILDREN)
+def test_kill_9_of_any_child_fails_the_flight_naming_it(tmp_path, victim):
+    rd = tmp_path / "run"
+    with ready_long_flight(rd) as (p, pids):
+        os.kill(pids[victim], signal.SIGKILL)
+        err = p.stderr.read()
+        out = p.stdout.read()
+        rc = p.wait(timeout=SAFETY_S)
     assert rc == 2, err + out
     assert f"ffm-fly: FLIGHT FAILED: {victim} (pid {pids[victim]}) was killed by SIGKILL" in err, err
     assert "result: SUCCESS" not in out
@@ -206,19 +220,11 @@ def test_kill_9_of_any_child_fails_the_flight_naming_it(tmp_path, victim):
 
 def test_sigterm_stops_every_child(tmp_path):
     rd = tmp_path / "run"
-    p = subprocess.Popen(fly_cmd("--mode", "lockstep", "--steps", 100000, "--run-dir", rd, "--timeout", SAFETY_S),
-                         cwd=REPO, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-    try:
-        deadline = time.monotonic() + SAFETY_S
-        pids = [int(read_until(p, rf"{n} ready \(pid (\d+)\)", deadline)[0].group(1))
-                for n in ("lcm-logger", "ffm-flight", "ffsim-node")]
+    with ready_long_flight(rd) as (p, children):
+        pids = list(children.values())
         p.send_signal(signal.SIGTERM)
         err = p.stderr.read()
         rc = p.wait(timeout=SAFETY_S)
-    finally:
-        if p.poll() is None:
-            p.kill()
-            p.wait()
     assert rc == 2 and "stopped by SIGTERM" in err, err
     assert not any(alive(pid) for pid in pids)
 
