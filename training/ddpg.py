@@ -279,17 +279,22 @@ class DDPG:
             soft_update(self.critic_target, self.critic, c.tau)
             self.updates += 1
             return {"critic_loss": critic_loss.item(), "actor_loss": float("nan")}
-        # Actor: ascend Q(s, mu(s)) (Eq. 14). The critic is frozen for this backward: its weight
-        # gradients would be thrown away anyway, and not computing them saves ~6 % of the update.
+        actor_loss = self.actor_step(obs)
+        self.updates += 1
+        return {"critic_loss": critic_loss.item(), "actor_loss": actor_loss}
+
+    def actor_step(self, obs) -> float:
+        """Actor: ascend Q(s, mu(s)) (Eq. 14), then the actor's and the critic's target networks follow (soft
+        update); returns the actor loss. The critic is frozen for this backward: its weight gradients would be
+        thrown away anyway, and not computing them saves ~6 % of the update."""
         with frozen(self.critic):
             actor_loss = self.actor_loss(obs)
             self.actor_opt.zero_grad(set_to_none=True)
             actor_loss.backward()
         self.actor_opt.step()
-        soft_update(self.actor_target, self.actor, c.tau)
-        soft_update(self.critic_target, self.critic, c.tau)
-        self.updates += 1
-        return {"critic_loss": critic_loss.item(), "actor_loss": actor_loss.item()}
+        soft_update(self.actor_target, self.actor, self.cfg.tau)
+        soft_update(self.critic_target, self.critic, self.cfg.tau)
+        return actor_loss.item()
 
     def state_dict(self) -> dict:
         out = {k: v.state_dict() for k, v in self.networks().items()}

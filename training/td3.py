@@ -14,7 +14,7 @@ from dataclasses import dataclass
 
 import torch
 
-from ffm.training.ddpg import DDPG, Critic, DDPGConfig, adam, frozen, init_final_layer, soft_update
+from ffm.training.ddpg import DDPG, Critic, DDPGConfig, adam, init_final_layer, soft_update
 
 
 @dataclass
@@ -55,13 +55,6 @@ class TD3(DDPG):
         self.critic_opt.step()
         self.updates += 1
         if self.updates % c.policy_delay == 0:
-            with frozen(self.critic):
-                actor_loss = self.actor_loss(obs)
-                self.actor_opt.zero_grad(set_to_none=True)
-                actor_loss.backward()
-            self.actor_opt.step()
-            soft_update(self.actor_target, self.actor, c.tau)
-            soft_update(self.critic_target, self.critic, c.tau)
+            self.last_actor_loss = self.actor_step(obs)
             soft_update(self.critic2_target, self.critic2, c.tau)
-            self.last_actor_loss = actor_loss.item()
         return {"critic_loss": critic_loss.item(), "actor_loss": self.last_actor_loss}
