@@ -11,6 +11,7 @@ import pytest
 REPO = Path(__file__).resolve().parents[2]
 BIN = Path(os.environ.get("FFM_BIN", REPO / "build" / "bin"))
 URL = "udpm://239.255.76.67:7667?ttl=0"
+from ffm.flight.launcher import LOGGER_LCM_URL  # noqa: E402  (the logger's big receive buffer)
 
 
 def pytest_sessionstart(session):
@@ -42,7 +43,11 @@ def lockstep_flight(procs, tmp_path, noise=0, seed=0, runtime_args=("--episodes"
     logger = procs.logger(log)
     runtime = procs.start("runtime", BIN / "ffm-flight", *runtime_args)
     time.sleep(0.3)
-    return procs.fly_node(logger, log, runtime, "--episodes", "1", "--noise", str(noise), "--seed", str(seed))
+    # A lockstep step waits for its answer; the node's 500 ms give-up (then zero torque) is a liveness
+    # rule, and on a loaded machine an answer can take longer: here it waits 60 s, so load never changes
+    # what is flown (the tests compare bit for bit).
+    return procs.fly_node(logger, log, runtime, "--episodes", "1", "--noise", str(noise), "--seed", str(seed),
+                          "--command-timeout-ms", "60000")
 
 
 def commanded_runtime(procs, *runtime_args):
@@ -77,7 +82,7 @@ class Procs:
         return p
 
     def logger(self, path):
-        p = self.start("logger", "lcm-logger", f"--lcm-url={URL}", "-f", path)
+        p = self.start("logger", "lcm-logger", f"--lcm-url={LOGGER_LCM_URL}", "-f", path)
         from ffm.flight.launcher import raise_logger_priority
         raise_logger_priority(p.pid)   # a starved logger drops datagrams on a loaded machine
         time.sleep(0.3)

@@ -76,7 +76,7 @@ def test_a_single_valued_override_is_in_every_point_but_not_in_the_names(tmp_pat
 def test_dagger_budget_and_options_become_imitation_flags(tmp_path):
     pts = sweep.points(sweep.load_grid(write(tmp_path, TINY)))
     cmd = sweep.training_command(pts[1], Path("/x/train"), "python")
-    assert cmd[:3] == ["python", "-m", "training.imitation"]
+    assert cmd[:3] == ["python", "-m", "ffm.training.imitation"]
     flags = dict(zip(cmd[3::2], cmd[4::2]))
     assert flags["--config"].endswith("training/configs/case1.toml")
     assert flags["--iterations"] == "0" and flags["--episodes"] == "4" and flags["--fit-steps"] == "200"
@@ -238,7 +238,7 @@ def test_a_failed_task_is_an_error_row_and_exit_1(tiny_sweep):
     bad = sorted((r for r in rows if r["error"]), key=lambda r: r["index"])
     assert [r["index"] for r in bad] == [1, 3]
     for r in bad:
-        assert r["error"].startswith("training exited with status 2: ") and "--noise-fraction must be in [0, 1]" in r["error"]
+        assert r["error"].startswith("training exited with status 2: ") and "--noise-fraction must be a finite number in [0, 1]" in r["error"]
         assert "eval_noise" not in r and r["set"] == {"noise_fraction": 2.0}
 
 

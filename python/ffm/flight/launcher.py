@@ -59,6 +59,9 @@ EXIT_EPISODE_FAILED = 1
 EXIT_FLIGHT_FAILED = 2
 
 LCM_URL = "udpm://239.255.76.67:7667?ttl=0"
+# lcm-logger alone asks for a large receive buffer (4 MiB; the kernel caps it at net.core.rmem_max): the
+# logger is the one reader that must not drop a datagram when the machine is busy. ttl=0 all the same.
+LOGGER_LCM_URL = LCM_URL + "&recv_buf_size=4194304"
 # The logger's readiness probe. LCM_SELF_TEST is the channel LCM's own tools use: flight-log readers skip
 # it without a warning (logtools/flightlog.py LCM_INTERNAL), so the probes do not pollute the log.
 PROBE_CHANNEL = "LCM_SELF_TEST"
@@ -555,7 +558,7 @@ class Flight:
 
     def fly(self) -> None:
         plan = self.plan
-        logger = self.start("logger", ["lcm-logger", f"--lcm-url={LCM_URL}", str(self.log)])
+        logger = self.start("logger", ["lcm-logger", f"--lcm-url={LOGGER_LCM_URL}", str(self.log)])
         raise_logger_priority(logger.pid)
         self.logger_sync("lcm-logger to write a probe into the log")
         _say(plan, f"lcm-logger ready (pid {self.procs['logger'].pid}): {self.log}")
