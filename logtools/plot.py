@@ -291,7 +291,7 @@ def fig_runtime(f: Flight, path: Path) -> Path:
 def arm_segments(states, sim=None):
     """Per state: list of (p0, p1, radius) of links 1..6 in the inertial frame, from ffsim's capsules."""
     if _ffsim is None:
-        raise RuntimeError("the ffsim binding is not importable (PYTHONPATH=sim_ode/python): no 3D snapshots")
+        raise RuntimeError("the ffm.sim binding is not importable (run make; it needs build/lib/libffsim.so): no 3D snapshots")
     own = sim is None
     sim = sim or _ffsim.Simulator(max_substep=1e-3)
     out = []
