@@ -122,6 +122,21 @@ static uint32_t ready(const float *torque, const ffm_runtime *rt)
     return faults;
 }
 
+/* The last step of ffm_act and ffm_act_obs (torque not NULL): with no fault from the checks so far
+ * (check_faults), the policy's answer to obs; on any fault the safe action. obs is read only when
+ * check_faults is 0. */
+static uint32_t act_or_safe(float *torque, ffm_runtime *rt, const float *obs, uint32_t check_faults)
+{
+    uint32_t faults = check_faults;
+    if (faults == 0u) {
+        faults = act_from_obs(torque, rt, obs);
+    }
+    if (faults != 0u) {
+        safe_action(torque);
+    }
+    return faults;
+}
+
 uint32_t ffm_act(float *torque, ffm_runtime *rt, const ffm_state *state)
 {
     uint32_t faults = ready(torque, rt);
@@ -132,12 +147,7 @@ uint32_t ffm_act(float *torque, ffm_runtime *rt, const ffm_state *state)
         if (faults == 0u) {
             faults = ffm_obs_build(obs, state);
         }
-        if (faults == 0u) {
-            faults = act_from_obs(torque, rt, obs);
-        }
-        if (faults != 0u) {
-            safe_action(torque);
-        }
+        faults = act_or_safe(torque, rt, obs, faults);
     }
     return faults;
 }
@@ -151,12 +161,7 @@ uint32_t ffm_act_obs(float *torque, ffm_runtime *rt, const float *obs)
         if (faults == 0u) {
             faults = ffm_obs_check(obs);
         }
-        if (faults == 0u) {
-            faults = act_from_obs(torque, rt, obs);
-        }
-        if (faults != 0u) {
-            safe_action(torque);
-        }
+        faults = act_or_safe(torque, rt, obs, faults);
     }
     return faults;
 }
