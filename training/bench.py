@@ -91,7 +91,7 @@ class Run:
                                    compile=s.compile, updates_per_step=s.utd)
         acfg.check()
         torch.manual_seed(seed)
-        self.env = FFMBatchEnv(cfg.env, cfg.reward, cfg.random_scenario, n=s.n_envs, sim_threads=s.sim_threads)
+        self.env = FFMBatchEnv.from_config(cfg, n=s.n_envs, sim_threads=s.sim_threads)
         self.agent = make_agent("ddpg", self.env.lay.dim, 6, acfg)
         self.buffer = ReplayBuffer(acfg.buffer_size, self.env.lay.dim, 6, seed=seed)
         self.noise = ExplorationNoise(acfg, s.n_envs, 6, seed=seed)

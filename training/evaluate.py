@@ -42,7 +42,7 @@ HEAD = ["seed", "return", "min d", "min th deg", "t cap s", "frac", "held", "pea
 def run_episodes(actor, cfg, seeds, noise_on, max_substep=None, threads=2):
     """Greedy episodes, one simulator per seed. Returns (summaries, traces)."""
     sub = ffsim.default_substep() if max_substep is None else max_substep
-    env = FFMBatchEnv(cfg.env, cfg.reward, cfg.random_scenario, n=len(seeds), max_substep=sub, noise_on=noise_on,
+    env = FFMBatchEnv.from_config(cfg, n=len(seeds), max_substep=sub, noise_on=noise_on,
                       sim_threads=threads)
     obs = env.reset(seeds)
     keys = ("d", "theta_deg", "qdot_sq", "obstacle_clearance", "self_clearance")

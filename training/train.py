@@ -252,9 +252,9 @@ def _train(args, cfg, out, resume_path, resume, init):
     np.random.seed(run.seed)
     random.seed(run.seed)
 
-    env = FFMBatchEnv(cfg.env, cfg.reward, cfg.random_scenario, n=run.n_envs, sim_threads=run.sim_threads)
+    env = FFMBatchEnv.from_config(cfg, n=run.n_envs, sim_threads=run.sim_threads)
     flight_substep = ffsim.default_substep()
-    eval_env = FFMBatchEnv(cfg.env, cfg.reward, cfg.random_scenario, n=1, max_substep=flight_substep,
+    eval_env = FFMBatchEnv.from_config(cfg, n=1, max_substep=flight_substep,
                            noise_on=run.eval_noise_on, sim_threads=1) if run.eval_every_episodes > 0 else None
     lay = env.lay
     agent = make_agent(cfg, lay.dim)
