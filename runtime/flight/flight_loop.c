@@ -116,6 +116,26 @@ static int stop_requested(int sfd)
     return read(sfd, &info, sizeof info) == (ssize_t)sizeof info;
 }
 
+/* The two descriptors both loops wait on: the LCM bus (fds[0]) and the stop signal's signalfd (fds[1]). */
+static void watch_bus_and_signal(struct pollfd fds[2], const flight *f, int sfd)
+{
+    fds[0].fd = flight_lcm_fileno(f);
+    fds[0].events = POLLIN;
+    fds[1].fd = sfd;
+    fds[1].events = POLLIN;
+}
+
+/* poll(fds, 2, timeout_ms); a failure other than EINTR ends the runtime (exit 2). */
+static int poll_or_exit(struct pollfd fds[2], int timeout_ms)
+{
+    int n = poll(fds, 2, timeout_ms);
+    if (n < 0 && errno != EINTR) {
+        fprintf(stderr, "ffm-flight: poll failed (%s)\n", strerror(errno));
+        exit(2);
+    }
+    return n;
+}
+
 void flight_run_realtime(flight *f, int sfd)
 {
     const int64_t period = (int64_t)llround(1e9 / f->opt.rate_hz);
@@ -123,21 +143,14 @@ void flight_run_realtime(flight *f, int sfd)
     const int64_t health_every = (int64_t)llround(f->opt.rate_hz / f->opt.health_hz);
     int64_t watchdog = flight_mono_ns() + period + margin;
     struct pollfd fds[2];
-    fds[0].fd = flight_lcm_fileno(f);
-    fds[0].events = POLLIN;
-    fds[1].fd = sfd;
-    fds[1].events = POLLIN;
+    watch_bus_and_signal(fds, f, sfd);
     for (;;) {
         int64_t release, left = watchdog - flight_mono_ns();
         int n = 0;
         if (left > 0) {
             /* poll returns at once on a datagram (the release); its millisecond timeout only bounds the
              * watchdog, rounded up (an early return loops) */
-            n = poll(fds, 2, (int)((left + 999999) / 1000000));
-            if (n < 0 && errno != EINTR) {
-                fprintf(stderr, "ffm-flight: poll failed (%s)\n", strerror(errno));
-                exit(2);
-            }
+            n = poll_or_exit(fds, (int)((left + 999999) / 1000000));
             if (n > 0 && (fds[1].revents & POLLIN)) break;
         }
         if (n > 0 && (fds[0].revents & POLLIN)) {
@@ -171,16 +184,9 @@ void flight_run_lockstep(flight *f, int sfd)
     const int64_t health_period = (int64_t)llround(1e9 / f->opt.health_hz);
     int64_t next_health = flight_mono_ns() + health_period;
     struct pollfd fds[2];
-    fds[0].fd = flight_lcm_fileno(f);
-    fds[0].events = POLLIN;
-    fds[1].fd = sfd;
-    fds[1].events = POLLIN;
+    watch_bus_and_signal(fds, f, sfd);
     for (;;) {
-        int n = poll(fds, 2, idle_ms);
-        if (n < 0 && errno != EINTR) {
-            fprintf(stderr, "ffm-flight: poll failed (%s)\n", strerror(errno));
-            exit(2);
-        }
+        int n = poll_or_exit(fds, idle_ms);
         if (n > 0 && (fds[1].revents & POLLIN)) break;
         if (n > 0 && (fds[0].revents & POLLIN)) {
             flight_lcm_handle(f);
