@@ -122,46 +122,40 @@ static uint32_t ready(const float *torque, const ffm_runtime *rt)
     return faults;
 }
 
-/* The last step of ffm_act and ffm_act_obs (torque not NULL): with no fault from the checks so far
- * (check_faults), the policy's answer to obs; on any fault the safe action. obs is read only when
- * check_faults is 0. */
+/* The last step of ffm_act and ffm_act_obs: with no fault from the checks so far (check_faults), the
+ * policy's answer to obs; on any fault the safe action, unless torque is NULL (nothing is written then).
+ * obs is read only when check_faults is 0. */
 static uint32_t act_or_safe(float *torque, ffm_runtime *rt, const float *obs, uint32_t check_faults)
 {
     uint32_t faults = check_faults;
-    if (faults == 0u) {
-        faults = act_from_obs(torque, rt, obs);
-    }
-    if (faults != 0u) {
-        safe_action(torque);
+    if (torque == NULL) {
+        faults |= FFM_FAULT_NULL_ARG;
+    } else {
+        if (faults == 0u) {
+            faults = act_from_obs(torque, rt, obs);
+        }
+        if (faults != 0u) {
+            safe_action(torque);
+        }
     }
     return faults;
 }
 
 uint32_t ffm_act(float *torque, ffm_runtime *rt, const ffm_state *state)
 {
-    uint32_t faults = ready(torque, rt);
-    if (torque == NULL) {
-        faults |= FFM_FAULT_NULL_ARG;
-    } else {
-        float obs[FFM_OBS_DIM];
-        if (faults == 0u) {
-            faults = ffm_obs_build(obs, state);
-        }
-        faults = act_or_safe(torque, rt, obs, faults);
+    float obs[FFM_OBS_DIM];
+    uint32_t faults = ready(torque, rt);   /* NULL torque: FFM_FAULT_NULL_ARG, so no observation is built */
+    if (faults == 0u) {
+        faults = ffm_obs_build(obs, state);
     }
-    return faults;
+    return act_or_safe(torque, rt, obs, faults);
 }
 
 uint32_t ffm_act_obs(float *torque, ffm_runtime *rt, const float *obs)
 {
     uint32_t faults = ready(torque, rt);
-    if (torque == NULL) {
-        faults |= FFM_FAULT_NULL_ARG;
-    } else {
-        if (faults == 0u) {
-            faults = ffm_obs_check(obs);
-        }
-        faults = act_or_safe(torque, rt, obs, faults);
+    if (faults == 0u) {
+        faults = ffm_obs_check(obs);
     }
-    return faults;
+    return act_or_safe(torque, rt, obs, faults);
 }
