@@ -16,6 +16,24 @@ static flight_supervisor sup(int stale_limit)
     return s;
 }
 
+/* A supervisor (sup) that has taken episode 0's first state (seq 0) and gone NOMINAL on it. */
+static flight_supervisor nominal_sup(int stale_limit)
+{
+    flight_supervisor s = sup(stale_limit);
+    flight_supervisor_offer(&s, 0, 0);
+    flight_supervisor_tick(&s, 1, 0);
+    return s;
+}
+
+/* n ticks in a row with no fresh state; the last one's transition. */
+static flight_transition ticks_without_a_state(flight_supervisor *s, int n)
+{
+    flight_transition t = flight_supervisor_tick(s, 0, 0);
+    int i;
+    for (i = 1; i < n; i++) t = flight_supervisor_tick(s, 0, 0);
+    return t;
+}
+
 static void starts_safe_and_goes_nominal_on_the_first_valid_state(void **unused)
 {
     flight_supervisor s = sup(2);
@@ -32,11 +50,9 @@ static void starts_safe_and_goes_nominal_on_the_first_valid_state(void **unused)
 
 static void stale_for_more_than_the_limit_enters_safe_on_the_next_tick(void **unused)
 {
-    flight_supervisor s = sup(2);
+    flight_supervisor s = nominal_sup(2);
     flight_transition t;
     (void)unused;
-    flight_supervisor_offer(&s, 0, 0);
-    flight_supervisor_tick(&s, 1, 0);
     t = flight_supervisor_tick(&s, 0, 0);      /* 1 tick without a state: tolerated */
     assert_false(t.changed);
     t = flight_supervisor_tick(&s, 0, 0);      /* 2: still tolerated */
@@ -57,11 +73,9 @@ static void stale_for_more_than_the_limit_enters_safe_on_the_next_tick(void **un
 
 static void a_core_fault_is_safe_for_that_tick_only(void **unused)
 {
-    flight_supervisor s = sup(2);
+    flight_supervisor s = nominal_sup(2);
     flight_transition t;
     (void)unused;
-    flight_supervisor_offer(&s, 0, 0);
-    flight_supervisor_tick(&s, 1, 0);
     flight_supervisor_offer(&s, 0, 1);
     t = flight_supervisor_tick(&s, 1, 0x0002);
     assert_int_equal(t.to_mode, FLIGHT_MODE_SAFE);
@@ -96,13 +110,9 @@ static void out_of_order_and_duplicates_are_classified_and_counted(void **unused
 
 static void stale_limit_zero_means_every_missing_state_is_safe(void **unused)
 {
-    flight_supervisor s = sup(0);
-    flight_transition t;
+    flight_supervisor s = nominal_sup(0);
     (void)unused;
-    flight_supervisor_offer(&s, 0, 0);
-    flight_supervisor_tick(&s, 1, 0);
-    t = flight_supervisor_tick(&s, 0, 0);
-    assert_int_equal(t.to_mode, FLIGHT_MODE_SAFE);
+    assert_int_equal(ticks_without_a_state(&s, 1).to_mode, FLIGHT_MODE_SAFE);
 }
 
 static void compute_time_percentiles(void **unused)
@@ -156,11 +166,18 @@ static int fly(flight_supervisor *s, int32_t ep, int64_t from, int64_t to)
     return 1;
 }
 
+/* A supervisor (sup) that has flown episode ep from seq 0 to last, every state fresh. */
+static flight_supervisor flown(int stale_limit, int32_t ep, int64_t last)
+{
+    flight_supervisor s = sup(stale_limit);
+    assert_true(fly(&s, ep, 0, last));
+    return s;
+}
+
 static void a_forged_seq_of_ten_to_the_twelve_is_rejected_counted_and_never_adopted(void **unused)
 {
-    flight_supervisor s = sup(2);
+    flight_supervisor s = flown(2, 0, 10);
     (void)unused;
-    assert_true(fly(&s, 0, 0, 10));
     assert_int_equal(flight_supervisor_offer(&s, 0, 1000000000000LL), FLIGHT_STATE_INVALID);
     assert_int_equal(s.newest_seq, 10);                        /* not adopted */
     assert_int_equal(s.c.sequence_jumps, 1);
@@ -184,9 +201,8 @@ static void a_forged_seq_of_ten_to_the_twelve_is_not_adopted_as_the_first_state_
 
 static void a_forward_jump_beyond_the_bound_is_rejected_and_counted(void **unused)
 {
-    flight_supervisor s = sup(2);
+    flight_supervisor s = flown(2, 2, 5);
     (void)unused;
-    assert_true(fly(&s, 2, 0, 5));
     assert_int_equal(flight_supervisor_offer(&s, 2, 5 + FLIGHT_MAX_SEQ_JUMP + 1), FLIGHT_STATE_JUMP);
     assert_int_equal(flight_supervisor_offer(&s, 2, FLIGHT_SEQ_MAX + 1), FLIGHT_STATE_INVALID);
     assert_int_equal(s.c.sequence_jumps, 2);
@@ -216,9 +232,8 @@ static void a_negative_seq_or_episode_is_rejected(void **unused)
 
 static void another_episode_is_a_restart_only_by_the_rules(void **unused)
 {
-    flight_supervisor s = sup(2);
+    flight_supervisor s = flown(2, 3, 50);
     (void)unused;
-    assert_true(fly(&s, 3, 0, 50));
     /* a replay of an older episode, a far future episode, an episode skipped, the next one far in: rejected */
     assert_int_equal(flight_supervisor_offer(&s, 1, 30), FLIGHT_STATE_OTHER_EPISODE);
     assert_int_equal(flight_supervisor_offer(&s, 2, 0), FLIGHT_STATE_OTHER_EPISODE);
@@ -239,10 +254,9 @@ static void another_episode_is_a_restart_only_by_the_rules(void **unused)
 
 static void a_forgery_interleaved_with_the_real_stream_never_leaves_nominal(void **unused)
 {
-    flight_supervisor s = sup(2);
+    flight_supervisor s = flown(2, 0, 10);
     int64_t q;
     (void)unused;
-    assert_true(fly(&s, 0, 0, 10));
     for (q = 11; q < 200; q++) {
         /* a coherent forged stream of a replayed episode, an absurd seq and a far jump, each tick */
         assert_false(flight_state_is_fresh(flight_supervisor_offer(&s, 7, q)));
@@ -261,12 +275,11 @@ static void a_forgery_interleaved_with_the_real_stream_never_leaves_nominal(void
  * stream, now rejected, takes over again once the forged stream is stale: safe for a few ticks, then NOMINAL. */
 static void an_adopted_forgery_is_undone_when_the_real_stream_continues(void **unused)
 {
-    flight_supervisor s = sup(2);
+    flight_supervisor s = flown(2, 3, 50);
     flight_transition t;
     int64_t q;
     int recovered_at = -1;
     (void)unused;
-    assert_true(fly(&s, 3, 0, 50));
     assert_int_equal(flight_supervisor_offer(&s, 0, 0), FLIGHT_STATE_RESTART);   /* forged */
     flight_supervisor_tick(&s, 1, 0);
     for (q = 51; q < 60; q++) {
@@ -297,10 +310,9 @@ static void an_adopted_forgery_is_undone_when_the_real_stream_continues(void **u
  * re-sends (fewer than the slots) cannot evict it. */
 static void a_lockstep_node_locked_out_by_an_adopted_jump_takes_over_again(void **unused)
 {
-    flight_supervisor s = sup(2);
+    flight_supervisor s = flown(2, 0, 20);
     int i, adopted = 0;
     (void)unused;
-    assert_true(fly(&s, 0, 0, 20));
     assert_int_equal(flight_supervisor_offer(&s, 0, 900), FLIGHT_STATE_ACCEPTED);   /* forged, within the bound */
     flight_supervisor_tick(&s, 1, 0);
     for (i = 0; i < 12 && !adopted; i++) {
@@ -320,10 +332,9 @@ static void a_lockstep_node_locked_out_by_an_adopted_jump_takes_over_again(void 
 /* A flood of one-offs can delay a resync, but once it stops the real stream takes over within a few states. */
 static void after_a_flood_the_real_stream_takes_over(void **unused)
 {
-    flight_supervisor s = sup(2);
+    flight_supervisor s = flown(2, 0, 20);
     int i, k;
     (void)unused;
-    assert_true(fly(&s, 0, 0, 20));
     assert_int_equal(flight_supervisor_offer(&s, 1, 0), FLIGHT_STATE_RESTART);   /* a forged next episode */
     flight_supervisor_tick(&s, 1, 0);
     for (i = 0; i < 20; i++) {
@@ -341,10 +352,9 @@ static void after_a_flood_the_real_stream_takes_over(void **unused)
 /* A stream that stays fresh is never taken over by a resync, however long the forgery goes on. */
 static void a_coherent_forged_stream_cannot_take_over_a_fresh_one(void **unused)
 {
-    flight_supervisor s = sup(0);
+    flight_supervisor s = flown(0, 1, 5);
     int64_t q;
     (void)unused;
-    assert_true(fly(&s, 1, 0, 5));
     for (q = 6; q < 400; q++) {
         flight_supervisor_offer(&s, 1, q + 2000);     /* its own coherent stream, beyond the jump bound */
         flight_supervisor_offer(&s, 1, q - 3);        /* a replay of our own recent states */
@@ -357,12 +367,10 @@ static void a_coherent_forged_stream_cannot_take_over_a_fresh_one(void **unused)
 
 static void a_silent_stale_entry_says_stale_only(void **unused)
 {
-    flight_supervisor s = sup(1);
+    flight_supervisor s = flown(1, 0, 3);
     flight_transition t;
     (void)unused;
-    assert_true(fly(&s, 0, 0, 3));
-    flight_supervisor_tick(&s, 0, 0);
-    t = flight_supervisor_tick(&s, 0, 0);
+    t = ticks_without_a_state(&s, 2);
     assert_int_equal(t.to_mode, FLIGHT_MODE_SAFE);
     assert_int_equal(t.reason, FLIGHT_REASON_STALE);
 }
