@@ -20,6 +20,15 @@ static int ok(const char *url)
     return r == 0;
 }
 
+/* ok() is false for each of urls[0..n): a URL that passes fails the test, named. */
+static void all_refused(const char *const *urls, size_t n)
+{
+    size_t i;
+    for (i = 0; i < n; i++) {
+        if (ok(urls[i])) fail_msg("accepted: \"%s\"", urls[i]);
+    }
+}
+
 static void accepts_exactly_ttl_zero(void **unused)
 {
     ffm_lcm_url_provider p = FFM_LCM_URL_FILE;
@@ -32,50 +41,51 @@ static void accepts_exactly_ttl_zero(void **unused)
     assert_int_equal(p, FFM_LCM_URL_UDPM);
 }
 
-static void rejects_every_other_ttl(void **unused)
-{
-    (void)unused;
-    assert_false(ok("udpm://239.255.76.67:7667?ttl=05"));   /* the example: sent with TTL 5 */
-    assert_false(ok("udpm://239.255.76.67:7667?ttl=0x"));
-    assert_false(ok("udpm://239.255.76.67:7667?ttl=00"));
-    assert_false(ok("udpm://239.255.76.67:7667?ttl=+0"));
-    assert_false(ok("udpm://239.255.76.67:7667?ttl=-0"));
-    assert_false(ok("udpm://239.255.76.67:7667?ttl= 0"));
-    assert_false(ok("udpm://239.255.76.67:7667?ttl="));
-    assert_false(ok("udpm://239.255.76.67:7667?ttl=1"));
-    assert_false(ok("udpm://239.255.76.67:7667?attl=0"));
-    assert_false(ok("udpm://239.255.76.67:7667?TTL=0"));
-    assert_false(ok("udpm://239.255.76.67:7667?ttl"));
-    assert_false(ok("udpm://239.255.76.67:7667?"));
-    assert_false(ok("udpm://239.255.76.67:7667"));           /* missing ttl */
-    assert_false(ok("udpm://239.255.76.67:7667?ttl=0&ttl=0"));   /* twice */
-    assert_false(ok("udpm://239.255.76.67:7667?ttl=0&ttl=5"));
-    assert_false(ok("udpm://239.255.76.67:7667?ttl=5&ttl=0"));
-    assert_false(ok("udpm://239.255.76.67:7667?recv_buf_size=1&ttl=0"));
-    assert_false(ok("udpm://239.255.76.67:7667?ttl=0&recv_buf_size=1"));
-    assert_false(ok("udpm://239.255.76.67:7667?ttl=0#x"));
-    assert_false(ok("udpm://239.255.76.67:7667?ttl=0?ttl=5"));
-    assert_false(ok("udpm://239.255.76.67:7667?x=ttl=0"));
-    assert_false(ok("udpm://239.255.76.67:7667?ttl=0\n"));
-}
+/* Refused: every ttl but exactly one ttl=0, and a network part the check cannot read. */
+static const char *const refused[] = {
+    "udpm://239.255.76.67:7667?ttl=05",                   /* the example: sent with TTL 5 */
+    "udpm://239.255.76.67:7667?ttl=0x",
+    "udpm://239.255.76.67:7667?ttl=00",
+    "udpm://239.255.76.67:7667?ttl=+0",
+    "udpm://239.255.76.67:7667?ttl=-0",
+    "udpm://239.255.76.67:7667?ttl= 0",
+    "udpm://239.255.76.67:7667?ttl=",
+    "udpm://239.255.76.67:7667?ttl=1",
+    "udpm://239.255.76.67:7667?attl=0",
+    "udpm://239.255.76.67:7667?TTL=0",
+    "udpm://239.255.76.67:7667?ttl",
+    "udpm://239.255.76.67:7667?",
+    "udpm://239.255.76.67:7667",                          /* missing ttl */
+    "udpm://239.255.76.67:7667?ttl=0&ttl=0",              /* twice */
+    "udpm://239.255.76.67:7667?ttl=0&ttl=5",
+    "udpm://239.255.76.67:7667?ttl=5&ttl=0",
+    "udpm://239.255.76.67:7667?recv_buf_size=1&ttl=0",
+    "udpm://239.255.76.67:7667?ttl=0&recv_buf_size=1",
+    "udpm://239.255.76.67:7667?ttl=0#x",
+    "udpm://239.255.76.67:7667?ttl=0?ttl=5",
+    "udpm://239.255.76.67:7667?x=ttl=0",
+    "udpm://239.255.76.67:7667?ttl=0\n",
+    /* the network part */
+    "udpm://10.0.0.1:7667?ttl=0",           /* not multicast */
+    "udpm://0340.0.0.1:7667?ttl=0",         /* octal to inet_aton */
+    "udpm://0xef.0.0.1:7667?ttl=0",
+    "udpm://239.255.76:7667?ttl=0",
+    "udpm://239.255.76.67.1:7667?ttl=0",
+    "udpm://239.255.76.256:7667?ttl=0",
+    "udpm://239.255.76.67?ttl=0",
+    "udpm://239.255.76.67:?ttl=0",
+    "udpm://239.255.76.67:0?ttl=0",
+    "udpm://239.255.76.67:65536?ttl=0",
+    "udpm://239.255.76.67:07667?ttl=0",
+    "udpm://239.255.76.67:7667/x?ttl=0",
+    "udpm://host:7667?ttl=0",
+    "udpm://239.255.76.67:7667&ttl=0",
+};
 
-static void rejects_a_network_part_it_cannot_read(void **unused)
+static void rejects_every_other_ttl_and_a_network_part_it_cannot_read(void **unused)
 {
     (void)unused;
-    assert_false(ok("udpm://10.0.0.1:7667?ttl=0"));          /* not multicast */
-    assert_false(ok("udpm://0340.0.0.1:7667?ttl=0"));        /* octal to inet_aton */
-    assert_false(ok("udpm://0xef.0.0.1:7667?ttl=0"));
-    assert_false(ok("udpm://239.255.76:7667?ttl=0"));
-    assert_false(ok("udpm://239.255.76.67.1:7667?ttl=0"));
-    assert_false(ok("udpm://239.255.76.256:7667?ttl=0"));
-    assert_false(ok("udpm://239.255.76.67?ttl=0"));
-    assert_false(ok("udpm://239.255.76.67:?ttl=0"));
-    assert_false(ok("udpm://239.255.76.67:0?ttl=0"));
-    assert_false(ok("udpm://239.255.76.67:65536?ttl=0"));
-    assert_false(ok("udpm://239.255.76.67:07667?ttl=0"));
-    assert_false(ok("udpm://239.255.76.67:7667/x?ttl=0"));
-    assert_false(ok("udpm://host:7667?ttl=0"));
-    assert_false(ok("udpm://239.255.76.67:7667&ttl=0"));
+    all_refused(refused, sizeof refused / sizeof refused[0]);
 }
 
 static void other_providers(void **unused)
@@ -115,8 +125,7 @@ int main(void)
 {
     const struct CMUnitTest tests[] = {
         cmocka_unit_test(accepts_exactly_ttl_zero),
-        cmocka_unit_test(rejects_every_other_ttl),
-        cmocka_unit_test(rejects_a_network_part_it_cannot_read),
+        cmocka_unit_test(rejects_every_other_ttl_and_a_network_part_it_cannot_read),
         cmocka_unit_test(other_providers),
         cmocka_unit_test(the_reason_fits_the_callers_buffer),
     };
