@@ -31,6 +31,7 @@
 #include <lcm/lcm-cpp.hpp>
 
 #include "checked_write.hpp"
+#include "cli_parse.hpp"
 #include "command_inbox.hpp"
 #include "latency_histogram.hpp"
 #include "ffm/episode_event_t.hpp"
@@ -89,10 +90,7 @@ const char* kUsage =
     "by reason (from_future, stale, wrong_episode, non_finite, out_of_range) in the END event and the end line.\n"
     "Exit status: 0 when every episode ran (whatever its verdict), 2 on a bad option or a failure.\n";
 
-[[noreturn]] void die(const std::string& msg) {
-  std::fprintf(stderr, "ffsim-node: %s\n", msg.c_str());
-  std::exit(2);
-}
+using ffm_cli::die;
 
 int64_t wall_us() {
   timespec ts;
@@ -146,10 +144,7 @@ Options parse(int argc, char** argv) {
   Options o;
   for (int i = 1; i < argc; ++i) {
     const std::string a = argv[i];
-    auto value = [&]() -> std::string {
-      if (i + 1 >= argc) die("option " + a + " needs a value (see --help)");
-      return argv[++i];
-    };
+    auto value = [&] { return ffm_cli::option_value(argc, argv, &i); };
     if (a == "-h" || a == "--help") { std::fputs(kUsage, stdout); std::exit(0); }
     else if (a == "--mode") {
       const std::string m = value();
@@ -403,6 +398,7 @@ static_assert(ffm::episode_event_t::VERDICT_NO_CAPTURE == FFSIM_VERDICT_NO_CAPTU
 }  // namespace
 
 int main(int argc, char** argv) {
+  ffm_cli::program = "ffsim-node";
   const Options opt = parse(argc, argv);
   const int sfd = open_signal_fd();
   signal(SIGPIPE, SIG_IGN);  // a launcher that closed the ready pipe gets EPIPE, checked, not a silent death

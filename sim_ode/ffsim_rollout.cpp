@@ -12,6 +12,7 @@
 #include <vector>
 
 #include "checked_write.hpp"
+#include "cli_parse.hpp"
 #include "ffsim.h"
 
 namespace {
@@ -39,10 +40,7 @@ const char* kUsage =
     "Every number is parsed strictly (the whole text, finite, in range). Exit status 0 when the whole\n"
     "trajectory was written, 2 with one line on stderr otherwise (nothing is left under FILE or FILE.partial).\n";
 
-[[noreturn]] void die(const std::string& msg) {
-  std::fprintf(stderr, "ffsim-rollout: %s\n", msg.c_str());
-  std::exit(2);
-}
+using ffm_cli::die;
 
 std::vector<double> parse_row(const std::string& line, const std::string& where, size_t expect) {
   std::vector<double> out;
@@ -85,16 +83,14 @@ unsigned long long parse_seed(const std::string& opt, const std::string& v) {
 }  // namespace
 
 int main(int argc, char** argv) {
+  ffm_cli::program = "ffsim-rollout";
   std::string torques_path, out_path, scenario_path, q0_text, urdf;
   double substep = ffsim_default_substep();
   double reference_dt = 0.0;
   unsigned long long seed = 0;
   for (int i = 1; i < argc; ++i) {
     const std::string a = argv[i];
-    auto value = [&]() -> std::string {
-      if (i + 1 >= argc) die("option " + a + " needs a value (see --help)");
-      return argv[++i];
-    };
+    auto value = [&] { return ffm_cli::option_value(argc, argv, &i); };
     if (a == "-h" || a == "--help") { std::printf(kUsage, ffsim_default_substep()); return 0; }
     else if (a == "--torques") torques_path = value();
     else if (a == "--out") out_path = value();
