@@ -84,11 +84,12 @@ run: export FFM_RUN_ARGS_POLICY := $(POLICY)
 run: export FFM_RUN_ARGS_SCENARIO := $(SCENARIO)
 run: export FFM_RUN_ARGS_RUN_DIR := $(RUN_DIR)
 run: export FFM_RUN_ARGS_TIMEOUT := $(or $(TIMEOUT),600)
+run: export FFM_RUN_ARGS_RT_PRIORITY := $(or $(RT_PRIORITY),0)
 run: all
 	@$(PY) -m ffm.flight.launcher --mode "$$FFM_RUN_ARGS_MODE" --noise "$$FFM_RUN_ARGS_NOISE" \
 	  --noise-frame "$$FFM_RUN_ARGS_NOISE_FRAME" --seed "$$FFM_RUN_ARGS_SEED" --controller "$$FFM_RUN_ARGS_CONTROLLER" \
 	  --policy "$$FFM_RUN_ARGS_POLICY" --scenario "$$FFM_RUN_ARGS_SCENARIO" --run-dir "$$FFM_RUN_ARGS_RUN_DIR" \
-	  --timeout "$$FFM_RUN_ARGS_TIMEOUT" --bin "$(CURDIR)/$(BIN)"
+	  --timeout "$$FFM_RUN_ARGS_TIMEOUT" --rt-priority "$$FFM_RUN_ARGS_RT_PRIORITY" --bin "$(CURDIR)/$(BIN)"
 
 test: $(TESTS)
 	@echo "make test: all tests passed"

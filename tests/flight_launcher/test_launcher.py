@@ -83,6 +83,7 @@ BAD_VALUES = {                                  # an option: the values of it th
     "--scenario": ["sim_ode/scenarios"],
     "--steps": ["0"],
     "--timeout": ["nan"],
+    "--rt-priority": ["3", "100", "x"],
     "--run-dir": ["/tmp/a dir with spaces"],
 }
 BAD_OPTIONS = [([option, value], option) for option, values in BAD_VALUES.items() for value in values] + [

@@ -110,6 +110,7 @@ class Plan:
     timeout_s: float = DEFAULT_TIMEOUT_S
     bin: str = ""
     quiet: bool = False
+    rt_priority: int = 0               # SCHED_FIFO priority of the runtime (node one below, logger five below); 0: off
     # filled while preparing
     flight_bin: str = ""               # the ffm-flight that flies
     policy_header: str | None = None   # RUN_DIR/policy.h when a policy file was given
@@ -143,6 +144,9 @@ def build_parser() -> argparse.ArgumentParser:
     ap.add_argument("--bin", default="", metavar="DIR",
                     help="where ffsim-node and ffm-flight are (default $FFM_BIN or build/bin); a policy is "
                          "built against the tree above it (make BUILD=DIR/..)")
+    ap.add_argument("--rt-priority", default="0", metavar="N",
+                    help="real time: run ffm-flight at SCHED_FIFO N with memory locked, ffsim-node at N-1 and "
+                         "lcm-logger at N-5 (chrt), 6..99; needs root or CAP_SYS_NICE; 0 = off (default)")
     ap.add_argument("--quiet", action="store_true", help="no progress lines on stderr (the result stays)")
     return ap
 
@@ -194,6 +198,9 @@ def validate(args: argparse.Namespace) -> Plan:
         plan.policy = str(_regular_file("--policy", args.policy))
     if args.scenario:
         plan.scenario = str(_regular_file("--scenario", args.scenario))
+    if not re.fullmatch(r"[0-9]+", args.rt_priority) or not (int(args.rt_priority) == 0 or 6 <= int(args.rt_priority) <= 99):
+        raise _bad("--rt-priority", f"{args.rt_priority!r}: expected 0 (off) or an integer 6..99")
+    plan.rt_priority = int(args.rt_priority)
     if not re.fullmatch(r"[0-9]+", args.steps) or not 1 <= int(args.steps) <= 1_000_000:
         raise _bad("--steps", f"{args.steps!r}: expected an integer 1..1000000")
     plan.steps = int(args.steps)
@@ -558,19 +565,24 @@ class Flight:
 
     def fly(self) -> None:
         plan = self.plan
-        logger = self.start("logger", ["lcm-logger", f"--lcm-url={LOGGER_LCM_URL}", str(self.log)])
+        rt = plan.rt_priority
+        chrt = ["chrt", "-f", str(rt - 5)] if rt and shutil.which("chrt") else []
+        logger = self.start("logger", [*chrt, "lcm-logger", f"--lcm-url={LOGGER_LCM_URL}", str(self.log)])
         raise_logger_priority(logger.pid)
         self.logger_sync("lcm-logger to write a probe into the log")
         _say(plan, f"lcm-logger ready (pid {self.procs['logger'].pid}): {self.log}")
 
         self.start("runtime", [plan.flight_bin, "--controller", plan.controller, "--mode", plan.mode,
-                               "--episodes", "1", "--lcm-url", LCM_URL])
+                               "--episodes", "1", "--lcm-url", LCM_URL,
+                               *(["--rt-priority", str(rt)] if rt else [])])
         self.wait_for("ffm-flight's start event on FFM_RUNTIME_EVENT", lambda: bool(self.start_events))
         _say(plan, f"ffm-flight ready (pid {self.procs['runtime'].pid}): {self.start_events[0]}")
 
         node = [str(Path(plan.bin) / "ffsim-node"), "--mode", plan.mode, "--episodes", "1", "--noise", str(plan.noise),
                 "--noise-frame", plan.noise_frame, "--seed", str(plan.seed), "--steps", str(plan.steps),
                 "--lcm-url", LCM_URL]
+        if rt:
+            node += ["--rt-priority", str(rt - 1)]
         if plan.scenario:
             node += ["--scenario", plan.scenario]
         caps = node_capabilities(plan.bin)
