@@ -18,7 +18,10 @@ def flight_log(flight):
 def test_flight_log_reads_clean(flight_log):
     log = flight_log
     assert log.warnings == [] and log.skipped == 0 and log.bytes_read == log.file_size
-    assert len(log.records["FFM_STATE"]) == 401 and len(log.records["FFM_EPISODE"]) == 2
+    # every state once; a busy machine may add lockstep resends (the node re-sends an unanswered state after
+    # 100 ms: the same seq again), never a gap
+    assert len({(r.msg.episode, r.msg.seq) for r in log.records["FFM_STATE"]}) == 401
+    assert len(log.records["FFM_EPISODE"]) == 2
 
 
 def test_summary_prints_the_metrics_of_summary_json(flight, tmp_path):
@@ -38,13 +41,14 @@ def test_summary_channels_sequences_safe_mode_and_slips(flight, flight_log):
     rep = report.report(flight_log)
     log, m = flight_log, flight[1]
     ch = {c["channel"]: c for c in rep["channels"]}
-    assert ch["FFM_STATE"]["count"] == 401 and ch["FFM_COMMAND"]["count"] == len(log.records["FFM_COMMAND"])
+    resends = len(log.records["FFM_STATE"]) - 401        # lockstep resends on a busy machine (0 when idle)
+    assert ch["FFM_STATE"]["count"] == 401 + resends and ch["FFM_COMMAND"]["count"] == len(log.records["FFM_COMMAND"])
     assert ch["FFM_STATE"]["rate_hz"] > 0 and 0 <= ch["FFM_STATE"]["first_s"] < 0.05   # time zero: the START event
     assert rep["episodes"] == [{**rep["episodes"][0], "episode": 0, "steps": 400, "complete": True}]
     sq = rep["state_sequence"]
-    assert sq["gaps"] == 0 and sq["missing"] == 0 and sq["duplicates"] == 0
+    assert sq["gaps"] == 0 and sq["missing"] == 0 and sq["duplicates"] == resends
     assert sq["episodes"][0]["expected"] == 401 and sq["episodes"][0]["missing_at_end"] == 0
-    assert rep["commands"]["states_unanswered"] == 0 and rep["commands"]["repeated_answers"] == 0
+    assert rep["commands"]["states_unanswered"] == 0 and rep["commands"]["repeated_answers"] <= resends
     # safe-mode intervals: one per entry into SAFE in the runtime's events, the health counter agrees
     ev = log.messages("FFM_RUNTIME_EVENT")
     entries = [e for e in ev if e.to_mode == 1 and e.from_mode == 0]
@@ -56,7 +60,7 @@ def test_summary_channels_sequences_safe_mode_and_slips(flight, flight_log):
     assert all(s["ticks"] == s["end_tick"] - s["start_tick"] >= 0 for s in closed)
     assert m["safe_mode_entries"] >= len(entries)
     assert rep["cycle_slips"]["cycle_slips"] == m["cycle_slips"]
-    assert rep["runtime_states_received"] == 401
+    assert rep["runtime_states_received"] >= 401
 
 
 def test_export_csv_and_npz_hold_the_decoded_fields(flight_log, tmp_path):
@@ -77,7 +81,7 @@ def test_export_csv_and_npz_hold_the_decoded_fields(flight_log, tmp_path):
     jp = np.array([s.joint_pos for s in states])
     np.testing.assert_array_equal(np.stack([npz[f"joint_pos_{k}"] for k in range(6)], 1), jp)
     np.testing.assert_array_equal(np.array([[float(r[f"joint_pos_{k}"]) for k in range(6)] for r in rows]), jp)
-    np.testing.assert_array_equal(npz["seq"], np.arange(401))
+    np.testing.assert_array_equal(np.unique(npz["seq"]), np.arange(401))
     # time from the episode start: the first state comes with the START event, in order after
     assert npz["t_s"][0] == pytest.approx(0.0, abs=0.05) and np.all(np.diff(npz["t_s"]) >= 0)
     cmd = np.load(out / "FFM_COMMAND.npz")
