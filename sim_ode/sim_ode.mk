@@ -67,11 +67,11 @@ $(BIN)/ffsim-node: $(OBJ)/sim_ode/ffsim_node.o $(SIM_LIB)
 ALL += $(BIN)/ffsim-node
 
 # C/C++ tests of the verdict, the command inbox, the CLIs and the node (run by test-sim).
-$(BIN)/test-verdict: tests/sim/test_verdict.cpp $(SIM_HDRS) $(VERDICT_HDR) $(SIM_LIB)
+$(BIN)/test-verdict: tests/sim/test_verdict.cpp tests/sim/check.hpp $(SIM_HDRS) $(VERDICT_HDR) $(SIM_LIB)
 	@mkdir -p $(dir $@)
 	$(CXX) $(SIM_CXXFLAGS) -Isim_ode $(LDFLAGS) $< -L$(LIB) -lffsim -Wl,-rpath,$(CURDIR)/$(LIB) -o $@
 
-$(BIN)/test-command-inbox: tests/sim/test_command_inbox.cpp sim_ode/command_inbox.hpp $(LCM_STAMP) | $(DEPS_STAMP)
+$(BIN)/test-command-inbox: tests/sim/test_command_inbox.cpp tests/sim/check.hpp sim_ode/command_inbox.hpp $(LCM_STAMP) | $(DEPS_STAMP)
 	@mkdir -p $(dir $@)
 	$(CXX) $(SIM_CXXFLAGS) -Isim_ode $(LCM_CFLAGS) $(LDFLAGS) $< $(LCM_LIBS) -o $@
 
