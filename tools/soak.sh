@@ -8,7 +8,9 @@ cd "$(dirname "$0")/.."
 
 # make soak-rt (issue 16): SOAK_EPISODES real-time episodes of 400 steps back to back (360 = 144,000 control
 # cycles, one hour at 40 Hz) under load (one CPU hog pinned to each core and a 256 MB memory hog) with
-# --rt-priority on both programs (runtime 50, node 49); counts deadline misses and slips of both sides,
+# --rt-priority on both programs (runtime 50, node 49). The hogs run at nice 19: SCHED_FIFO preempts every
+# CFS task whatever its nice value, so for the flight programs a nice-19 hog is the same load (caches, memory
+# bandwidth, kernel paths) as a nice-0 one, while the rest of the machine's work keeps its share. It counts deadline misses and slips of both sides,
 # compute p99.9, state -> command latency, RSS at start and end. SOAK_LOAD=0: no hogs; SOAK_LOG=1: record
 # flight.lcmlog too (about 0.5 MB per episode; the logger at SCHED_FIFO 45, else its own scheduling is what
 # the log's times measure) and add the log's latency (ffm.logtools.latency).
@@ -25,8 +27,8 @@ if [ -n "${SOAK_EPISODES:-}" ]; then
     dir=$1; bin=$2; episodes=$3; sample=$4; load=$5; logit=$6; py=$7
     hogs=()
     if [ "$load" = 1 ]; then
-      for cpu in $(seq 0 $(( $(nproc) - 1 ))); do setsid taskset -c "$cpu" sh -c "while :; do :; done" & hogs+=($!); done
-      setsid "$py" -c "import numpy as np
+      for cpu in $(seq 0 $(( $(nproc) - 1 ))); do setsid nice -n 19 taskset -c "$cpu" sh -c "while :; do :; done" & hogs+=($!); done
+      setsid nice -n 19 "$py" -c "import numpy as np
 a = np.zeros(256 * 2**20 // 8)
 while True:
     a += 1.0" & hogs+=($!)
@@ -38,10 +40,10 @@ while True:
     "$bin/ffm-flight" --mode realtime --episodes "$episodes" --rt-priority 50 2>"$dir/runtime.out" & rt=$!
     sleep 1
     "$bin/ffsim-node" --mode realtime --episodes "$episodes" --rt-priority 49 --quiet --result-json "$dir/episodes.json" 2>"$dir/node.out" & node=$!
-    echo "t_s,node_rss_kb,runtime_rss_kb" > "$dir/rss.csv"
+    echo "t_s,node_rss_kb,runtime_rss_kb,load1" > "$dir/rss.csv"
     t0=$(date +%s)
     while kill -0 $node 2>/dev/null; do
-      echo "$(( $(date +%s) - t0 )),$(awk "/VmRSS/{print \$2}" /proc/$node/status 2>/dev/null),$(awk "/VmRSS/{print \$2}" /proc/$rt/status 2>/dev/null)" >> "$dir/rss.csv"
+      echo "$(( $(date +%s) - t0 )),$(awk "/VmRSS/{print \$2}" /proc/$node/status 2>/dev/null),$(awk "/VmRSS/{print \$2}" /proc/$rt/status 2>/dev/null),$(cut -d" " -f1 /proc/loadavg)" >> "$dir/rss.csv"
       sleep "$sample"
     done
     wait $node; node_rc=$?
@@ -72,6 +74,9 @@ print(f"runtime: stale ticks {grab('stale ticks')}; safe mode {grab('safe mode')
 if rows:
     print(f"RSS kB (node, runtime): start {rows[0]['node_rss_kb']}, {rows[0]['runtime_rss_kb']} (t {rows[0]['t_s']} s); "
           f"end {rows[-1]['node_rss_kb']}, {rows[-1]['runtime_rss_kb']} (t {rows[-1]['t_s']} s)")
+    loads = sorted(float(r["load1"]) for r in rows if r.get("load1"))
+    if loads:
+        print(f"load average (1 min) over the run: min {loads[0]:.2f}, median {loads[len(loads) // 2]:.2f}, max {loads[-1]:.2f}")
 if (d / "flight.lcmlog").exists():
     from ffm.logtools import flightlog, latency
     print(latency.line(latency.state_to_command(flightlog.read(d / "flight.lcmlog"))))
