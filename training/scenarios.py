@@ -383,17 +383,34 @@ def goal_from_file(path: Path) -> np.ndarray | None:
     return None
 
 
-def check_file(path, cfg: TaskConfig | None = None, kin: Kinematics | None = None, ik_starts: int = 12) -> Draw:
-    """Load a scenario file (the simulator's loader names a malformed field) and validate it against the
-    distribution's rules; the IK solution is the file's `# ffm-goal-joint-pos` when it has one (verified),
-    else the fastest collision-free one an IK search from ik_starts starts finds."""
+def _keys_given(text: str) -> set[str]:
+    """The keys a scenario file sets (the simulator's loader has parsed and accepted it already; it fills a
+    key the file leaves out with the paper's value, which a checked file must not rely on)."""
+    return {line.split("#", 1)[0].split("=", 1)[0].strip() for line in text.splitlines()
+            if "=" in line.split("#", 1)[0]}
+
+
+def check_file(path, cfg: TaskConfig | None = None, kin: Kinematics | None = None, ik_starts: int = 12,
+               allow_default: bool = False) -> Draw | None:
+    """Load a scenario file (the simulator's loader names a malformed field), require every key, and
+    validate it against the distribution's rules; the IK solution is the file's `# ffm-goal-joint-pos` when
+    it has one (verified), else the fastest collision-free one an IK search from ik_starts starts finds.
+    allow_default: a file that is the simulator's built-in default (the paper's scenario) passes as it is,
+    None (the flight launcher flies it without a file anyway)."""
     cfg = (cfg or TaskConfig()).check()
-    kin = kin or Kinematics()
     src = str(path)
     try:
         sc = ffsim.load_scenario_file(path)
     except ValueError as e:
         raise ScenarioError("file", str(e), src) from None
+    given = _keys_given(Path(path).read_text(errors="replace"))
+    for name, _ in ffsim.Scenario._fields_:
+        if name not in given:
+            raise ScenarioError(name, "missing: a checked scenario file sets every key (the simulator would "
+                                      "take the paper's value)", src)
+    if allow_default and scenario_key(sc) == scenario_key(ffsim.default_scenario()):
+        return None
+    kin = kin or Kinematics()
     goal = goal_from_file(Path(path))
     if goal is not None:
         return validate_draw(kin, cfg, sc, goal, src)

@@ -283,3 +283,102 @@ def test_a_header_policy_is_copied_into_the_run_and_flies(tmp_path):
     assert p.returncode == 0, p.stderr
     assert (rd / "policy.h").read_bytes() == header.read_bytes()
     assert json.loads((rd / "summary.json").read_text())["policy_hash"] == launcher.header_crc(header)
+
+
+# --------------------------------------------------------------------------- scenario files (issue 15)
+# A --scenario file goes through the one validation of scenarios (training/scenarios.py check_file) before
+# anything starts: refused naming the field, exit 2, no run folder, and no process launched (shims of
+# unshare, ip, lcm-logger, chrt and make ahead on PATH record any call: none may be made).
+
+BENCH = REPO / "sim_ode" / "scenarios" / "benchmark" / "000.scenario"
+
+
+def _edit(key: str, value: str | None) -> str:
+    """BENCH with key's line set to value (None: the line removed)."""
+    out = []
+    for line in BENCH.read_text().splitlines():
+        if line.split("=", 1)[0].strip() == key:
+            if value is None:
+                continue
+            line = f"{key} = {value}"
+        out.append(line)
+    return "\n".join(out) + "\n"
+
+
+BAD_SCENARIOS = {                       # name: (file text, the field the refusal names)
+    "bad number": (_edit("target_radius", "0.1x"), "target_radius"),
+    "missing key": (_edit("obstacle_pos", None), "obstacle_pos"),
+    "nan": (_edit("obstacle_radius", "nan"), "obstacle_radius"),
+    "unknown key": (BENCH.read_text() + "gripper_width = 0.1\n", "gripper_width"),
+    "target inside the base": (_edit("target_pos", "0 0 0.3"), "target_pos"),
+    "obstacle through the arm at the start": (_edit("obstacle_pos", "0 0 1.2"), "obstacle_pos"),
+    "target too slow to reach": (open(REPO / "sim_ode" / "scenarios" / "paper.scenario").read()
+                                 .replace("target_pos        = 0.8 0 1.6", "target_pos = 0.8 0 1.61"), "target_pos"),
+}
+
+
+@pytest.fixture
+def recording_path(tmp_path):
+    """PATH with shims that record any call of the tools a flight starts, then run the real one."""
+    shims, calls = tmp_path / "shims", tmp_path / "calls"
+    shims.mkdir()
+    for tool in ("unshare", "ip", "lcm-logger", "chrt", "make"):
+        real = shutil.which(tool)
+        if real is None:
+            continue
+        (shims / tool).write_text(f"#!/bin/sh\necho {tool} >> {calls}\nexec {real} \"$@\"\n")
+        (shims / tool).chmod(0o755)
+    return {**os.environ, "PATH": f"{shims}:{os.environ['PATH']}"}, calls
+
+
+def _refused_before_anything(p, rd, calls, field_name):
+    assert p.returncode == 2, p.stderr
+    lines = [ln for ln in p.stderr.splitlines() if ln.strip()]
+    assert len(lines) == 1 and lines[0].startswith("ffm-fly: bad option --scenario:"), p.stderr
+    assert field_name in lines[0], (field_name, lines[0])
+    assert not rd.exists(), "the run folder was created"
+    assert not calls.exists(), f"launched: {calls.read_text()}"
+
+
+@pytest.mark.parametrize("name", sorted(BAD_SCENARIOS))
+def test_a_bad_scenario_file_is_refused_naming_the_field_before_anything_starts(tmp_path, recording_path, name):
+    text, field_name = BAD_SCENARIOS[name]
+    env, calls = recording_path
+    f = tmp_path / "s.scenario"
+    f.write_text(text)
+    rd = tmp_path / "run"
+    p = subprocess.run(fly_cmd("--mode", "lockstep", "--scenario", f, "--run-dir", rd), cwd=REPO, env=env,
+                       capture_output=True, text=True, timeout=120)
+    _refused_before_anything(p, rd, calls, field_name)
+    assert str(f) in p.stderr
+
+
+@pytest.mark.parametrize("what", ["directory", "missing"])
+def test_a_scenario_that_is_no_file_is_refused_before_anything_starts(tmp_path, recording_path, what):
+    env, calls = recording_path
+    f = tmp_path / ("adir" if what == "directory" else "nope.scenario")
+    if what == "directory":
+        f.mkdir()
+    rd = tmp_path / "run"
+    p = subprocess.run(fly_cmd("--mode", "lockstep", "--scenario", f, "--run-dir", rd), cwd=REPO, env=env,
+                       capture_output=True, text=True, timeout=120)
+    _refused_before_anything(p, rd, calls, str(f))
+    assert ("not a regular file" if what == "directory" else "No such file") in p.stderr
+
+
+def test_the_paper_scenario_file_is_the_default_and_passes_the_check():
+    # outside the distribution (time estimate 7.47 s) but the scenario a flight without --scenario flies
+    launcher.check_scenario(str(REPO / "sim_ode" / "scenarios" / "paper.scenario"), BIN)
+
+
+def test_a_benchmark_scenario_file_flies(tmp_path):
+    rd = tmp_path / "run"
+    p = fly("--mode", "lockstep", "--controller", "resolved-rate", "--scenario", BENCH, "--run-dir", rd, "--quiet")
+    assert p.returncode in (0, 1), p.stderr        # a result either way: the flight itself ran
+    assert json.loads((rd / "launch.json").read_text())["scenario"] == str(BENCH)
+    v = json.loads((rd / "verdict.json").read_text())
+    assert v["exit_status"] == p.returncode and v["node"] is not None
+    r = json.loads((rd / "result.json").read_text())[0]
+    # the file's target, not the paper's: the closest approach is judged against it (the paper's target
+    # is 1 m and more away from anywhere this controller takes the arm towards the file's)
+    assert r["min_distance_m"] < 0.2, r["min_distance_m"]

@@ -5,7 +5,8 @@
 
 What one flight does, in order (each step waits on a readiness signal, never on a sleep):
 
- 1. validates every option once; a bad one is one line naming it and exit 2, before anything starts;
+ 1. validates every option once; a bad one is one line naming it and exit 2, before anything starts
+    (a --scenario file: training/scenarios.py check_file, the task distribution's rules, naming the field);
  2. claims RUN_DIR (a new folder, or an existing empty one: a non-empty one is refused untouched);
  3. builds the policy into RUN_DIR: a checkpoint (.pt) is exported by ffm.export.ffm_export into
     RUN_DIR/policy.h (never a header found beside the checkpoint), a header (.h) is copied there; then
@@ -134,7 +135,10 @@ def build_parser() -> argparse.ArgumentParser:
                     help="mlp only: a checkpoint (.pt), exported into RUN_DIR/policy.h, or an exported header "
                          "(.h). A header is C code compiled into ffm-flight: give only one you vouch for "
                          "(default: the shipped policy)")
-    ap.add_argument("--scenario", default="", metavar="FILE", help="scenario file for the node (default: the paper's)")
+    ap.add_argument("--scenario", default="", metavar="FILE",
+                    help="scenario file for the node (default: the paper's); checked before anything starts by "
+                         "the task distribution's rules (python -m ffm.training.scenarios check FILE): a "
+                         "malformed, incomplete or impossible file is refused naming the field")
     ap.add_argument("--steps", default="400", help="control steps of the episode, 1..1000000 (default 400 = 10 s)")
     ap.add_argument("--run-dir", default="", metavar="DIR",
                     help="output folder: new, or existing and empty; a non-empty one is refused and left as it "
@@ -170,6 +174,23 @@ def _safe_path(option: str, p: Path) -> None:
     if not SAFE_PATH.match(str(p)):
         raise _bad(option, f"{str(p)!r}: only letters, digits and ._/+=@,:- are accepted in this path "
                            "(it reaches make and the compiler)")
+
+
+def check_scenario(path: str, bin_dir: Path) -> None:
+    """The --scenario file through the one validation of scenarios (training/scenarios.py check_file: the
+    simulator's loader, every key present, then the task distribution's rules: target reachable and not
+    inside the base, the obstacle or the arm's start, obstacle clear of the arm at the start, torque-limited
+    time estimate <= 7 s); LaunchError naming the field. The paper's own scenario (the node's built-in
+    default, what a flight without --scenario flies) is accepted as it is: its target is outside the
+    distribution (7.47 s) but it is the scenario this launcher flies by default. Starts and writes nothing."""
+    lib = bin_dir.parent / "lib" / "libffsim.so"
+    if "ffm.sim" not in sys.modules and "FFSIM_LIB" not in os.environ and lib.is_file():
+        os.environ["FFSIM_LIB"] = str(lib)   # the node's own build judges the file
+    from ffm.training import scenarios
+    try:
+        scenarios.check_file(path, allow_default=True)
+    except scenarios.ScenarioError as e:
+        raise _bad("--scenario", str(e)) from None
 
 
 def validate(args: argparse.Namespace) -> Plan:
@@ -217,6 +238,8 @@ def validate(args: argparse.Namespace) -> Plan:
     if plan.policy:
         _safe_path("--bin", bin_dir.parent)
     plan.bin = str(bin_dir)
+    if plan.scenario:
+        check_scenario(plan.scenario, bin_dir)
     for tool in ("lcm-logger", "unshare", "ip"):
         if shutil.which(tool) is None:
             raise LaunchError(f"{tool} not found on PATH (make deps installs it)")
