@@ -7,6 +7,11 @@
                                                   runtime compute time and tick period, 3D snapshots)
   python -m ffm.logtools compare LOG_A LOG_B [-o DIR] the same curves of two flights on one figure
   python -m ffm.logtools all LOG [-o DIR]             summary (text and JSON), export and plot into DIR
+  python -m ffm.logtools mcap LOG [-o OUT.mcap]       MCAP for Foxglove, Lichtblick, PlotJuggler: every event raw
+                                                  (lcm) and decoded (json), and the 3D scene (foxglove.*)
+  python -m ffm.logtools lcmlog MCAP [-o OUT.lcmlog]  the way back: the lcm messages of an MCAP as an LCM log
+  python -m ffm.logtools replay LOG [-o OUT.html]     one self-contained HTML file: the flight in 3D, a time
+                                                  slider, d, theta and torques under it
 
 Exit status, the same for every subcommand (warnings go to stderr: a truncated log, corrupt records,
 unknown channels):
@@ -113,10 +118,61 @@ def cmd_all(args):
     return log
 
 
+def _bytes_progress(prog, what):
+    if not prog:
+        return None
+    from ffm.logtools.export import progress_printer
+    return progress_printer(prog)[0]
+
+
+def cmd_mcap(args):
+    import time
+    from ffm.logtools import mcapfile
+    out = Path(args.out or Path(args.log).with_suffix(".mcap"))
+    t = time.perf_counter()
+    log, st = mcapfile.to_mcap(args.log, out, progress=_bytes_progress(_progress(args), "reading"),
+                               scene=not args.no_scene)
+    dt = time.perf_counter() - t
+    for w in log.warnings:
+        print(f"warning: {w}", file=sys.stderr)
+    print(f"wrote {out}: {st.events} LCM events ({st.json_messages} decoded to JSON, {st.scene_messages} scene "
+          f"messages) in {dt:.2f} s, {st.events / dt if dt > 0 else 0:.0f} events/s")
+    return log
+
+
+def cmd_lcmlog(args):
+    from ffm.logtools import mcapfile
+    out = Path(args.out or Path(args.mcap).with_suffix(".lcmlog"))
+    back = mcapfile.to_lcmlog(args.mcap, out)
+    for w in back.warnings:
+        print(f"warning: {w}", file=sys.stderr)
+    print(f"wrote {out}: {back.events} LCM events on " + ", ".join(f"{c} ({n})" for c, n in back.channels.items()))
+    return back
+
+
+def cmd_replay(args):
+    from ffm.logtools import replay
+    log = _read(args.log, _progress(args))
+    out = Path(args.out or Path(args.log).with_suffix(".html"))
+    replay.write(log, out, args.episode, args.label, args.max_frames)
+    print(f"wrote {out} ({out.stat().st_size / 1e6:.1f} MB, opens offline)")
+    return log
+
+
+def _at_least_2(text):
+    try:
+        n = int(text)
+    except ValueError:
+        n = 0
+    if n < 2:
+        raise argparse.ArgumentTypeError(f"--max-frames must be a whole number >= 2, got {text!r}")
+    return n
+
+
 def parser():
     ap = argparse.ArgumentParser(prog=PROG, description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     exit_help = __doc__[__doc__.index("Exit status"):]
-    sub = ap.add_subparsers(dest="cmd", required=True, metavar="{summary,export,plot,compare,all}")
+    sub = ap.add_subparsers(dest="cmd", required=True, metavar="{summary,export,plot,compare,all,mcap,lcmlog,replay}")
 
     def common(p, one_log=True):
         p.epilog, p.formatter_class = exit_help, argparse.RawDescriptionHelpFormatter
@@ -160,6 +216,29 @@ def parser():
     p.add_argument("--label", help="flight name in the titles")
     p.add_argument("--progress", action="store_true", default=None, help="progress on stderr (default: when a tty)")
     p.set_defaults(fn=cmd_all)
+
+    from ffm.logtools import mcapfile, replay
+    p = common(sub.add_parser("mcap", help="MCAP of the log: raw lcm and decoded json per channel, 3D scene",
+                              description=mcapfile.__doc__, formatter_class=argparse.RawDescriptionHelpFormatter))
+    p.add_argument("-o", "--out", metavar="OUT", help="output file (default: LOG with the suffix .mcap)")
+    p.add_argument("--no-scene", action="store_true", help="only the log's channels, no /tf and /scene/*")
+    p.add_argument("--progress", action="store_true", default=None, help="progress on stderr (default: when a tty)")
+    p.set_defaults(fn=cmd_mcap)
+
+    p = common(sub.add_parser("lcmlog", help="the way back: an MCAP's lcm messages as an LCM log",
+                              description=mcapfile.to_lcmlog.__doc__), one_log=False)
+    p.add_argument("mcap", help="MCAP file (written by `mcap`)")
+    p.add_argument("-o", "--out", metavar="OUT", help="output file (default: MCAP with the suffix .lcmlog)")
+    p.set_defaults(fn=cmd_lcmlog)
+
+    p = common(sub.add_parser("replay", help="one self-contained HTML file: 3D, time slider, curves",
+                              description=replay.__doc__, formatter_class=argparse.RawDescriptionHelpFormatter))
+    p.add_argument("-o", "--out", metavar="OUT", help="output file (default: LOG with the suffix .html)")
+    p.add_argument("--label", help="flight name in the title (default: the log's folder)")
+    p.add_argument("--max-frames", type=_at_least_2, default=replay.MAX_FRAMES, metavar="N",
+                   help=f"at most N frames in the 3D (a stride over the states; default {replay.MAX_FRAMES})")
+    p.add_argument("--progress", action="store_true", default=None, help="progress on stderr (default: when a tty)")
+    p.set_defaults(fn=cmd_replay)
     return ap
 
 

@@ -108,12 +108,18 @@ LCM_MAX_CHANNEL_NAME_LENGTH = 63
 LCM_MAX_MESSAGE_SIZE = 1 << 28
 
 
-def read(path: str | os.PathLike, progress=None) -> FlightLog:
-    """Read and decode a flight log. progress(bytes_done, bytes_total) is called now and then.
+@dataclass
+class RawEvent:
+    """One whole LCM record, exactly as the file holds it."""
+    num: int               # event number (lcm-logger counts from 0)
+    timestamp_us: int      # logger receive time
+    channel: str
+    data: bytes            # the payload bytes, undecoded
+    offset: int            # byte offset of the record in the file
 
-    The framing (sync, event number, timestamp, channel length, data length, channel, data) is parsed here,
-    every length bounded before anything is read for it; lcm's own reader is not used (a record length of
-    0x7fffffff crashes it)."""
+
+def open_log(path: str | os.PathLike) -> FlightLog:
+    """An empty FlightLog for path, or LogError when the file is missing, not a file or empty."""
     path = Path(path)
     if not path.exists():
         raise LogError(f"{path}: no such file")
@@ -122,7 +128,18 @@ def read(path: str | os.PathLike, progress=None) -> FlightLog:
     size = path.stat().st_size
     if size == 0:
         raise LogError(f"{path}: empty file, not an LCM log")
-    log = FlightLog(path=path, file_size=size)
+    return FlightLog(path=path, file_size=size)
+
+
+def raw_events(log: FlightLog, progress=None):
+    """Yield every whole record of log.path (from open_log) as a RawEvent, in file order; the framing
+    problems become log.warnings (and log.skipped); log.events, the first/last timestamps and bytes_read
+    are kept. Call finish(log) after the last one. progress(bytes_done, bytes_total) is called now and then.
+
+    The framing (sync, event number, timestamp, channel length, data length, channel, data) is parsed here,
+    every length bounded before anything is read for it; lcm's own reader is not used (a record length of
+    0x7fffffff crashes it)."""
+    path, size = log.path, log.file_size
     try:
         f = open(path, "rb")
     except OSError as e:
@@ -188,33 +205,55 @@ def read(path: str | os.PathLike, progress=None) -> FlightLog:
             if log.first_timestamp_us is None:
                 log.first_timestamp_us = ts
             log.last_timestamp_us = ts
+            log.bytes_read = end
             if progress is not None and end >= next_report:
                 progress(end, size)
                 next_report = end + (1 << 20)
-            cls = CHANNELS.get(channel)
-            if cls is None:
-                log.unknown_channels[channel] = log.unknown_channels.get(channel, 0) + 1
-                continue
-            try:
-                msg = cls.decode(data)
-            except Exception as e:  # noqa: BLE001 - the generated decode raises ValueError on a bad fingerprint
-                log.skipped += 1
-                log.warnings.append(f"{path}: event {num} on {channel} at byte {start}: "
-                                    f"corrupt record skipped ({e or type(e).__name__})")
-                continue
-            for name in TEXT_FIELDS.get(channel, ()):
-                setattr(msg, name, as_text(getattr(msg, name)))
-            log.records[channel].append(Record(channel, ts, msg, start))
+            yield RawEvent(num, ts, channel, data, start)
     log.bytes_read = end if end <= size else size
     if progress is not None:
         progress(log.bytes_read, size)
+
+
+def decode(log: FlightLog, ev: RawEvent):
+    """The decoded message of a flight-loop channel's event, or None: an unknown channel (counted in
+    log.unknown_channels) or a payload that does not decode (a warning, log.skipped)."""
+    cls = CHANNELS.get(ev.channel)
+    if cls is None:
+        log.unknown_channels[ev.channel] = log.unknown_channels.get(ev.channel, 0) + 1
+        return None
+    try:
+        msg = cls.decode(ev.data)
+    except Exception as e:  # noqa: BLE001 - the generated decode raises ValueError on a bad fingerprint
+        log.skipped += 1
+        log.warnings.append(f"{log.path}: event {ev.num} on {ev.channel} at byte {ev.offset}: "
+                            f"corrupt record skipped ({e or type(e).__name__})")
+        return None
+    for name in TEXT_FIELDS.get(ev.channel, ()):
+        setattr(msg, name, as_text(getattr(msg, name)))
+    return msg
+
+
+def finish(log: FlightLog) -> FlightLog:
+    """After the last raw event: LogError when there was none, the unknown-channel warning otherwise."""
     if log.events == 0:
-        raise LogError(f"{path}: no LCM events in {size} bytes (not an LCM log?)")
+        raise LogError(f"{log.path}: no LCM events in {log.file_size} bytes (not an LCM log?)")
     unknown = {c: n for c, n in log.unknown_channels.items() if c not in LCM_INTERNAL}
     if unknown:
-        log.warnings.append(f"{path}: unknown channels skipped: "
+        log.warnings.append(f"{log.path}: unknown channels skipped: "
                             + ", ".join(f"{c} ({n} messages)" for c, n in sorted(unknown.items())))
     return log
+
+
+def read(path: str | os.PathLike, progress=None) -> FlightLog:
+    """Read and decode a flight log (raw_events, decode, finish). progress(bytes_done, bytes_total) is
+    called now and then."""
+    log = open_log(path)
+    for ev in raw_events(log, progress):
+        msg = decode(log, ev)
+        if msg is not None:
+            log.records[ev.channel].append(Record(ev.channel, ev.timestamp_us, msg, ev.offset))
+    return finish(log)
 
 
 def read_or_report(path: str | os.PathLike, prog: str) -> FlightLog | None:
