@@ -27,7 +27,7 @@ from tqdm import tqdm
 from ffm.export import ffm_checkpoint
 from ffm.fileio import WriteError, atomic_write_json, ensure_dir
 from ffm import sim as ffsim
-from ffm.training.baselines import TORQUE_BOUNDS, ResolvedRate
+from ffm.training.baselines import TEACHERS, TORQUE_BOUNDS
 from ffm.training.env import obs_layout, _state_index
 
 
@@ -134,6 +134,13 @@ def main(argv=None):
     ap.add_argument("--delay-fraction", type=float, default=0.0,
                     help="share of episodes whose actions act one step late, like a real-time loop out of phase (default 0)")
     ap.add_argument("--substep", type=float, default=5e-4, help="collection substep, s (evaluation: the flight default)")
+    ap.add_argument("--teacher", choices=sorted(TEACHERS), default="resolved-rate",
+                    help="the privileged teacher (training/baselines.py): resolved-rate (ResolvedRate, the shipped "
+                         "policy's) or hold-avoid (HoldAvoid: braking-aware, full-inertia joint loop, obstacle and "
+                         "self-clearance dampers); default resolved-rate")
+    ap.add_argument("--paper-fraction", type=float, default=0.0,
+                    help="with a distribution config: share of episodes that fly the paper scenario instead of a "
+                         "draw (default 0)")
     ap.add_argument("--seed", type=int, default=0)
     args = ap.parse_args(argv)
     if args.noise_fraction is None:
@@ -146,6 +153,7 @@ def main(argv=None):
                 ap.error(f"--config {args.config}: {e}")
     # Every number is checked (finite, in range) before any work: argparse's float() takes "nan" and "inf".
     for name, v, lo, hi in (("--noise-fraction", args.noise_fraction, 0.0, 1.0),
+                            ("--paper-fraction", args.paper_fraction, 0.0, 1.0),
                             ("--delay-fraction", args.delay_fraction, 0.0, 1.0),
                             ("--action-noise", args.action_noise, 0.0, 10.0),
                             ("--substep", args.substep, 1e-6, 1e-3),
@@ -164,7 +172,7 @@ def _imitate(args):
     torch.set_num_threads(1)
     torch.manual_seed(args.seed)
     rng = np.random.default_rng(args.seed)
-    teacher = ResolvedRate()
+    teacher = TEACHERS[args.teacher]()
     lay = obs_layout()
     t0 = time.time()
     scenario_fn, task = None, None
@@ -179,6 +187,9 @@ def _imitate(args):
             sampler, task = TaskSampler(cfg.task), cfg.task
 
             def scenario_fn(seed):
+                # the paper's scenario in the mix, decided by the seed (so evaluation seeds are reproducible)
+                if args.paper_fraction > 0 and np.random.default_rng([seed, 7]).random() < args.paper_fraction:
+                    return None
                 return sampler.sample(seed).scenario
         elif cfg.env.scenario != "paper":
             sys.exit(f"imitation: [env].scenario = {cfg.env.scenario!r}: only \"paper\" and \"distribution\"")
@@ -205,7 +216,7 @@ def _imitate(args):
                "self_collisions": ev["self_collisions"]}
         history.append(row)
         bar.set_postfix(loss=f"{loss:.4f}", min_d=f"{row['min_d']:.3f}", hold=f"{row['hold']:.2f}")
-        config = {"algo": "dagger", "teacher": teacher.__dict__, "args": {k: str(v) for k, v in vars(args).items()},
+        config = {"algo": "dagger", "teacher": {"name": args.teacher, **dataclasses.asdict(teacher)}, "args": {k: str(v) for k, v in vars(args).items()},
                   "iteration": it, "task": dataclasses.asdict(task) if task is not None else None}
         ck = ffm_checkpoint.make(actor.mlp_state_dict(), actor.obs_mean, actor.obs_std, lay.version, lay.hash,
                                  config=config, provenance={"source": "training.imitation"})
