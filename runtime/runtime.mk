@@ -10,7 +10,7 @@ RT_OBJ    := $(OBJ)/runtime
 RT_FPFLAGS := -ffp-contract=off
 RT_STD    := -std=c99 -pedantic $(RT_FPFLAGS) $(WARN)
 RT_CFLAGS := $(CFLAGS) $(RT_STD) -I$(RT_DIR)
-RT_CORE   := ffm_obs ffm_mlp ffm_crc32 ffm_policy
+RT_CORE   := ffm_obs ffm_mlp ffm_mlp_q8 ffm_crc32 ffm_policy
 RT_CORE_SRC := $(addprefix $(RT_DIR)/,$(addsuffix .c,$(RT_CORE)))
 RT_CORE_OBJ := $(addprefix $(RT_OBJ)/,$(addsuffix .o,$(RT_CORE)))
 RT_HDRS   := $(wildcard $(RT_DIR)/*.h)
@@ -25,10 +25,12 @@ RT_SHIPPED_CKPT := runtime/policy/default_policy.pt
 RT_POLICY := $(GEN)/default_policy.h
 # Tests and tools that need "the header compiled into ffm-flight" read it from here.
 export FFM_POLICY_HEADER := $(abspath $(RT_POLICY))
-RT_EXPORT := export/ffm_export.py export/ffm_checkpoint.py python/ffm/obs.py python/ffm/fileio.py
+RT_EXPORT := export/ffm_export.py export/ffm_checkpoint.py export/ffm_quant.py python/ffm/obs.py python/ffm/fileio.py
+# The int8 build of the same checkpoint (runtime/README.md, "int8"): `make run POLICY=$(RT_POLICY_INT8)` flies it.
+RT_POLICY_INT8 := $(GEN)/default_policy_int8.h
 RT_PYENV  := FFM_OBS_LIB=$(RT_PYLIB)
 
-ALL     += $(RT_PYLIB) $(BIN)/ffm-act $(RT_POLICY)
+ALL     += $(RT_PYLIB) $(BIN)/ffm-act $(RT_POLICY) $(RT_POLICY_INT8)
 TESTS   += test-runtime
 BENCHES += bench-runtime
 
@@ -54,6 +56,17 @@ $(GEN)/init_policy.h: $(GEN)/init_checkpoint.pt $(RT_EXPORT) $(RT_PYLIB)
 $(RT_POLICY): $(RT_SHIPPED_CKPT) $(RT_EXPORT) $(RT_PYLIB) | $(DEPS_STAMP)
 	@mkdir -p $(dir $@)
 	$(PY) -m ffm.export.ffm_export $< -o $@ --obs-lib $(RT_PYLIB)
+
+$(RT_POLICY_INT8): $(RT_SHIPPED_CKPT) $(RT_EXPORT) $(RT_PYLIB) | $(DEPS_STAMP)
+	@mkdir -p $(dir $@)
+	$(PY) -m ffm.export.ffm_export $< -o $@ --int8 --obs-lib $(RT_PYLIB)
+
+$(GEN)/init_policy_int8.h: $(GEN)/init_checkpoint.pt $(RT_EXPORT) $(RT_PYLIB)
+	$(PY) -m ffm.export.ffm_export $< -o $@ --int8 --obs-lib $(RT_PYLIB)
+
+$(RT_OBJ)/policy_int8.o: $(RT_DIR)/ffm_policy_compiled.c $(RT_POLICY_INT8) $(RT_HDRS)
+	@mkdir -p $(dir $@)
+	$(CC) $(RT_CFLAGS) -fstack-usage -DFFM_POLICY_HEADER='"$(abspath $(RT_POLICY_INT8))"' -c $< -o $@
 
 # Policy binding objects: one per header; the #error checks of ffm_policy_compiled.c run here.
 $(RT_OBJ)/policy_default.o: $(RT_DIR)/ffm_policy_compiled.c $(RT_POLICY) $(RT_HDRS)

@@ -28,11 +28,12 @@ typedef struct {
     const float *action_scale; /* [n_out], torque bound of each joint (Nm) */
 } ffm_mlp;
 
-/* Activations live here, not on the stack: the caller decides where the 3 KiB go. */
+/* Activations live here, not on the stack: the caller decides where the 3.4 KiB go. */
 typedef struct {
     float x[FFM_MLP_MAX_IN];   /* normalized observation */
     float h1[FFM_MLP_MAX_H1];
     float h2[FFM_MLP_MAX_H2];
+    int16_t hq[FFM_MLP_MAX_H1]; /* the int8 build's quantized layer-2 input, 0..255 (ffm_mlp_q8.h); unused by fp32 */
 } ffm_mlp_workspace;
 
 /* out[d] = b[d] + sum_i x[i] * w[i][d]   (x: [n], w: [n][d], out: [d]) */

@@ -16,10 +16,30 @@ static void safe_action(float *torque)
     }
 }
 
+/* The int8 weights' bytes: int8_t is two's complement, 8 bits, so its bytes are the same on every target. */
+static uint32_t crc32_int8(uint32_t crc, const int8_t *x, size_t n)
+{
+    return ffm_crc32_bytes(crc, (const unsigned char *)x, n);
+}
+
 uint32_t ffm_policy_crc32(const ffm_policy *p)
 {
     uint32_t c = 0u;
-    if (p != NULL) {
+    if ((p != NULL) && (p->weights == FFM_WEIGHTS_INT8)) {
+        const ffm_mlp *m = &p->mlp;
+        const ffm_mlp_q8 *q = &p->q8;
+        /* The int8 header's order (docs/checkpoint_format.md); the exporter computes the same with zlib.crc32. */
+        c = ffm_crc32_floats(c, m->w1, (size_t)m->n_in * (size_t)m->n_h1);
+        c = ffm_crc32_floats(c, m->b1, (size_t)m->n_h1);
+        c = crc32_int8(c, q->w2q, (size_t)m->n_h1 * (size_t)m->n_h2);
+        c = ffm_crc32_floats(c, q->w2_scale, (size_t)m->n_h2);
+        c = ffm_crc32_floats(c, m->b2, (size_t)m->n_h2);
+        c = ffm_crc32_floats(c, m->w3, (size_t)m->n_h2 * (size_t)m->n_out);
+        c = ffm_crc32_floats(c, m->b3, (size_t)m->n_out);
+        c = ffm_crc32_floats(c, m->obs_mean, (size_t)m->n_in);
+        c = ffm_crc32_floats(c, m->obs_std, (size_t)m->n_in);
+        c = ffm_crc32_floats(c, m->action_scale, (size_t)m->n_out);
+    } else if (p != NULL) {
         const ffm_mlp *m = &p->mlp;
         /* Order and extent are part of the header format; the exporter computes the same with zlib.crc32. */
         c = ffm_crc32_floats(c, m->w1, (size_t)m->n_in * (size_t)m->n_h1);
@@ -31,23 +51,69 @@ uint32_t ffm_policy_crc32(const ffm_policy *p)
         c = ffm_crc32_floats(c, m->obs_mean, (size_t)m->n_in);
         c = ffm_crc32_floats(c, m->obs_std, (size_t)m->n_in);
         c = ffm_crc32_floats(c, m->action_scale, (size_t)m->n_out);
+    } else {
+        /* no policy: 0 */
     }
     return c;
+}
+
+/* 1 when every x[i] is finite and, with positive != 0, > 0. */
+static int all_finite(const float *x, int n, int positive)
+{
+    int ok = 1;
+    int i;
+    for (i = 0; i < n; i++) {
+        if ((isfinite(x[i]) == 0) || ((positive != 0) && (!(x[i] > 0.0f)))) {
+            ok = 0;
+        }
+    }
+    return ok;
+}
+
+/* The int8 policy's own checks: its pointers (mlp.w2 is not used), its format version, finite and positive
+ * scales, finite biases around the int8 layer (its arithmetic is then finite for a finite input).
+ * Dims are checked by the caller first. */
+static uint32_t check_int8(const ffm_policy *p)
+{
+    const ffm_mlp *m = &p->mlp;
+    const ffm_mlp_q8 *q = &p->q8;
+    uint32_t faults = 0u;
+    if ((q->w2q == NULL) || (q->w2_scale == NULL)) {
+        faults = FFM_FAULT_NULL_ARG;
+    } else {
+        if (q->version != FFM_MLP_Q8_VERSION) {
+            faults |= FFM_FAULT_POLICY_LAYOUT;
+        }
+        if ((all_finite(q->w2_scale, m->n_h2, 1) == 0) || (all_finite(m->b2, m->n_h2, 0) == 0)) {
+            faults |= FFM_FAULT_POLICY_SHAPE;
+        }
+    }
+    return faults;
 }
 
 uint32_t ffm_policy_check(const ffm_policy *p)
 {
     uint32_t faults = 0u;
-    if ((p == NULL) || (p->mlp.obs_mean == NULL) || (p->mlp.obs_std == NULL) || (p->mlp.w1 == NULL) ||
-        (p->mlp.b1 == NULL) || (p->mlp.w2 == NULL) || (p->mlp.b2 == NULL) || (p->mlp.w3 == NULL) ||
-        (p->mlp.b3 == NULL) || (p->mlp.action_scale == NULL)) {
+    if (p == NULL) {
+        faults = FFM_FAULT_NULL_ARG;
+    } else if ((p->weights != FFM_WEIGHTS_FP32) && (p->weights != FFM_WEIGHTS_INT8)) {
+        faults = FFM_FAULT_POLICY_LAYOUT; /* a header format this core does not know: nothing else is read */
+    } else if ((p->mlp.obs_mean == NULL) || (p->mlp.obs_std == NULL) ||
+               (p->mlp.w1 == NULL) || ((p->weights == FFM_WEIGHTS_FP32) && (p->mlp.w2 == NULL)) ||
+               (p->mlp.b1 == NULL) || (p->mlp.b2 == NULL) || (p->mlp.w3 == NULL) ||
+               (p->mlp.b3 == NULL) || (p->mlp.action_scale == NULL)) {
         faults = FFM_FAULT_NULL_ARG;
     } else if ((p->mlp.n_in != FFM_OBS_DIM) || (p->mlp.n_h1 != FFM_HIDDEN1) || (p->mlp.n_h2 != FFM_HIDDEN2) ||
                (p->mlp.n_out != FFM_ACT_DIM)) {
         faults = FFM_FAULT_POLICY_SHAPE; /* nothing below may index by these dims */
+    } else if ((p->weights == FFM_WEIGHTS_INT8) && (check_int8(p) == FFM_FAULT_NULL_ARG)) {
+        faults = FFM_FAULT_NULL_ARG;     /* nothing below may read through a NULL int8 pointer */
     } else {
         const ffm_mlp *m = &p->mlp;
         int i;
+        if (p->weights == FFM_WEIGHTS_INT8) {
+            faults |= check_int8(p);
+        }
         if ((p->layout_version != FFM_OBS_LAYOUT_VERSION) || (p->layout_hash != ffm_obs_layout_hash())) {
             faults |= FFM_FAULT_POLICY_LAYOUT;
         }
@@ -90,7 +156,11 @@ static uint32_t act_from_obs(float *torque, ffm_runtime *rt, const float *obs)
     const ffm_mlp *m = &rt->policy->mlp;
     float a[FFM_ACT_DIM];
     uint32_t faults;
-    faults = ffm_mlp_forward(a, m, obs, &rt->ws);
+    if (rt->policy->weights == FFM_WEIGHTS_INT8) {
+        faults = ffm_mlp_q8_forward(a, m, &rt->policy->q8, obs, &rt->ws);
+    } else {
+        faults = ffm_mlp_forward(a, m, obs, &rt->ws);
+    }
     if (faults == 0u) {
         int i;
         for (i = 0; i < FFM_ACT_DIM; i++) {

@@ -9,11 +9,16 @@
 #include <stdint.h>
 #include "ffm_faults.h"
 #include "ffm_mlp.h"
+#include "ffm_mlp_q8.h"
 #include "ffm_obs.h"
 
 #define FFM_ACT_DIM 6
 #define FFM_HIDDEN1 400
 #define FFM_HIDDEN2 300
+
+/* Which build of the actor a header holds (FFM_POLICY_HEADER_FORMAT 1 and 2). */
+#define FFM_WEIGHTS_FP32 0     /* every layer fp32: mlp alone */
+#define FFM_WEIGHTS_INT8 1     /* int8 layer 2 in q8 (mlp.w2 is NULL), fp32 layers 1 and 3 in mlp */
 
 /* What an exported header describes (see docs/checkpoint_format.md, "header format"). */
 typedef struct {
@@ -22,6 +27,9 @@ typedef struct {
     uint32_t layout_hash;      /* FFM_POLICY_LAYOUT_HASH */
     uint32_t crc32;            /* FFM_POLICY_CRC32: over w1 b1 w2 b2 w3 b3 obs_mean obs_std action_scale */
     const char *source_sha256; /* provenance: sha256 of the checkpoint file it was exported from */
+    int weights;               /* FFM_WEIGHTS_FP32 (0, what a zeroed struct means) or FFM_WEIGHTS_INT8 */
+    ffm_mlp_q8 q8;             /* FFM_WEIGHTS_INT8 only; the CRC then covers w1 b1 w2q w2_scale b2 w3 b3
+                                * obs_mean obs_std action_scale */
 } ffm_policy;
 
 typedef struct {

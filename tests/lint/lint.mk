@@ -5,7 +5,7 @@
 
 # The weights header (ffm_policy_compiled.c) is data, not code, and left out: 150 k floats only slow the
 # analyzers down.
-LINT_SRCS := $(RT_DIR)/ffm_obs.c $(RT_DIR)/ffm_mlp.c $(RT_DIR)/ffm_crc32.c $(RT_DIR)/ffm_policy.c \
+LINT_SRCS := $(RT_DIR)/ffm_obs.c $(RT_DIR)/ffm_mlp.c $(RT_DIR)/ffm_mlp_q8.c $(RT_DIR)/ffm_crc32.c $(RT_DIR)/ffm_policy.c \
              $(FL_DIR)/flight_supervisor.c $(FL_DIR)/flight_input.c $(FL_DIR)/ffm_flight.c $(FL_DIR)/flight_loop.c \
              $(FL_DIR)/flight_lcm.c $(addprefix $(FL_DIR)/,$(addsuffix .c,$(FL_CONTROLLERS))) $(BL_SRC)
 CPPCHECK_FLAGS := --enable=warning,style,performance,portability --std=c99 --inline-suppr --error-exitcode=1 -q \
@@ -14,7 +14,7 @@ CPPCHECK_FLAGS := --enable=warning,style,performance,portability --std=c99 --inl
 TIDY_CHECKS := -*,bugprone-*,cert-*,clang-analyzer-*,misc-*,-misc-unused-parameters,-bugprone-easily-swappable-parameters,-cert-err33-c,-bugprone-reserved-identifier,-cert-dcl37-c,-cert-dcl51-cpp
 
 # MISRA C:2012 (cppcheck's addon) over the core's four translation units and every header they include.
-MISRA_SRCS := $(RT_DIR)/ffm_obs.c $(RT_DIR)/ffm_mlp.c $(RT_DIR)/ffm_crc32.c $(RT_DIR)/ffm_policy.c
+MISRA_SRCS := $(RT_DIR)/ffm_obs.c $(RT_DIR)/ffm_mlp.c $(RT_DIR)/ffm_mlp_q8.c $(RT_DIR)/ffm_crc32.c $(RT_DIR)/ffm_policy.c
 MISRA_DEVIATIONS := tests/lint/misra_deviations.txt
 MISRA_FLAGS := --addon=misra --std=c99 -q --error-exitcode=1 -I$(RT_DIR) --suppress=missingIncludeSystem
 

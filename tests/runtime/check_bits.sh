@@ -11,7 +11,7 @@
 set -uo pipefail
 out=$1 policy=$2 states=$3 n=$4 mode=${5:-full}
 core=runtime/core
-src="tests/runtime/bits_main.c $core/ffm_obs.c $core/ffm_mlp.c $core/ffm_crc32.c $core/ffm_policy.c $core/ffm_policy_compiled.c"
+src="tests/runtime/bits_main.c $core/ffm_obs.c $core/ffm_mlp.c $core/ffm_mlp_q8.c $core/ffm_crc32.c $core/ffm_policy.c $core/ffm_policy_compiled.c"
 # What the integrator keeps (runtime/README.md): strict C99 and no contraction.
 base="-std=c99 -pedantic -Wall -Wextra -Werror -ffp-contract=off -D_POSIX_C_SOURCE=200809L -I$core '-DFFM_POLICY_HEADER=\"$(realpath "$policy")\"'"
 mkdir -p "$out"
