@@ -34,7 +34,11 @@ def main():
     p.add_argument("--bench-bin", required=True)
     p.add_argument("--ckpt", required=True, help="the checkpoint the bench binary's header was exported from")
     p.add_argument("--obj-dir", required=True, help="where the core's objects and .su files are")
+    p.add_argument("--int8-bin", help="bench_int8 (the shipped policy's fp32 and int8 builds in one binary)")
+    p.add_argument("--int8-states", help="the states file bench_int8 measures the int8 deviation on")
     a = p.parse_args()
+    if bool(a.int8_bin) != bool(a.int8_states):
+        p.error("--int8-bin and --int8-states go together")
     os.sched_setaffinity(0, {sorted(os.sched_getaffinity(0))[0]})  # one core for everything, children too
     torch.set_num_threads(1)
 
@@ -74,6 +78,24 @@ def main():
         print(f"  {name:40s} {med:10.2f} {p99:10.2f} {med / base:8.2f}")
     if not t_ort:
         print(f"  ONNX Runtime: not measured ({ort_missing}); pip install onnx onnxruntime")
+    if a.int8_bin:
+        n_states = Path(a.int8_states).stat().st_size // (41 * 8)
+        q = {}
+        for line in subprocess.run([a.int8_bin, a.int8_states, str(min(n_states, 20000))], capture_output=True,
+                                   text=True, check=True).stdout.splitlines():
+            k, v = line.split("=")
+            q[k] = float(v)
+        print(f"\nthe shipped policy, fp32 and int8 builds in one binary, calls alternating (median and p99 over "
+              f"20000 calls each):")
+        print(f"  {'':8s} {'weights B':>10s} {'forward us':>11s} {'p99':>8s} {'tick us':>9s} {'p99':>8s} "
+              f"{'x fp32':>7s} {'mean|da|':>9s} {'max|da|':>8s}")
+        for nm in ("fp32", "int8"):
+            dev = (f"{q['dev_mean']:9.5f} {q['dev_max']:8.4f}" if nm == "int8" else f"{'-':>9s} {'-':>8s}")
+            print(f"  {nm:8s} {q[nm + '_weights_bytes']:10.0f} {q[nm + '_forward_median_us']:11.2f} "
+                  f"{q[nm + '_forward_p99_us']:8.2f} {q[nm + '_act_median_us']:9.2f} {q[nm + '_act_p99_us']:8.2f} "
+                  f"{q[nm + '_forward_median_us'] / q['fp32_forward_median_us']:7.2f} {dev}")
+        print(f"  deviation: int8 action against fp32 over {q['dev_states']:.0f} states of {a.int8_states} "
+              f"(both accept every one); ffm_runtime {q['runtime_bytes']:.0f} B for either build")
     flops = c["flops_per_call"]
     wb = c["weights_bytes"]
     t_compute = flops / (c["peak_gflops"] * 1e3)  # us

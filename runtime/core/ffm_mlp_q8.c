@@ -83,10 +83,15 @@ uint32_t ffm_mlp_q8_forward(float *action, const ffm_mlp *m, const ffm_mlp_q8 *q
             ws->x[i] = (obs[i] - m->obs_mean[i]) / m->obs_std[i];
         }
         ffm_linear(ws->h1, ws->x, m->w1, m->b1, m->n_in, m->n_h1);
+        for (i = 0; i < m->n_h1; i++) {
+            if (isfinite(ws->h1[i]) == 0) {
+                faults = FFM_FAULT_OUTPUT_NONFINITE; /* the ReLU would turn a NaN into 0: say it here */
+            }
+        }
         ffm_relu(ws->h1, m->n_h1);
         ffm_q8_quantize_relu(ws->hq, &sx, ws->h1, m->n_h1);
-        if (isfinite(sx) == 0) {
-            faults = FFM_FAULT_OUTPUT_NONFINITE; /* a ReLU would hide the NaN that follows: say it here */
+        if (faults != 0u) {
+            /* refused above: action untouched */
         } else {
             ffm_q8_linear_w8a8(ws->h2, ws->hq, sx, q->w2q, q->w2_scale, m->b2, m->n_h1, m->n_h2);
             ffm_relu(ws->h2, m->n_h2);

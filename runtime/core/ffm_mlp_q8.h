@@ -32,7 +32,7 @@ void ffm_q8_linear_w8a8(float *out, const int16_t *xq, float sx, const int8_t *q
 /* action[n_out] = tanh(MLP(normalize(obs))) with the layers above. m holds the dims, obs_mean, obs_std,
  * w1, b1, b2, w3, b3 (m->w2 is not read); q layer 2's int8 weights and scales. Returns 0, or
  * FFM_FAULT_NULL_ARG / FFM_FAULT_POLICY_SHAPE, or FFM_FAULT_OUTPUT_NONFINITE when layer 1's output is not
- * finite (a ReLU would hide it); action is then untouched. */
+ * finite (the ReLU would hide a NaN, and an Inf would reach the quantizer); action is then untouched. */
 uint32_t ffm_mlp_q8_forward(float *action, const ffm_mlp *m, const ffm_mlp_q8 *q, const float *obs,
                             ffm_mlp_workspace *ws);
 

@@ -47,9 +47,15 @@ $(RTT_BIN)/parity_arm: $(RTT_DIR)/parity_main.c $(RTT_PARITY_SRC) $(RTT_DIR)/par
 	$(ARM_LINUX_CC) $(OPT) -std=c99 -pedantic $(WARN) -D_POSIX_C_SOURCE=200809L -I$(RT_DIR) -I$(RTT_DIR) \
 		$(RTT_PARITY_DEF) -static $< $(RTT_PARITY_SRC) -o $@ -lm
 
+$(RTT_BIN)/test_runtime_int8: $(RTT_DIR)/test_int8.c $(RT_CORE_OBJ) $(RT_OBJ)/policy_int8.o $(RT_HDRS)
+	@mkdir -p $(dir $@)
+	$(CC) $(RTT_CFLAGS) $(LDFLAGS) $< $(RT_CORE_OBJ) $(RT_OBJ)/policy_int8.o -o $@ -lcmocka -lm
+
 .PHONY: test-runtime-core test-runtime-parity test-runtime-noalloc test-runtime-strict test-runtime-layout
-test-runtime-core: $(RTT_BIN)/test_runtime_core
-	$<
+# The fp32 and the int8 builds' cmocka tests (make test-san runs both under ASan + UBSan).
+test-runtime-core: $(RTT_BIN)/test_runtime_core $(RTT_BIN)/test_runtime_int8
+	$(RTT_BIN)/test_runtime_core
+	$(RTT_BIN)/test_runtime_int8
 
 test-runtime-parity: $(RTT_BIN)/test_runtime_parity $(GEN)/parity_cases.bin
 	$< $(GEN)/parity_cases.bin $(GEN)/parity_actions_x86.bin
@@ -165,3 +171,12 @@ test-runtime-stack: $(RTT_BIN)/test_stack
 
 test-runtime-example: $(RTT_BIN)/integration_example
 	$<
+
+# The int8 build over the same matrix (runtime/README.md, "int8"): integer sums are exact and the float parts
+# keep the fp32 build's fixed order, so every build must agree here too.
+.PHONY: check-bits-int8 test-runtime-bits-int8
+check-bits-int8: $(RTT_BITS_DEPS) $(RT_POLICY_INT8)
+	$(RTT_DIR)/check_bits.sh $(BUILD)/bits-int8 $(RT_POLICY_INT8) $(GEN)/bits_states.f64 10000
+
+test-runtime-bits-int8: $(RTT_BITS_DEPS) $(RT_POLICY_INT8)
+	$(RTT_DIR)/check_bits.sh $(BUILD)/bits-int8-quick $(RT_POLICY_INT8) $(GEN)/bits_states.f64 1000 quick
