@@ -1,15 +1,48 @@
 # Flight log inspection (logtools/): `make inspect LOG=runs/.../flight.lcmlog [OUT=dir]` writes the summary
-# (text and JSON), CSV/NPZ per channel and the PNG figures into OUT (default: inspect/ next to the log).
-# The CLI itself: `python -m ffm.logtools --help` (summary, export, plot, compare, all).
+# (text and JSON), CSV/NPZ per channel, the PNG figures, flight.mcap and replay.html into OUT (default:
+# inspect/ next to the log). The CLI itself: `python -m ffm.logtools --help`.
 LOGTOOLS_DIR := logtools
 
+# The replay viewer (logtools/replay/): three.js and the tools pinned by package-lock.json, installed by
+# `npm ci` into $(BUILD)/replay/node_modules (generated, never in the tree), the viewer bundled by esbuild
+# into $(BUILD)/replay/replay.js, which `logtools replay` inlines into each HTML file.
+REPLAY_SRC  := logtools/replay
+REPLAY_DIR  := $(BUILD)/replay
+REPLAY_JS   := $(REPLAY_DIR)/replay.js
+REPLAY_NPM  := $(REPLAY_DIR)/node_modules/.npm-ci-ok
+export FFM_REPLAY_JS := $(abspath $(REPLAY_JS))
+
+$(REPLAY_NPM): $(REPLAY_SRC)/package.json $(REPLAY_SRC)/package-lock.json | $(DEPS_STAMP)
+	@mkdir -p $(REPLAY_DIR)
+	cp $(REPLAY_SRC)/package.json $(REPLAY_SRC)/package-lock.json $(REPLAY_DIR)/
+	cd $(REPLAY_DIR) && npm ci --ignore-scripts --no-audit --no-fund --loglevel=error
+	@touch $@
+
+$(REPLAY_JS): $(REPLAY_SRC)/src/replay.js $(REPLAY_NPM)
+	NODE_PATH=$(abspath $(REPLAY_DIR)/node_modules) $(REPLAY_DIR)/node_modules/.bin/esbuild $< --bundle \
+	  --format=iife --minify --target=es2020 --legal-comments=eof --log-level=warning --outfile=$@
+
+# the headless-browser check of tests/logtools/test_replay.py: next to node_modules, where its import resolves
+$(REPLAY_DIR)/check.mjs: $(REPLAY_SRC)/check.mjs $(REPLAY_NPM)
+	cp $< $@
+
+.PHONY: replay-js
+replay-js: $(REPLAY_JS) $(REPLAY_DIR)/check.mjs
+ALL += $(REPLAY_JS) $(REPLAY_DIR)/check.mjs
+
 .PHONY: inspect test-logtools
-inspect: $(LCM_STAMP) | $(DEPS_STAMP)
+# `all` exits 1 for a failed episode: the MCAP and the replay are still written, and the 1 is kept.
+inspect: $(LCM_STAMP) $(REPLAY_JS) | $(DEPS_STAMP)
 	@test -n "$(LOG)" || { echo "usage: make inspect LOG=path/to/flight.lcmlog [OUT=dir]" >&2; exit 2; }
-	$(PY) -m ffm.logtools all "$(LOG)" $(if $(OUT),-o "$(OUT)")
+	@out="$(or $(OUT),$(dir $(LOG))inspect)"; rc=0; \
+	  $(PY) -m ffm.logtools all "$(LOG)" -o "$$out" || rc=$$?; [ $$rc -le 1 ] || exit $$rc; \
+	  $(PY) -m ffm.logtools mcap "$(LOG)" -o "$$out/flight.mcap" || exit $$?; \
+	  $(PY) -m ffm.logtools replay "$(LOG)" -o "$$out/replay.html" || exit $$?; \
+	  exit $$rc
 
 # Flies one lockstep episode (ffm.flight.launcher, in its own private netns) and crafts bad logs.
-test-logtools: $(BIN)/ffsim-node $(BIN)/ffm-flight $(LCM_STAMP) | $(DEPS_STAMP)
+# test_replay.py drives Debian's chromium headless (playwright-core from $(REPLAY_DIR)).
+test-logtools: $(BIN)/ffsim-node $(BIN)/ffm-flight $(LCM_STAMP) $(REPLAY_JS) $(REPLAY_DIR)/check.mjs | $(DEPS_STAMP)
 	FFM_BIN=$(CURDIR)/$(BIN) $(PY) -m pytest -q tests/logtools
 
 TESTS += test-logtools

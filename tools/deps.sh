@@ -14,9 +14,18 @@ APT_PACKAGES=(
   gcc-arm-none-eabi libnewlib-arm-none-eabi gcc-arm-linux-gnueabihf libc6-dev-armhf-cross qemu-user
   gcc-aarch64-linux-gnu libc6-dev-arm64-cross
   libclang-rt-14-dev cppcheck clang-tidy valgrind
+  chromium
 )
+# node and npm build the replay viewer (logtools/replay: npm ci, esbuild) and drive chromium in its test
+# (playwright-core). A node that is already installed (another distribution's nodejs, which carries its own
+# npm) is kept: Debian's npm package would conflict with it.
+command -v node >/dev/null || APT_PACKAGES+=(nodejs)
+command -v npm >/dev/null || APT_PACKAGES+=(npm)
 # ray: training/sweep.py (make sweep); pinned, its cluster protocol must match across nodes
-PY_PACKAGES=(torch numpy lcm gymnasium matplotlib pytest tqdm stable-baselines3 onnx onnxruntime ray==2.60.0)
+# mcap, foxglove-sdk: logtools mcap (the MCAP writer and reader; the foxglove.* scene schemas); pinned, the
+# schemas written into every MCAP come from them
+PY_PACKAGES=(torch numpy lcm gymnasium matplotlib pytest tqdm stable-baselines3 onnx onnxruntime ray==2.60.0
+             mcap==1.6.0 foxglove-sdk==0.30.3)
 
 sudo_if_needed() { if [ "$(id -u)" -eq 0 ]; then "$@"; else sudo "$@"; fi; }
 
@@ -36,8 +45,9 @@ if [ ! -x .venv/bin/python ]; then
   echo "deps: creating .venv"
   "$PY" -m venv .venv
 fi
-if ! .venv/bin/python -c "import torch, numpy, lcm, gymnasium, matplotlib, pytest, tqdm, stable_baselines3, onnx, onnxruntime, ray
-assert ray.__version__ == '2.60.0'" 2>/dev/null; then
+if ! .venv/bin/python -c "import torch, numpy, lcm, gymnasium, matplotlib, pytest, tqdm, stable_baselines3, onnx, onnxruntime, ray, mcap, foxglove
+import importlib.metadata as md
+assert ray.__version__ == '2.60.0' and md.version('mcap') == '1.6.0' and md.version('foxglove-sdk') == '0.30.3'" 2>/dev/null; then
   echo "deps: installing Python packages into .venv (torch is large: a few minutes)"
   .venv/bin/pip install -q --upgrade pip
   .venv/bin/pip install -q "${PY_PACKAGES[@]}"

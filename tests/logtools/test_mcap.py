@@ -1,0 +1,243 @@
+"""logtools mcap / lcmlog: LCM log -> MCAP -> LCM log is lossless (a real flight and a truncated one), the MCAP
+reads back with the `mcap` library with every message's schema present, the JSON channels carry the decoded
+messages under their generated JSON Schema, and the 3D scene's frames put the tool where the log says."""
+import json
+
+import jsonschema
+import numpy as np
+import pytest
+from mcap.reader import make_reader
+
+from conftest import cli
+from ffm.logtools import flightlog, lcmschema, robot
+
+
+def events(path):
+    log = flightlog.open_log(path)
+    return [(e.num, e.timestamp_us, e.channel, e.data) for e in flightlog.raw_events(log)], log
+
+
+def round_trip(src, tmp_path, *extra):
+    m, back = tmp_path / "flight.mcap", tmp_path / "back.lcmlog"
+    p1 = cli("mcap", src, "-o", m, *extra, check=0)
+    p2 = cli("lcmlog", m, "-o", back, check=0)
+    return m, back, p1, p2
+
+
+def test_real_flight_round_trip_is_byte_identical(flight, tmp_path):
+    log_path, _ = flight
+    m, back, p1, _ = round_trip(log_path, tmp_path)
+    a, la = events(log_path)
+    b, lb = events(back)
+    assert len(a) > 800 and not la.warnings and not lb.warnings
+    assert a == b, "events differ after lcmlog -> MCAP -> lcmlog"
+    assert back.read_bytes() == log_path.read_bytes()
+    assert f"{len(a)} LCM events" in p1.stdout
+    # and the way back of the way back is the same MCAP content
+    m2 = tmp_path / "again.mcap"
+    cli("mcap", back, "-o", m2, check=0)
+    assert messages(m2, "lcm") == messages(m, "lcm")
+
+
+def test_truncated_log_converts_what_is_readable(flight, tmp_path):
+    log_path, _ = flight
+    cut = tmp_path / "cut.lcmlog"
+    data = log_path.read_bytes()
+    cut.write_bytes(data[: len(data) - 150])           # the logger killed mid-record
+    m, back, p1, _ = round_trip(cut, tmp_path)
+    assert "warning:" in p1.stderr and "truncated" in p1.stderr
+    a, la = events(cut)
+    b, lb = events(back)
+    assert la.warnings and not lb.warnings
+    assert a == b and len(a) > 800
+    assert data.startswith(back.read_bytes())           # whole records only, the cut one dropped
+    assert cli("mcap", cut, "-o", tmp_path / "s.mcap", "--strict").returncode == 3
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["back.lcmlog", "cut.lcmlog", "flight.mcap", "s.mcap"]
+
+
+def messages(path, encoding=None):
+    with open(path, "rb") as f:
+        return [(c.topic, m.log_time, m.sequence, bytes(m.data)) for _, c, m in make_reader(f).iter_messages(log_time_order=False)
+                if encoding is None or c.message_encoding == encoding]
+
+
+@pytest.fixture(scope="module")
+def flight_mcap(flight, tmp_path_factory):
+    out = tmp_path_factory.mktemp("mcap") / "flight.mcap"
+    cli("mcap", flight[0], "-o", out, check=0)
+    return out
+
+
+def test_every_message_has_its_schema(flight, flight_mcap):
+    log = flightlog.read(flight[0])
+    with open(flight_mcap, "rb") as f:
+        reader = make_reader(f)
+        summary = reader.get_summary()
+        assert summary is not None and summary.statistics.message_count > 0
+        for ch in summary.channels.values():
+            assert ch.schema_id in summary.schemas, f"{ch.topic}: schema {ch.schema_id} not in the file"
+        n, topics = 0, {}
+        for schema, channel, message in reader.iter_messages():
+            assert schema is not None and schema.id == channel.schema_id, channel.topic
+            topics[channel.topic] = (channel.message_encoding, schema.encoding, schema.name)
+            n += 1
+    assert n == summary.statistics.message_count
+    for ch, cls in flightlog.CHANNELS.items():
+        assert topics[ch] == ("lcm", "lcm", f"ffm.{cls.__name__}")
+        assert topics[f"{ch}/json"] == ("json", "jsonschema", f"ffm.{cls.__name__}")
+    assert topics["/tf"] == ("protobuf", "protobuf", "foxglove.FrameTransforms")
+    assert topics["/scene/robot"] == topics["/scene/trail"] == ("protobuf", "protobuf", "foxglove.SceneUpdate")
+    assert topics["LCM_SELF_TEST"][:2] == ("lcm", "lcm")
+    # the lcm schemas are the .lcm files themselves
+    for s in summary.schemas.values():
+        if s.encoding == "lcm" and s.name.startswith("ffm."):
+            assert s.data.decode() == (lcmschema.LCMTYPES / f"{s.name[4:]}.lcm").read_text()
+    assert summary.statistics.channel_message_counts and log.events == sum(
+        c for cid, c in summary.statistics.channel_message_counts.items() if summary.channels[cid].message_encoding == "lcm")
+
+
+def test_json_channels_are_the_decoded_messages(flight, flight_mcap):
+    log = flightlog.read(flight[0])
+    with open(flight_mcap, "rb") as f:
+        reader = make_reader(f)
+        got = {}
+        for schema, channel, message in reader.iter_messages(log_time_order=False):
+            if channel.message_encoding != "json":
+                continue
+            doc = json.loads(message.data)
+            ch = channel.metadata["lcm_channel"]
+            if ch not in got:      # validate the first of each channel against its schema in the file
+                jsonschema.validate(doc, json.loads(schema.data))
+            got.setdefault(ch, []).append(doc)
+    for ch in flightlog.CHANNELS:
+        recs = log.records[ch]
+        assert len(got[ch]) == len(recs)
+        for r, doc in zip(recs[:: max(1, len(recs) // 20)], got[ch][:: max(1, len(recs) // 20)]):
+            for ctype, name, count in lcmschema.fields(flightlog.CHANNELS[ch].__name__):
+                v = getattr(r.msg, name)
+                assert doc[name] == (list(v) if count and name not in flightlog.TEXT_FIELDS.get(ch, ()) else v), (ch, name)
+
+
+def _protobuf_class(schema):
+    from google.protobuf import descriptor_pb2, descriptor_pool, message_factory
+    fds = descriptor_pb2.FileDescriptorSet.FromString(schema.data)
+    pool, pending = descriptor_pool.DescriptorPool(), list(fds.file)
+    while pending:          # dependencies first, in whatever order the set lists them
+        left = []
+        for fd in pending:
+            try:
+                pool.Add(fd)
+            except TypeError:
+                left.append(fd)
+        assert len(left) < len(pending), "unresolvable FileDescriptorSet"
+        pending = left
+    return message_factory.GetMessageClass(pool.FindMessageTypeByName(schema.name))
+
+
+def _quat(q):
+    return np.array([q.w, q.x, q.y, q.z])
+
+
+def test_scene_frames_put_the_tool_where_the_log_says(flight, flight_mcap):
+    """Compose /tf world->base->link1..link6->tcp from the MCAP alone (the schema inside it decodes it) and
+    compare with the logged ee_pos and ee_quat: the frames, and so the capsules locked to them, are right."""
+    states = flightlog.read(flight[0]).records["FFM_STATE"]
+    classes, tfs, robot_updates, trails = {}, [], [], []
+    with open(flight_mcap, "rb") as f:
+        for schema, channel, message in make_reader(f).iter_messages(topics=["/tf", "/scene/robot", "/scene/trail"]):
+            cls = classes.setdefault(schema.name, _protobuf_class(schema))
+            msg = cls.FromString(message.data)
+            {"/tf": tfs, "/scene/robot": robot_updates, "/scene/trail": trails}[channel.topic].append((message.log_time, msg))
+    assert len(tfs) == len(states)
+    worst_p = worst_q = 0.0
+    for (t, m), r in zip(tfs, states):
+        assert t == r.timestamp_us * 1000
+        tree = {tf.child_frame_id: tf for tf in m.transforms}
+        p, R = np.zeros(3), np.eye(3)
+        chain, frame = [], "tcp"
+        while frame != "world":
+            chain.append(tree[frame])
+            frame = tree[frame].parent_frame_id
+        for tf in reversed(chain):
+            p = p + R @ np.array([tf.translation.x, tf.translation.y, tf.translation.z])
+            R = R @ robot.quat_matrix(_quat(tf.rotation))
+        worst_p = max(worst_p, float(np.abs(p - np.array(r.msg.ee_pos)).max()))
+        q = robot.matrix_quat(R)
+        worst_q = max(worst_q, float(min(np.abs(q - r.msg.ee_quat).max(), np.abs(q + r.msg.ee_quat).max())))
+        tg = tree["target"]
+        assert [tg.translation.x, tg.translation.y, tg.translation.z] == list(r.msg.target_pos)
+    assert worst_p < 1e-9 and worst_q < 1e-9, (worst_p, worst_q)
+    ids = {e.id for e in robot_updates[0][1].entities}
+    assert {"base", "target", "obstacle", "tcp"} | {f"capsule/link{i}" for i in range(1, 7)} <= ids
+    caps = {e.id: e for e in robot_updates[0][1].entities}
+    assert caps["capsule/link3"].cylinders[0].size.z == pytest.approx(0.75)     # the URDF's link 3
+    last = trails[-1][1].entities[0].lines[0]
+    assert len(last.points) == len(states)
+    assert [last.points[-1].x, last.points[-1].y, last.points[-1].z] == list(states[-1].msg.ee_pos)
+
+
+def test_link_frames_match_the_simulator():
+    """robot.py's forward kinematics of the URDF against the simulator's own capsules (ffm.sim)."""
+    from ffm import sim
+    rob = robot.load()
+    s = sim.Simulator(max_substep=1e-3)
+    try:
+        for q in np.random.default_rng(7).uniform(-3, 3, (5, 6)):
+            s.reset(sim.default_scenario(initial_joint_pos=q))
+            st = s.state()
+            fr = robot.forward(rob, st.base_pos, st.base_quat, st.joint_pos)
+            for i, (p0, p1, r) in enumerate(robot.capsule_segments(rob, fr), start=1):
+                c = s.capsule(i)
+                assert np.allclose(p0, c.p0, atol=1e-12) and np.allclose(p1, c.p1, atol=1e-12) and r == c.radius
+            assert np.allclose(fr["tcp"][0], st.ee_pos, atol=1e-12)
+    finally:
+        s.close()
+
+
+@pytest.mark.parametrize("kind", ["missing", "empty", "text"])
+def test_bad_inputs_exit_2_and_write_nothing(tmp_path, kind):
+    src = tmp_path / "in"
+    if kind == "empty":
+        src.write_bytes(b"")
+    elif kind == "text":
+        src.write_text("not a log at all\n" * 10)
+    for sub, out in (("mcap", tmp_path / "o.mcap"), ("lcmlog", tmp_path / "o.lcmlog")):
+        p = cli(sub, src, "-o", out)
+        assert p.returncode == 2, (sub, p.stderr)
+        lines = p.stderr.strip().splitlines()
+        assert len(lines) == 1 and "error" in lines[0] and str(src) in lines[0] and "Traceback" not in p.stderr
+        assert not out.exists()
+    assert sorted(x.name for x in tmp_path.iterdir()) == ([] if kind == "missing" else ["in"])
+
+
+def test_truncated_mcap_converts_what_is_readable(flight, flight_mcap, tmp_path):
+    cut = tmp_path / "cut.mcap"
+    data = flight_mcap.read_bytes()
+    cut.write_bytes(data[: len(data) * 2 // 3])
+    back = tmp_path / "back.lcmlog"
+    p = cli("lcmlog", cut, "-o", back, check=0)
+    assert "warning:" in p.stderr and "damaged or truncated MCAP" in p.stderr
+    b, _ = events(back)
+    a, _ = events(flight[0])
+    assert 0 < len(b) < len(a) and a[: len(b)] == b
+    assert cli("lcmlog", cut, "-o", tmp_path / "s.lcmlog", "--strict").returncode == 3
+
+
+def test_mcap_without_lcm_channels_is_refused(tmp_path):
+    from mcap.writer import Writer
+    m = tmp_path / "other.mcap"
+    with open(m, "wb") as f:
+        w = Writer(f)
+        w.start()
+        sid = w.register_schema("x", "jsonschema", b"{}")
+        w.add_message(w.register_channel("/x", "json", sid), 1, b"{}", 1)
+        w.finish()
+    p = cli("lcmlog", m, "-o", tmp_path / "o.lcmlog")
+    assert p.returncode == 2 and "no lcm-encoded messages" in p.stderr and not (tmp_path / "o.lcmlog").exists()
+
+
+def test_help():
+    for sub in ("mcap", "lcmlog", "replay"):
+        p = cli(sub, "--help", check=0)
+        assert "usage:" in p.stdout
+
