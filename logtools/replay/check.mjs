@@ -27,6 +27,10 @@ try {
   await page.goto(url, { waitUntil: "load" });
   await page.waitForSelector("body[data-ready='1']", { timeout: 60000 });
   report.frames = await page.evaluate(() => window.ffmReplay.frames);
+  report.title = await page.locator("#title").textContent();
+  report.documentTitle = await page.title();
+  report.scripts = await page.evaluate(() => document.scripts.length);
+  report.images = await page.evaluate(() => document.images.length);
   const view = page.locator("#view canvas");
   await view.screenshot({ path: path.join(out, "view_start.png") });
   report.frameStart = await page.evaluate(() => window.ffmReplay.frame);
