@@ -25,6 +25,7 @@ RT_SHIPPED_CKPT := runtime/policy/default_policy.pt
 RT_POLICY := $(GEN)/default_policy.h
 # Tests and tools that need "the header compiled into ffm-flight" read it from here.
 export FFM_POLICY_HEADER := $(abspath $(RT_POLICY))
+export FFM_POLICY_HEADER_INT8 := $(abspath $(GEN)/default_policy_int8.h)
 RT_EXPORT := export/ffm_export.py export/ffm_checkpoint.py export/ffm_quant.py python/ffm/obs.py python/ffm/fileio.py
 # The int8 build of the same checkpoint (runtime/README.md, "int8"): `make run POLICY=$(RT_POLICY_INT8)` flies it.
 RT_POLICY_INT8 := $(GEN)/default_policy_int8.h

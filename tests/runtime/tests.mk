@@ -119,8 +119,10 @@ cross: $(RT_POLICY)
 	@echo "cross: a linked image (core + newlib-nano libm + a main that runs one tick):"
 	@$(ARM_NONE_SIZE) $(BUILD)/cross/ffm_m7.elf
 
-test-runtime-py: $(RT_PYLIB) $(BIN)/ffm-act $(RT_POLICY) | $(DEPS_STAMP)
-	$(RT_PYENV) $(PY) -m pytest -q $(RTT_DIR)
+# test_int8.py also flies the int8 header through the C loop (lockstep, in a private network namespace).
+test-runtime-py: $(RT_PYLIB) $(BIN)/ffm-act $(RT_POLICY) $(RT_POLICY_INT8) $(GEN)/bits_states.f64 $(BIN)/ffm-flight \
+		$(BIN)/ffsim-node | $(DEPS_STAMP)
+	$(RT_PYENV) FFM_BIN=$(CURDIR)/$(BIN) FFM_BITS_STATES=$(abspath $(GEN)/bits_states.f64) $(PY) -m pytest -q $(RTT_DIR)
 
 test-runtime: test-runtime-core test-runtime-parity test-runtime-noalloc test-runtime-strict test-runtime-layout test-runtime-bits \
 		test-runtime-stack test-runtime-example \
