@@ -10,6 +10,7 @@
   python -m ffm.logtools mcap LOG [-o OUT.mcap]       MCAP for Foxglove, Lichtblick, PlotJuggler: every event raw
                                                   (lcm) and decoded (json), and the 3D scene (foxglove.*)
   python -m ffm.logtools lcmlog MCAP [-o OUT.lcmlog]  the way back: the lcm messages of an MCAP as an LCM log
+  python -m ffm.logtools mcapinfo MCAP                `mcap info`-style summary: counts, span, channels, schemas
   python -m ffm.logtools replay LOG [-o OUT.html]     one self-contained HTML file: the flight in 3D, a time
                                                   slider, d, theta and torques under it
 
@@ -141,13 +142,23 @@ def cmd_mcap(args):
 
 
 def cmd_lcmlog(args):
+    import time
     from ffm.logtools import mcapfile
     out = Path(args.out or Path(args.mcap).with_suffix(".lcmlog"))
+    t = time.perf_counter()
     back = mcapfile.to_lcmlog(args.mcap, out)
+    dt = time.perf_counter() - t
     for w in back.warnings:
         print(f"warning: {w}", file=sys.stderr)
-    print(f"wrote {out}: {back.events} LCM events on " + ", ".join(f"{c} ({n})" for c, n in back.channels.items()))
+    print(f"wrote {out}: {back.events} LCM events in {dt:.2f} s ({back.events / dt if dt > 0 else 0:.0f} events/s) on "
+          + ", ".join(f"{c} ({n})" for c, n in back.channels.items()))
     return back
+
+
+def cmd_mcapinfo(args):
+    from ffm.logtools import mcapfile
+    print(mcapfile.info(args.mcap))
+    return []
 
 
 def cmd_replay(args):
@@ -172,7 +183,7 @@ def _at_least_2(text):
 def parser():
     ap = argparse.ArgumentParser(prog=PROG, description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     exit_help = __doc__[__doc__.index("Exit status"):]
-    sub = ap.add_subparsers(dest="cmd", required=True, metavar="{summary,export,plot,compare,all,mcap,lcmlog,replay}")
+    sub = ap.add_subparsers(dest="cmd", required=True, metavar="{summary,export,plot,compare,all,mcap,lcmlog,mcapinfo,replay}")
 
     def common(p, one_log=True):
         p.epilog, p.formatter_class = exit_help, argparse.RawDescriptionHelpFormatter
@@ -230,6 +241,11 @@ def parser():
     p.add_argument("mcap", help="MCAP file (written by `mcap`)")
     p.add_argument("-o", "--out", metavar="OUT", help="output file (default: MCAP with the suffix .lcmlog)")
     p.set_defaults(fn=cmd_lcmlog)
+
+    p = common(sub.add_parser("mcapinfo", help="an `mcap info`-style summary of an MCAP file",
+                              description=mcapfile.info.__doc__), one_log=False)
+    p.add_argument("mcap", help="MCAP file")
+    p.set_defaults(fn=cmd_mcapinfo)
 
     p = common(sub.add_parser("replay", help="one self-contained HTML file: 3D, time slider, curves",
                               description=replay.__doc__, formatter_class=argparse.RawDescriptionHelpFormatter))

@@ -315,3 +315,45 @@ def to_lcmlog(mcap_path, out_path) -> Back:
     atomic_write_via(out_path, write, suffix=".lcmlog")
     return back
 
+
+
+def info(mcap_path) -> str:
+    """An `mcap info`-style summary, read with the mcap library: the header, counts, time span, compression,
+    and every channel with its encoding, schema and message count."""
+    from mcap.reader import make_reader
+    path = Path(mcap_path)
+    if not path.is_file():
+        raise McapError(f"{path}: no such file" if not path.exists() else f"{path}: not a file")
+    try:
+        with open(path, "rb") as f:
+            r = make_reader(f)
+            header, summ = r.get_header(), r.get_summary()
+    except Exception as e:  # noqa: BLE001 - the mcap reader's own errors
+        raise McapError(f"{path}: not a readable MCAP file ({type(e).__name__}: {e})") from None
+    if summ is None or summ.statistics is None:
+        raise McapError(f"{path}: no summary section (not finished?); `lcmlog` still reads it")
+    s = summ.statistics
+    dur = (s.message_end_time - s.message_start_time) / 1e9
+    comp: dict = {}
+    for ci in summ.chunk_indexes:
+        c = comp.setdefault(ci.compression or "none", [0, 0, 0])
+        c[0] += 1
+        c[1] += ci.compressed_size
+        c[2] += ci.uncompressed_size
+    L = [f"library:   {header.library}", f"profile:   {header.profile or '(none)'}",
+         f"messages:  {s.message_count}", f"duration:  {dur:.3f} s",
+         f"start:     {s.message_start_time / 1e9:.6f}", f"end:       {s.message_end_time / 1e9:.6f}",
+         "compression:"]
+    for k, (n, cs, us) in comp.items():
+        L.append(f"\t{k}: [{n}/{len(summ.chunk_indexes)} chunks] [{us / 1e6:.2f} MB/{cs / 1e6:.2f} MB "
+                 f"({100 * (1 - cs / us) if us else 0:.1f}%)]")
+    L.append(f"channels:  {len(summ.channels)}")
+    w = max(len(c.topic) for c in summ.channels.values()) if summ.channels else 0
+    for cid, c in sorted(summ.channels.items()):
+        n = s.channel_message_counts.get(cid, 0)
+        sc = summ.schemas.get(c.schema_id)
+        hz = f"{(n - 1) / dur:8.2f} Hz" if n > 1 and dur > 0 else "       - Hz"
+        L.append(f"\t({cid:2d}) {c.topic:<{w}}  {n:8d} msgs {hz} : {sc.name if sc else '(no schema)'} "
+                 f"[{c.message_encoding}/{sc.encoding if sc else '-'}]")
+    L += [f"attachments: {s.attachment_count}", f"metadata: {s.metadata_count}"]
+    return "\n".join(L)

@@ -34,7 +34,7 @@ try {
   const view = page.locator("#view canvas");
   await view.screenshot({ path: path.join(out, "view_start.png") });
   report.frameStart = await page.evaluate(() => window.ffmReplay.frame);
-  const target = Math.floor(report.frames * 0.6);
+  const target = Math.floor(report.frames * Number(process.env.FFM_REPLAY_AT || 0.6));   // the slider's second position
   await page.locator("#slider").fill(String(target));
   report.frameMoved = await page.evaluate(() => window.ffmReplay.frame);
   report.timeLabel = await page.locator("#time").textContent();
