@@ -14,8 +14,8 @@ batch 128 is 347.5 MFLOP of matmul (critic step: target actor and critic forward
 backward; actor step: actor and critic forward, the critic's input gradient, the actor's backward).
 
 "Paper-faithful" rows keep the paper's algorithm (Table 3/5: one update of batch 128 per env step,
-400-300 networks, Adam 1e-3, ...); "fast" rows trade sample efficiency for wall time (UTD < 1). The last
-line: `bench-train: baseline X steps/s, paper-faithful Y steps/s (Y/X x), fastest Z steps/s (Z/X x)`.
+400-300 networks, Adam 1e-3, ...); "fast" rows trade sample efficiency for wall time (UTD < 1); "fastest" is the fastest row whose
+route was shown to learn (Setting.learns). The last line: `bench-train: baseline X steps/s, paper-faithful Y steps/s (Y/X x), fastest Z steps/s (Z/X x)`.
 """
 from __future__ import annotations
 
@@ -64,21 +64,23 @@ class Setting:
     utd: float = 1.0
     n_envs: int = 4
     sim_threads: int = 2
+    batch: int = 128
+    learns: bool = True
+    """A route with a training curve that learns (docs/training.md "Training speed"): the candidates for
+    "fastest". The paper-faithful rows are the paper's algorithm; the fast rows say whether a case-1 run
+    of that route was shown to learn."""
 
 
+GRAPH = dict(update="graph", gemm_dtype="bf16", compile=True, overlap=True, sim_threads=1)
 SETTINGS = [
     Setting("baseline: today's loop (autograd, 4 envs, 2 sim threads)", True),
-    Setting("fused fp32", True, "fused"),
-    Setting("fused bf16", True, "fused", "bf16"),
-    Setting("fused bf16 + compile", True, "fused", "bf16", True),
-    Setting("fused fp32 + overlap (1 sim thread)", True, "fused", overlap=True, sim_threads=1),
-    Setting("fused bf16 + overlap", True, "fused", "bf16", overlap=True, sim_threads=1),
-    Setting("fused bf16 + compile + overlap", True, "fused", "bf16", True, True, sim_threads=1),
-    Setting("fast: fused bf16 + overlap, UTD 0.25", False, "fused", "bf16", overlap=True, utd=0.25, sim_threads=1),
-    Setting("fast: fused bf16 + compile + overlap, UTD 0.25", False, "fused", "bf16", True, True, 0.25,
-            sim_threads=1),
-    Setting("fast: fused bf16 + overlap, UTD 0.125, 8 envs", False, "fused", "bf16", overlap=True, utd=0.125,
-            n_envs=8, sim_threads=1),
+    Setting("fused fp32 (bit-equal to autograd)", True, "fused"),
+    Setting("fused bf16 + compile + overlap (session 3's best)", True, "fused", "bf16", True, True, sim_threads=1),
+    Setting("graph fp32 + compile + overlap", True, "graph", "fp32", True, True, sim_threads=1),
+    Setting("graph bf16 + compile (2 sim threads)", True, "graph", "bf16", True),
+    Setting("graph bf16 + compile + overlap", True, **GRAPH),
+    Setting("fast: graph bf16 + overlap, 8 envs, UTD 0.25", False, utd=0.25, n_envs=8, **GRAPH),
+    Setting("fast: graph bf16 + overlap, 8 envs, UTD 0.125", False, utd=0.125, n_envs=8, learns=False, **GRAPH),
 ]
 
 
@@ -88,7 +90,7 @@ class Run:
     def __init__(self, cfg, s: Setting, seed=0):
         self.s = s
         acfg = dataclasses.replace(copy.deepcopy(cfg.agent), update=s.update, gemm_dtype=s.gemm_dtype,
-                                   compile=s.compile, updates_per_step=s.utd)
+                                   compile=s.compile, updates_per_step=s.utd, batch_size=s.batch)
         acfg.check()
         torch.manual_seed(seed)
         self.env = FFMBatchEnv.from_config(cfg, n=s.n_envs, sim_threads=s.sim_threads)
@@ -183,18 +185,21 @@ def main(argv=None):
     for _ in range(a.rounds):
         for r in runs:
             r.step_loop(max(1, a.steps // a.rounds // r.s.n_envs))
-    head = f"{'setting':<52}{'faithful':>9}{'steps/s':>9}{'x base':>8}{'ms/upd':>8}{'env':>6}{'update':>8}" \
+    head = f"{'setting':<58}{'faithful':>9}{'steps/s':>9}{'x base':>8}{'ms/upd':>8}{'env':>6}{'update':>8}" \
            f"{'other':>7}{'% peak':>8}"
     print(head)
     res = [(r.s, r.result()) for r in runs]
     base = res[0][1]["steps_per_s"]
     for s, r in res:
         frac = flop / (r["ms_per_update"] * 1e-3) / peak[s.gemm_dtype]
-        print(f"{s.name:<52}{'yes' if s.paper_faithful else 'no':>9}{r['steps_per_s']:>9.0f}"
+        print(f"{s.name:<58}{'yes' if s.paper_faithful else 'no':>9}{r['steps_per_s']:>9.0f}"
               f"{r['steps_per_s'] / base:>7.2f}x{r['ms_per_update']:>8.2f}{r['env']:>6.0%}{r['update']:>8.0%}"
               f"{r['overhead']:>7.0%}{frac:>8.0%}")
     faithful = max((x for x in res if x[0].paper_faithful), key=lambda x: x[1]["steps_per_s"])
-    fastest = max(res, key=lambda x: x[1]["steps_per_s"])
+    fastest = max((x for x in res if x[0].learns), key=lambda x: x[1]["steps_per_s"])
+    top = max(res, key=lambda x: x[1]["steps_per_s"])
+    if top is not fastest:
+        print(f"(faster still, without a learning curve: {top[0].name}, {top[1]['steps_per_s']:.0f} steps/s)")
     for r in runs:
         r.learner.close()
     print(f"paper-faithful: {faithful[0].name}; fastest: {fastest[0].name}")

@@ -85,14 +85,17 @@ class DDPGConfig:
 
     update: str = "autograd"
     """How an update is computed (the same algorithm either way): "autograd" (DDPG.update below: nn.Modules,
-    autograd, torch's Adam per tensor) or "fused" (training/fused.py: flat parameter buffers, the backward by
-    hand, one fused Adam and one lerp per network; equal to "autograd" in fp32, tests/training/test_fused.py).
-    DDPG only (not TD3), and not with anchor_weight > 0."""
+    autograd, torch's Adam per tensor), "fused" (training/fused.py: flat parameter buffers, the backward by
+    hand, one fused Adam and one lerp per network; equal to "autograd" in fp32, tests/training/test_fused.py)
+    or "graph" (training/stacked.py: the whole update, both Adam steps and both target lerps included, as one
+    function, torch.compile'd into one graph with compile = true; near "autograd" in fp32,
+    tests/training/test_stacked.py). DDPG only (not TD3), and not with anchor_weight > 0."""
     gemm_dtype: str = "fp32"
     """"fp32", or "bf16" (fused only): the update's GEMMs in bfloat16 (AMX on this CPU), fp32 master weights,
     gradients and Adam state. A numeric change, measured in docs/training.md "Training speed"."""
     compile: bool = False
-    """fused only: torch.compile the critic and actor gradient computations (measured; compile time ~1 min)."""
+    """fused: torch.compile the critic and actor gradient computations; graph: the whole update (one graph).
+    Compile time 30 s to a few minutes here, once per process (inductor caches in /tmp/torchinductor_*)."""
     overlap_updates: bool = False
     """Run each environment step's updates in a second thread while the simulators step (train.py): the
     learner and the simulators each get a core. Deterministic: the batches of step t are drawn before the
@@ -100,14 +103,15 @@ class DDPGConfig:
     --resume stays exact. run.sim_threads = 1 suits it (the update holds the other core)."""
 
     def check(self):
-        if self.update not in ("autograd", "fused"):
-            raise ValueError(f"update = {self.update!r}: must be \"autograd\" or \"fused\"")
+        if self.update not in ("autograd", "fused", "graph"):
+            raise ValueError(f"update = {self.update!r}: must be \"autograd\", \"fused\" or \"graph\"")
         if self.gemm_dtype not in ("fp32", "bf16"):
             raise ValueError(f"gemm_dtype = {self.gemm_dtype!r}: must be \"fp32\" or \"bf16\"")
-        if self.update != "fused" and (self.gemm_dtype != "fp32" or self.compile):
-            raise ValueError("gemm_dtype = \"bf16\" and compile = true need update = \"fused\"")
-        if self.update == "fused" and self.anchor_weight > 0:
-            raise ValueError("update = \"fused\" has no anchor term: use update = \"autograd\" with anchor_weight")
+        if self.update == "autograd" and (self.gemm_dtype != "fp32" or self.compile):
+            raise ValueError("gemm_dtype = \"bf16\" and compile = true need update = \"fused\" or \"graph\"")
+        if self.update != "autograd" and self.anchor_weight > 0:
+            raise ValueError(f"update = \"{self.update}\" has no anchor term: use update = \"autograd\" with "
+                             "anchor_weight")
         if len(self.hidden_sizes) != 2:
             raise ValueError(f"hidden_sizes needs 2 values, got {self.hidden_sizes}")
         if self.exploration not in ("ou", "gaussian"):

@@ -286,10 +286,14 @@ class FusedDDPG(DDPG):
 
 
 def make_agent(algo: str, obs_dim: int, act_dim: int, cfg: DDPGConfig):
-    """The agent a config asks for: DDPG (autograd), FusedDDPG (agent.update = "fused") or TD3."""
+    """The agent a config asks for: DDPG (autograd), FusedDDPG (agent.update = "fused"), GraphDDPG
+    (agent.update = "graph", training/stacked.py) or TD3."""
     if algo == "td3":
         if cfg.update != "autograd":
-            raise ValueError("agent.update = \"fused\" is DDPG only (TD3 keeps the autograd update)")
+            raise ValueError(f"agent.update = \"{cfg.update}\" is DDPG only (TD3 keeps the autograd update)")
         from ffm.training.td3 import TD3
         return TD3(obs_dim, act_dim, cfg)
+    if cfg.update == "graph":
+        from ffm.training.stacked import GraphDDPG
+        return GraphDDPG(obs_dim, act_dim, cfg)
     return FusedDDPG(obs_dim, act_dim, cfg) if cfg.update == "fused" else DDPG(obs_dim, act_dim, cfg)

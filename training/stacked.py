@@ -1,0 +1,388 @@
+"""The whole DDPG update as ONE compiled graph, for K learners stacked into batched GEMMs (agent.update = "graph").
+
+    StackedDDPG(obs_dim, act_dim, cfg, k)   K independent DDPG learners (K seeds), one update call for all
+    GraphDDPG(obs_dim, act_dim, cfg)        K = 1: a DDPG (same act(), state_dict, checkpoints) for train.py
+
+One update of all K learners is one function: the critic's TD step (target actor and critic forward,
+critic forward, the backward by hand), the critic's Adam, the actor step against the JUST-UPDATED critic
+(Table 3's order, as DDPG.update), the actor's Adam, both soft target updates, and the refresh of the bf16
+weight copies the next update's GEMMs read. torch.compile(fullgraph=True) turns it into one graph
+(inductor's C++ backend fuses the elementwise work: normalization, ReLU masks, tanh', the TD error, Adam, the
+target lerp and the bf16 casts run as a few loops over the flat buffers; the GEMMs are oneDNN calls).
+There is no per-op Python dispatch, no per-tensor Adam call, no cast pass of its own.
+
+Layout: each network's parameters for all K learners live in one flat fp32 buffer of shape (K, N), each
+tensor at a 16-float boundary (the padding stays 0: its gradient is 0, so Adam leaves it 0). Learner k's
+nn.Modules (actor, critic and their targets: ffm_checkpoint.Actor and ddpg.Critic) are views of row k, so
+act(), checkpoints, the exporter and resume files of learner k are those of a plain DDPG. Adam's state (m,
+v) is kept flat too, and handed out in torch.optim.Adam's format (a resume file of any update loads into any
+other: autograd, fused, graph).
+
+Learner k is exactly the learner it would be alone, given its batches: every operation of the graph is
+batched over k (bmm over (K, ., .) weights, reductions over the batch axis only), no value crosses rows. In
+fp32 (gemm_dtype = "fp32") tests/training/test_stacked.py holds a stacked K = 2 update's row k equal to the
+K = 1 update of the same learner, and the K = 1 graph update near the autograd update (not bit-equal: the
+compiled Adam and the fused casts round differently from torch's kernels; the bound is stated there).
+
+gemm_dtype = "bf16": GEMM operands are the bf16 copies (cached: written by the update pass that changed the
+fp32 master, never cast at use), products accumulate in fp32 inside oneDNN, the TD target, losses, tanh'
+and all of Adam in fp32.
+"""
+from __future__ import annotations
+
+import copy
+
+import numpy as np
+import torch
+import torch.nn.functional as F
+
+from ffm.export import ffm_checkpoint
+from ffm.training.ddpg import Critic, DDPGConfig, adam, init_final_layer
+
+BETA1, BETA2, EPS = 0.9, 0.999, 1e-8   # torch.optim.Adam's defaults
+ALIGN = 16                              # floats: 64 bytes
+
+
+def layout(module: torch.nn.Module):
+    """[(offset, numel, shape)] of the module's parameters in a flat row, each at a 16-float boundary; the
+    row length."""
+    out, off = [], 0
+    for p in module.parameters():
+        out.append((off, p.numel(), tuple(p.shape)))
+        off += -(-p.numel() // ALIGN) * ALIGN
+    return out, off
+
+
+def _views(flat, sl):
+    """[(W, b), ...] of a (K, N) buffer: (K, *shape) views per tensor."""
+    k = flat.shape[0]
+    v = [flat[:, o:o + n].view(k, *s) for o, n, s in sl]
+    return list(zip(v[0::2], v[1::2]))
+
+
+def _lin(x, W, b):
+    """(K, B, in) @ (K, out, in)^T + b: one batched GEMM for the K learners."""
+    return torch.baddbmm(b.unsqueeze(1), x, W.transpose(1, 2))
+
+
+def _lin1(x, W, b):
+    """The critic's one-output layer, (K, B, in) -> (K, B), as a product and a sum over the last axis in fp32:
+    as a GEMM it is a matrix-vector product, which MKL computes differently for one learner and for several
+    (row 0 of a K = 2 baddbmm differs in the last bits from the K = 1 one); this way every row is the same
+    reduction whatever K."""
+    return (x.float() * W.float()).sum(2) + b
+
+
+def _flatten(pieces, sl, n_row):
+    """Per-tensor (K, *shape) gradients -> one (K, N) row with the layout's zero padding."""
+    k = pieces[0].shape[0]
+    parts = []
+    for g, (o, n, _) in zip(pieces, sl):
+        pad = (-(-n // ALIGN) * ALIGN) - n
+        parts.append(F.pad(g.reshape(k, n).float(), (0, pad)))
+    return torch.cat(parts, dim=1)
+
+
+def _adam(p, m, v, g, step, lr):
+    """Adam (torch.optim.Adam's math, bias-corrected, eps outside the sqrt) on flat buffers; returns new p, m, v."""
+    m_new = m + (1.0 - BETA1) * (g - m)
+    v_new = v * BETA2 + (1.0 - BETA2) * g * g
+    # the bias corrections in float64, as torch's Adam kernels compute them: in fp32, 1 - 0.999 carries a
+    # relative error of 5e-5 (cancellation), and Adam's step inherits it
+    step_size = (lr / (1.0 - torch.pow(BETA1, step))).float()
+    bc2_sqrt = torch.sqrt(1.0 - torch.pow(BETA2, step)).float()
+    denom = v_new.sqrt() / bc2_sqrt + EPS
+    return p - step_size * m_new / denom, m_new, v_new
+
+
+def make_update(sl_a, n_a, sl_c, n_c, obs_dim, gamma, tau, lr_a, lr_c, low_dtype, actor_step=True):
+    """The update of K stacked learners as one function (mutates its buffers); compile it once per process.
+    low_dtype None: GEMMs on the fp32 masters; torch.bfloat16: on the cached bf16 copies."""
+
+    def update(obs, act, rew, next_obs, done, mean_a, std_a, mean_c, std_c, step_a, step_c,
+               Pa, Pc, Pat, Pct, Ma, Va, Mc, Vc, La, Lc, Lat, Lct):
+        # step_a, step_c: () float64, the Adam steps so far of actor and critic (they differ by the critic
+        # warm-up); rows of Pa..Lct: the K learners
+        dt = low_dtype if low_dtype is not None else torch.float32
+        src = (La, Lc, Lat, Lct) if low_dtype is not None else (Pa, Pc, Pat, Pct)
+        A, C, At, Ct = _views(src[0], sl_a), _views(src[1], sl_c), _views(src[2], sl_a), _views(src[3], sl_c)
+        bsz = obs.shape[1]
+        # --- critic: one TD step towards y = r + gamma (1 - done) Q'(s', mu'(s'))
+        z = torch.relu(_lin(((next_obs - mean_a) / std_a).to(dt), *At[0]))
+        z = torch.relu(_lin(z, *At[1]))
+        a_next = torch.tanh(_lin(z, *At[2]))
+        h = torch.relu(_lin(torch.cat([((next_obs - mean_c) / std_c).to(dt), a_next.to(dt)], dim=2), *Ct[0]))
+        h = torch.relu(_lin(h, *Ct[1]))
+        y = rew + gamma * (1.0 - done) * _lin1(h, *Ct[2])
+        x1 = torch.cat([(obs - mean_c) / std_c, act], dim=2).to(dt)
+        h1 = torch.relu(_lin(x1, *C[0]))
+        h2 = torch.relu(_lin(h1, *C[1]))
+        diff = _lin1(h2, *C[2]) - y
+        critic_loss = (diff * diff).mean(1)
+        dq = (diff * (2.0 / bsz)).unsqueeze(2)                                      # (K, B, 1) fp32
+        d2 = torch.where(h2 > 0, dq * C[2][0].float(), 0.0).to(dt)                  # outer product
+        d1 = torch.where(h1 > 0, torch.bmm(d2, C[1][0]), 0.0).to(dt)
+        gc = [torch.bmm(d1.transpose(1, 2), x1), d1.float().sum(1), torch.bmm(d2.transpose(1, 2), h1),
+              d2.float().sum(1), (dq * h2.float()).sum(1, keepdim=True), dq.sum(1)]
+        Pc_new, Mc_new, Vc_new = _adam(Pc, Mc, Vc, _flatten(gc, sl_c, n_c), step_c + 1.0, lr_c)
+        Pc.copy_(Pc_new), Mc.copy_(Mc_new), Vc.copy_(Vc_new)
+        if not actor_step:     # critic warm-up: the actor and its target are held, the critic's target follows
+            Pct_new = Pct + tau * (Pc_new - Pct)
+            Pct.copy_(Pct_new)
+            if low_dtype is not None:
+                Lc.copy_(Pc_new.to(dt)), Lct.copy_(Pct_new.to(dt))
+            return critic_loss, torch.full_like(critic_loss, float("nan"))
+        Lc_new = Pc_new.to(dt)
+        if low_dtype is not None:
+            Lc.copy_(Lc_new)
+        Cn = _views(Lc_new, sl_c)                    # the actor ascends the critic just updated (Table 3)
+        # --- actor: ascend Q(s, mu(s)); the critic only passes the action gradient (no critic weight grads)
+        x = ((obs - mean_a) / std_a).to(dt)
+        z1 = torch.relu(_lin(x, *A[0]))
+        z2 = torch.relu(_lin(z1, *A[1]))
+        a = torch.tanh(_lin(z2, *A[2]).float())
+        xc = torch.cat([(obs - mean_c) / std_c, a], dim=2).to(dt)
+        g1 = torch.relu(_lin(xc, *Cn[0]))
+        g2 = torch.relu(_lin(g1, *Cn[1]))
+        actor_loss = -_lin1(g2, *Cn[2]).mean(1)
+        # d(-mean q)/dq = -1/B for every sample: the first backward GEMM is an outer product
+        e2 = torch.where(g2 > 0, (-1.0 / bsz) * Cn[2][0].float(), 0.0).to(dt)      # (K, B, 300)
+        e1 = torch.where(g1 > 0, torch.bmm(e2, Cn[1][0]), 0.0).to(dt)
+        da = torch.bmm(e1, Cn[0][0][:, :, obs_dim:]).float()                        # only the action columns
+        du3 = (da * (1.0 - a * a)).to(dt)
+        dz2 = torch.where(z2 > 0, torch.bmm(du3, A[2][0]), 0.0).to(dt)
+        dz1 = torch.where(z1 > 0, torch.bmm(dz2, A[1][0]), 0.0).to(dt)
+        ga = [torch.bmm(dz1.transpose(1, 2), x), dz1.float().sum(1), torch.bmm(dz2.transpose(1, 2), z1),
+              dz2.float().sum(1), torch.bmm(du3.transpose(1, 2), z2), du3.float().sum(1)]
+        Pa_new, Ma_new, Va_new = _adam(Pa, Ma, Va, _flatten(ga, sl_a, n_a), step_a + 1.0, lr_a)
+        Pat_new = Pat + tau * (Pa_new - Pat)
+        Pct_new = Pct + tau * (Pc_new - Pct)
+        Pa.copy_(Pa_new), Ma.copy_(Ma_new), Va.copy_(Va_new), Pat.copy_(Pat_new), Pct.copy_(Pct_new)
+        if low_dtype is not None:
+            La.copy_(Pa_new.to(dt)), Lat.copy_(Pat_new.to(dt)), Lct.copy_(Pct_new.to(dt))
+        return critic_loss, actor_loss
+
+    return update
+
+
+class StackedDDPG:
+    """K DDPG learners (one per seed) updated together; learner k's networks are ordinary modules
+    (self.learners[k].actor, ...) viewing row k of the flat buffers. update(batches): one batch per learner,
+    stacked along a new first axis."""
+
+    def __init__(self, obs_dim: int, act_dim: int, cfg: DDPGConfig, k: int, seeds=None):
+        """seeds: torch seed of each learner's initial weights (torch.manual_seed(seed) then the DDPG
+        construction order: the same initial weights a single-seed DDPG of that seed gets); None: draw them
+        from the current torch RNG in turn (what GraphDDPG does for K = 1)."""
+        if cfg.anchor_weight != 0.0:
+            raise ValueError("the graph update has no anchor term: use agent.update = \"autograd\" with anchor_weight")
+        if k < 1:
+            raise ValueError(f"k = {k}: need at least one learner")
+        self.cfg, self.k, self.obs_dim, self.act_dim = cfg, k, obs_dim, act_dim
+        hidden = tuple(cfg.hidden_sizes)
+        self.learners = []
+        for i in range(k):
+            if seeds is not None:
+                torch.manual_seed(int(seeds[i]))
+            self.learners.append(_Learner(obs_dim, act_dim, hidden, cfg))
+        l0 = self.learners[0]
+        self.sl_a, self.n_a = layout(l0.actor)
+        self.sl_c, self.n_c = layout(l0.critic)
+        self.low_dtype = torch.bfloat16 if cfg.gemm_dtype == "bf16" else None
+        f = lambda n: torch.zeros(k, n)  # noqa: E731
+        self.P = {"actor": f(self.n_a), "critic": f(self.n_c), "actor_target": f(self.n_a),
+                  "critic_target": f(self.n_c)}
+        self.M = {"actor": f(self.n_a), "critic": f(self.n_c)}
+        self.V = {"actor": f(self.n_a), "critic": f(self.n_c)}
+        ld = self.low_dtype or torch.float32
+        self.L = {n: torch.zeros(k, p.shape[1], dtype=ld) for n, p in self.P.items()} if self.low_dtype \
+            else {n: torch.zeros(1, 1) for n in self.P}
+        self.mean_a, self.std_a = torch.zeros(k, 1, obs_dim), torch.ones(k, 1, obs_dim)
+        self.mean_c, self.std_c = torch.zeros(k, 1, obs_dim), torch.ones(k, 1, obs_dim)
+        for i, lr in enumerate(self.learners):
+            for name, net in lr.networks().items():
+                self._bind(net, self.P[name][i], self.sl_a if "actor" in name else self.sl_c)
+        self.steps = {"actor": torch.zeros((), dtype=torch.float64), "critic": torch.zeros((), dtype=torch.float64)}
+        self.updates = 0
+        self.refresh_low()
+        args = (self.sl_a, self.n_a, self.sl_c, self.n_c, obs_dim, cfg.gamma, cfg.tau, cfg.actor_lr, cfg.critic_lr,
+                self.low_dtype)
+        self._fn = {True: make_update(*args, actor_step=True), False: make_update(*args, actor_step=False)}
+        if cfg.compile:
+            self._fn = {s: torch.compile(fn, dynamic=False, fullgraph=True) for s, fn in self._fn.items()}
+
+    @staticmethod
+    def _bind(net, row, sl):
+        with torch.no_grad():
+            for p, (o, n, s) in zip(net.parameters(), sl):
+                row[o:o + n].copy_(p.detach().reshape(-1))
+                p.data = row[o:o + n].view(s)
+
+    def check_bound(self):
+        for i, lr in enumerate(self.learners):
+            for name, net in lr.networks().items():
+                sl = self.sl_a if "actor" in name else self.sl_c
+                for p, (o, _, _) in zip(net.parameters(), sl):
+                    if p.data_ptr() != self.P[name][i, o:].data_ptr():
+                        raise RuntimeError(f"learner {i} {name}: a parameter was re-bound: its weights left the "
+                                           "stacked buffer")
+
+    def refresh_low(self):
+        """bf16 copies <- fp32 masters (after anything but the update changed the weights)."""
+        if self.low_dtype is not None:
+            for n, p in self.P.items():
+                self.L[n].copy_(p)
+
+    def sync_normalization(self):
+        """The stacked normalization <- each learner's actor/critic buffers (after set_normalization)."""
+        for i, lr in enumerate(self.learners):
+            self.mean_a[i, 0].copy_(lr.actor.obs_mean), self.std_a[i, 0].copy_(lr.actor.obs_std)
+            self.mean_c[i, 0].copy_(lr.critic.obs_mean), self.std_c[i, 0].copy_(lr.critic.obs_std)
+
+    def update(self, batch) -> dict:
+        """batch: (obs (K, B, obs_dim), act (K, B, act_dim), rew (K, B), next_obs, done): learner k's batch
+        in row k. Returns the losses, (K,) tensors."""
+        c = self.cfg
+        actor = self.updates >= c.critic_warmup_updates
+        closs, aloss = self._fn[actor](*batch, self.mean_a, self.std_a, self.mean_c, self.std_c,
+                                       self.steps["actor"], self.steps["critic"],
+                                       self.P["actor"], self.P["critic"], self.P["actor_target"],
+                                       self.P["critic_target"], self.M["actor"], self.V["actor"], self.M["critic"],
+                                       self.V["critic"], self.L["actor"], self.L["critic"], self.L["actor_target"],
+                                       self.L["critic_target"])
+        self.steps["critic"] += 1.0
+        if actor:
+            self.steps["actor"] += 1.0
+        self.updates += 1
+        return {"critic_loss": closs, "actor_loss": aloss}
+
+    # --- learner k in torch.optim.Adam's state format (resume files of any update cross)
+    def opt_state_dict(self, i: int, name: str) -> dict:
+        lr = self.learners[i]
+        opt, net = (lr.actor_opt, lr.actor) if name == "actor" else (lr.critic_opt, lr.critic)
+        sl = self.sl_a if name == "actor" else self.sl_c
+        opt.state.clear()
+        if float(self.steps[name]) > 0:
+            for p, (o, n, s) in zip(net.parameters(), sl):
+                opt.state[p] = {"step": self.steps[name].float(), "exp_avg": self.M[name][i, o:o + n].view(s).clone(),
+                                "exp_avg_sq": self.V[name][i, o:o + n].view(s).clone()}
+        out = opt.state_dict()
+        opt.state.clear()
+        return out
+
+    def opt_load_state_dict(self, i: int, name: str, sd: dict) -> float:
+        lr = self.learners[i]
+        opt, net = (lr.actor_opt, lr.actor) if name == "actor" else (lr.critic_opt, lr.critic)
+        sl = self.sl_a if name == "actor" else self.sl_c
+        opt.load_state_dict(sd)
+        steps = set()
+        for p, (o, n, s) in zip(net.parameters(), sl):
+            st = opt.state.get(p)
+            if not st:
+                self.M[name][i, o:o + n].zero_(), self.V[name][i, o:o + n].zero_()
+                steps.add(0.0)
+                continue
+            self.M[name][i, o:o + n].copy_(st["exp_avg"].reshape(-1))
+            self.V[name][i, o:o + n].copy_(st["exp_avg_sq"].reshape(-1))
+            steps.add(float(st["step"]))
+        opt.state.clear()
+        if len(steps) != 1:
+            raise ValueError(f"optimizer state has different step counts per parameter ({sorted(steps)}): "
+                             "not one written by DDPG's Adam")
+        return steps.pop()
+
+    def learner_state_dict(self, i: int) -> dict:
+        self.check_bound()
+        lr = self.learners[i]
+        out = {k: {n: t.detach().clone() for n, t in v.state_dict().items()} for k, v in lr.networks().items()}
+        out.update(actor_opt=self.opt_state_dict(i, "actor"), critic_opt=self.opt_state_dict(i, "critic"),
+                   updates=self.updates)
+        return out
+
+    def load_learner_state_dict(self, i: int, s: dict):
+        """Learner i <- a DDPG state_dict (any update's). All learners share the update count (they step
+        together): a state whose count differs from the others' is refused once all are loaded (check_steps)."""
+        if "anchor" in s:
+            raise ValueError("resume file has an anchor actor: the graph update has none (agent.update = \"autograd\")")
+        lr = self.learners[i]
+        for k, net in lr.networks().items():
+            net.load_state_dict(s[k])          # copies into row i (the parameters are views)
+        self.check_bound()
+        sa = self.opt_load_state_dict(i, "actor", s["actor_opt"])
+        sc = self.opt_load_state_dict(i, "critic", s["critic_opt"])
+        if sc != float(s["updates"]) or sa > sc:
+            raise ValueError(f"learner {i}: optimizer steps (critic {sc:g}, actor {sa:g}) do not match updates = "
+                             f"{s['updates']}: not a state of the DDPG update")
+        if i > 0 and (sa, sc) != (float(self.steps["actor"]), float(self.steps["critic"])):
+            raise ValueError(f"learner {i}: {sc:g} updates, learner 0 has {float(self.steps['critic']):g}: "
+                             "stacked learners update together")
+        self.steps["actor"].fill_(sa), self.steps["critic"].fill_(sc)
+        self.updates = int(s["updates"])
+        self.sync_normalization()
+        self.refresh_low()
+
+
+class _Learner:
+    """One learner's modules, built in DDPG.__init__'s order (same RNG draws: same initial weights)."""
+
+    def __init__(self, obs_dim, act_dim, hidden, cfg):
+        self.actor = ffm_checkpoint.Actor(obs_dim, hidden, act_dim)
+        self.critic = Critic(obs_dim, act_dim, hidden)
+        init_final_layer(self.actor.l3, cfg.init_final_layer)
+        init_final_layer(self.critic.l3, cfg.init_final_layer)
+        self.actor_target = copy.deepcopy(self.actor)
+        self.critic_target = copy.deepcopy(self.critic)
+        # torch.optim.Adam objects only as the format of the optimizer state (never stepped)
+        self.actor_opt = adam(self.actor.parameters(), cfg.actor_lr)
+        self.critic_opt = adam(self.critic.parameters(), cfg.critic_lr)
+
+    def networks(self) -> dict:
+        return {"actor": self.actor, "critic": self.critic, "actor_target": self.actor_target,
+                "critic_target": self.critic_target}
+
+
+class GraphDDPG:
+    """DDPG with the one-graph update (agent.update = "graph"): StackedDDPG with K = 1, behind DDPG's interface
+    (actor, critic, networks(), set_normalization, act, update(batch) on a (B, ...) batch, state_dict)."""
+
+    def __init__(self, obs_dim: int, act_dim: int, cfg: DDPGConfig):
+        self.cfg = cfg
+        self.stack = StackedDDPG(obs_dim, act_dim, cfg, 1)
+        lr = self.stack.learners[0]
+        self.actor, self.critic = lr.actor, lr.critic
+        self.actor_target, self.critic_target = lr.actor_target, lr.critic_target
+        self.anchor = None
+
+    @property
+    def updates(self) -> int:
+        return self.stack.updates
+
+    def networks(self) -> dict:
+        return self.stack.learners[0].networks()
+
+    def set_anchor(self):
+        """train.py --init-actor loaded weights into the modules: the bf16 copies follow (anchor_weight is 0
+        here, DDPGConfig.check refuses the graph update with an anchor)."""
+        self.stack.refresh_low()
+
+    def set_normalization(self, mean: np.ndarray, std: np.ndarray):
+        m, s = torch.as_tensor(mean, dtype=torch.float32), torch.as_tensor(std, dtype=torch.float32)
+        for net in self.networks().values():
+            net.obs_mean.copy_(m)
+            net.obs_std.copy_(s)
+        self.stack.sync_normalization()
+        self.stack.refresh_low()
+
+    @torch.no_grad()
+    def act(self, obs: np.ndarray) -> np.ndarray:
+        return self.actor(torch.from_numpy(np.asarray(obs, np.float32))).numpy()
+
+    def update(self, batch) -> dict:
+        out = self.stack.update(tuple(t.unsqueeze(0) for t in batch))
+        return {"critic_loss": out["critic_loss"].item(), "actor_loss": out["actor_loss"].item()}
+
+    def state_dict(self) -> dict:
+        return self.stack.learner_state_dict(0)
+
+    def load_state_dict(self, s: dict):
+        self.stack.load_learner_state_dict(0, s)
