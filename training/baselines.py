@@ -119,6 +119,9 @@ class HoldAvoid:
     self_safe: float = 0.01
     assumed_radius: float | None = None
     brake: float = 0.8           # share of the torque-limited deceleration the speed limit counts on
+    # the same for joints 4-6 (None: brake): 0.8 let the wrist overshoot (joint 4 at its 3 Nm bound for 1.5 s,
+    # theta 3 -> 15 deg after arrival); validation 0-19 at 5e-4: 0.8 65 %, 0.4 70 % strict
+    brake_wrist: float | None = 0.4
 
     def __post_init__(self):
         self._copy = None
@@ -138,7 +141,10 @@ class HoldAvoid:
             dq = dls @ np.concatenate([e_p, e_r])
             a = TORQUE_BOUNDS / np.diag(m_free)
             with np.errstate(divide="ignore", invalid="ignore"):
-                ratio = np.sqrt(2.0 * self.brake * a * np.abs(dq)) / np.abs(qd)
+                share = np.full(6, self.brake)
+                if self.brake_wrist is not None:
+                    share[3:] = self.brake_wrist
+                ratio = np.sqrt(2.0 * share * a * np.abs(dq)) / np.abs(qd)
             ratio = ratio[np.isfinite(ratio)]
             if ratio.size:
                 qd = qd * min(1.0, float(ratio.min()))
