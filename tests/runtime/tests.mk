@@ -125,6 +125,7 @@ test-runtime-py: $(RT_PYLIB) $(BIN)/ffm-act $(RT_POLICY) $(RT_POLICY_INT8) $(GEN
 	$(RT_PYENV) FFM_BIN=$(CURDIR)/$(BIN) FFM_BITS_STATES=$(abspath $(GEN)/bits_states.f64) $(PY) -m pytest -q $(RTT_DIR)
 
 test-runtime: test-runtime-core test-runtime-parity test-runtime-noalloc test-runtime-strict test-runtime-layout test-runtime-bits \
+		test-runtime-bits-int8 \
 		test-runtime-stack test-runtime-example \
 		test-runtime-py test-runtime-arm $(BIN)/ffm-act
 	@echo "test-runtime: all runtime tests passed"
