@@ -340,6 +340,11 @@ class _Learner:
         return {"actor": self.actor, "critic": self.critic, "actor_target": self.actor_target,
                 "critic_target": self.critic_target}
 
+    @torch.no_grad()
+    def act(self, obs: np.ndarray) -> np.ndarray:
+        """Greedy actions of this learner's actor (DDPG.act)."""
+        return self.actor(torch.from_numpy(np.asarray(obs, np.float32))).numpy()
+
 
 class GraphDDPG:
     """DDPG with the one-graph update (agent.update = "graph"): StackedDDPG with K = 1, behind DDPG's interface

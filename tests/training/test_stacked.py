@@ -166,3 +166,44 @@ def test_graph_route_trains_near_the_autograd_route(tmp_path):
     wa, wg = actor(tmp_path / "a"), actor(tmp_path / "g")
     for k in wa:
         np.testing.assert_allclose(wg[k].numpy(), wa[k].numpy(), rtol=0, atol=REL_TOL * wa[k].abs().max().item())
+
+
+# ---- K seeds in one process (training/train_stacked.py)
+
+def metrics(out):
+    return [{k: v for k, v in r.items() if k != "wall_s"} for r in csv.DictReader(open(out / "metrics.csv"))]
+
+
+def test_stacked_run_equals_single_seed_runs_and_resumes_exactly(tmp_path):
+    """train_stacked --seeds 0 1 (overlap, fp32): each seed's actor and metrics rows bit for bit those of
+    train.py --seed s alone; a stop after 6 episodes and --resume give the same again."""
+    from ffm.training import train_stacked
+    sets = ["--set", "agent.update=graph", "--set", "agent.overlap_updates=true", "--set", "run.sim_threads=1",
+            "--set", "env.episode_steps=50", "--set", "run.checkpoint_every_episodes=4",
+            "--set", "run.eval_every_episodes=8"] + FAST
+    cfg = ["--config", str(CONFIGS / "case1.toml"), "--total-steps", "400"]
+    assert train_stacked.main(cfg + sets + ["--out", str(tmp_path / "st"), "--seeds", "0", "1"]) == 0
+    for s in (0, 1):
+        assert train.main(cfg + sets + ["--out", str(tmp_path / f"alone{s}"), "--seed", str(s)]) == 0
+        w1, w2 = actor(tmp_path / f"st-seed{s}"), actor(tmp_path / f"alone{s}")
+        assert all(torch.equal(w1[k], w2[k]) for k in w1), s
+        assert metrics(tmp_path / f"st-seed{s}") == metrics(tmp_path / f"alone{s}")
+    assert not torch.equal(actor(tmp_path / "st-seed0")["l1.weight"], actor(tmp_path / "st-seed1")["l1.weight"])
+    broken = ["--out", str(tmp_path / "br"), "--seeds", "0", "1"]
+    assert train_stacked.main(cfg + sets + broken + ["--stop-after-episodes", "6"]) == 0
+    assert train_stacked.main(broken + ["--resume", "--no-progress"]) == 0
+    for s in (0, 1):
+        w1, w2 = actor(tmp_path / f"st-seed{s}"), actor(tmp_path / f"br-seed{s}")
+        assert all(torch.equal(w1[k], w2[k]) for k in w1), s
+        assert metrics(tmp_path / f"br-seed{s}") == metrics(tmp_path / f"st-seed{s}")
+
+
+def test_stacked_run_refuses_bad_input(tmp_path, capsys):
+    from ffm.training import train_stacked
+    cfg = ["--config", str(CONFIGS / "case1.toml"), "--out", str(tmp_path / "x")]
+    for argv, msg in ((cfg + ["--seeds", "1", "1", "--set", "agent.update=graph"], "distinct seeds"),
+                      (cfg + ["--seeds", "0"], "agent.update = \"graph\""),
+                      (["--out", str(tmp_path / "x"), "--seeds", "0", "--resume"], "resume.pt not found")):
+        with pytest.raises(SystemExit) as e:
+            train_stacked.main(argv)
+        assert msg in str(e.value), (argv, e.value)
