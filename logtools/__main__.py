@@ -130,14 +130,15 @@ def cmd_mcap(args):
     import time
     from ffm.logtools import mcapfile
     out = Path(args.out or Path(args.log).with_suffix(".mcap"))
-    t = time.perf_counter()
+    t, c = time.perf_counter(), time.process_time()
     log, st = mcapfile.to_mcap(args.log, out, progress=_bytes_progress(_progress(args), "reading"),
                                scene=not args.no_scene)
-    dt = time.perf_counter() - t
+    dt, dc = time.perf_counter() - t, time.process_time() - c
     for w in log.warnings:
         print(f"warning: {w}", file=sys.stderr)
     print(f"wrote {out}: {st.events} LCM events ({st.json_messages} decoded to JSON, {st.scene_messages} scene "
-          f"messages) in {dt:.2f} s, {st.events / dt if dt > 0 else 0:.0f} events/s")
+          f"messages) in {dt:.2f} s ({st.events / dt if dt > 0 else 0:.0f} events/s), CPU {dc:.2f} s "
+          f"({st.events / dc if dc > 0 else 0:.0f} events/s of CPU)")
     return log
 
 
@@ -145,12 +146,13 @@ def cmd_lcmlog(args):
     import time
     from ffm.logtools import mcapfile
     out = Path(args.out or Path(args.mcap).with_suffix(".lcmlog"))
-    t = time.perf_counter()
+    t, c = time.perf_counter(), time.process_time()
     back = mcapfile.to_lcmlog(args.mcap, out)
-    dt = time.perf_counter() - t
+    dt, dc = time.perf_counter() - t, time.process_time() - c
     for w in back.warnings:
         print(f"warning: {w}", file=sys.stderr)
-    print(f"wrote {out}: {back.events} LCM events in {dt:.2f} s ({back.events / dt if dt > 0 else 0:.0f} events/s) on "
+    print(f"wrote {out}: {back.events} LCM events in {dt:.2f} s ({back.events / dt if dt > 0 else 0:.0f} events/s), "
+          f"CPU {dc:.2f} s on "
           + ", ".join(f"{c} ({n})" for c, n in back.channels.items()))
     return back
 
