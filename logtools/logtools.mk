@@ -46,3 +46,11 @@ test-logtools: $(BIN)/ffsim-node $(BIN)/ffm-flight $(LCM_STAMP) $(REPLAY_JS) $(R
 	FFM_BIN=$(CURDIR)/$(BIN) $(PY) -m pytest -q tests/logtools
 
 TESTS += test-logtools
+
+# MCAP conversion: CPU events/s of mcap (with and without the scene) and lcmlog, as ratios to reading the log,
+# in one run (python -m ffm.logtools.bench --help). LOG=path measures that log instead of a synthetic one.
+.PHONY: bench-logtools
+bench-logtools: $(LCM_STAMP) | $(DEPS_STAMP)
+	$(PY) -m ffm.logtools.bench $(if $(LOG),--log "$(LOG)")
+
+BENCHES += bench-logtools

@@ -241,3 +241,13 @@ def test_help():
         p = cli(sub, "--help", check=0)
         assert "usage:" in p.stdout
 
+
+
+def test_bench_runs_and_checks_the_round_trip():
+    import subprocess
+    import sys
+    from conftest import REPO, env
+    p = subprocess.run([sys.executable, "-m", "ffm.logtools.bench", "--episodes", "1", "--repeat", "1"],
+                       capture_output=True, text=True, env=env(), cwd=REPO, timeout=300)
+    assert p.returncode == 0, p.stderr
+    assert "events/s" in p.stdout and "of the read" in p.stdout and "lcmlog (way back)" in p.stdout
