@@ -251,3 +251,18 @@ def test_bench_runs_and_checks_the_round_trip():
                        capture_output=True, text=True, env=env(), cwd=REPO, timeout=300)
     assert p.returncode == 0, p.stderr
     assert "events/s" in p.stdout and "of the read" in p.stdout and "lcmlog (way back)" in p.stdout
+
+
+def test_corrupt_payload_and_unknown_channel_keep_their_bytes(tmp_path):
+    """A payload that does not decode and a channel with no type travel raw (and back, byte for byte); only
+    the decodable ones get a JSON twin; the corrupt one is the usual warning."""
+    from conftest import write_log
+    src = tmp_path / "c.lcmlog"
+    write_log(src, extra=[(4, "FFM_STATE", b"\x00" * 8 + b"short"), (7, "SOMEONE_ELSES", b"\x01\x02\x03")])
+    m, back, p1, _ = round_trip(src, tmp_path)
+    assert "corrupt record skipped" in p1.stderr and "unknown channels skipped: SOMEONE_ELSES (1 messages)" in p1.stderr
+    assert back.read_bytes() == src.read_bytes()
+    a, _ = events(src)
+    js = messages(m, "json")
+    assert len(messages(m, "lcm")) == len(a) and len(js) == len(a) - 2
+    assert b"\x00" * 8 + b"short" in [d for t, _, _, d in messages(m, "lcm") if t == "FFM_STATE"]
