@@ -22,13 +22,15 @@ $(REPLAY_JS): $(REPLAY_SRC)/src/replay.js $(REPLAY_NPM)
 	NODE_PATH=$(abspath $(REPLAY_DIR)/node_modules) $(REPLAY_DIR)/node_modules/.bin/esbuild $< --bundle \
 	  --format=iife --minify --target=es2020 --legal-comments=eof --log-level=warning --outfile=$@
 
-# the headless-browser check of tests/logtools/test_replay.py: next to node_modules, where its import resolves
-$(REPLAY_DIR)/check.mjs: $(REPLAY_SRC)/check.mjs $(REPLAY_NPM)
+# the headless-browser check of tests/logtools/test_replay.py and the @mcap/core read of test_mcap.py: next to
+# node_modules, where their imports resolve
+$(REPLAY_DIR)/%.mjs: $(REPLAY_SRC)/%.mjs $(REPLAY_NPM)
 	cp $< $@
+REPLAY_CHECKS := $(REPLAY_DIR)/check.mjs $(REPLAY_DIR)/mcap_check.mjs
 
 .PHONY: replay-js
-replay-js: $(REPLAY_JS) $(REPLAY_DIR)/check.mjs
-ALL += $(REPLAY_JS) $(REPLAY_DIR)/check.mjs
+replay-js: $(REPLAY_JS) $(REPLAY_CHECKS)
+ALL += $(REPLAY_JS) $(REPLAY_CHECKS)
 
 .PHONY: inspect test-logtools
 # `all` exits 1 for a failed episode: the MCAP and the replay are still written, and the 1 is kept.
@@ -42,7 +44,7 @@ inspect: $(LCM_STAMP) $(REPLAY_JS) | $(DEPS_STAMP)
 
 # Flies one lockstep episode (ffm.flight.launcher, in its own private netns) and crafts bad logs.
 # test_replay.py drives Debian's chromium headless (playwright-core from $(REPLAY_DIR)).
-test-logtools: $(BIN)/ffsim-node $(BIN)/ffm-flight $(LCM_STAMP) $(REPLAY_JS) $(REPLAY_DIR)/check.mjs | $(DEPS_STAMP)
+test-logtools: $(BIN)/ffsim-node $(BIN)/ffm-flight $(LCM_STAMP) $(REPLAY_JS) $(REPLAY_CHECKS) | $(DEPS_STAMP)
 	FFM_BIN=$(CURDIR)/$(BIN) $(PY) -m pytest -q tests/logtools
 
 TESTS += test-logtools

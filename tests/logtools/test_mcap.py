@@ -266,3 +266,26 @@ def test_corrupt_payload_and_unknown_channel_keep_their_bytes(tmp_path):
     js = messages(m, "json")
     assert len(messages(m, "lcm")) == len(a) and len(js) == len(a) - 2
     assert b"\x00" * 8 + b"short" in [d for t, _, _, d in messages(m, "lcm") if t == "FFM_STATE"]
+
+
+def test_the_viewers_reader_reads_it(flight_mcap):
+    """@mcap/core's McapIndexedReader (the TypeScript reader of Foxglove and Lichtblick, run by node) reads
+    every message, each with its schema, and the same channels and counts as the Python reader."""
+    import os
+    import subprocess
+    from ffm.logtools import replay
+    chk = replay.bundle_path().parent / "mcap_check.mjs"
+    if not chk.exists():
+        pytest.fail(f"{chk} missing: run `make replay-js` (`make test-logtools` builds it)")
+    p = subprocess.run(["node", str(chk), str(flight_mcap)], capture_output=True, text=True, timeout=300,
+                       cwd=chk.parent, env=dict(os.environ))
+    assert p.returncode == 0, p.stderr
+    ts = json.loads(p.stdout)
+    with open(flight_mcap, "rb") as f:
+        summ = make_reader(f).get_summary()
+    py = {c.topic: (c.message_encoding, summ.schemas[c.schema_id].name, summ.schemas[c.schema_id].encoding,
+                    summ.statistics.channel_message_counts[cid]) for cid, c in summ.channels.items()}
+    got = {t: (c["messageEncoding"], c["schemaName"], c["schemaEncoding"], c["count"]) for t, c in ts["channels"].items()}
+    assert got == py and ts["noSchema"] == 0 and ts["messages"] == summ.statistics.message_count
+    st = ts["channels"]["FFM_STATE/json"]["firstJson"]
+    assert set(st) == set(lcmschema.json_schema("FFM_STATE")["properties"]) and len(st["joint_pos"]) == 6
