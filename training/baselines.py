@@ -67,7 +67,8 @@ class _KinematicCopy:
         from ffm.training.scenarios import Kinematics
         self.kin = Kinematics()
 
-    def clearances(self, q, obstacle_in_base, radius, target_in_base=None):
+    def clearances(self, q, obstacle_in_base, radius):
+        q = (np.asarray(q, dtype=float) + np.pi) % (2 * np.pi) - np.pi   # continuous joints: a wound-up wrist is legal
         sim = self.kin.reset(q, obstacle_pos=obstacle_in_base, obstacle_radius=radius)
         c = sim.clearances()
         return np.array(c.obstacle_per_link[:])[1:], float(np.min(np.array(c.self_pairs[:])))

@@ -45,3 +45,14 @@ def test_hold_avoid_goes_around_the_obstacle_that_resolved_rate_hits():
 
 def test_the_teachers_by_name():
     assert set(TEACHERS) == {"resolved-rate", "hold-avoid"}
+
+
+def test_a_wound_up_wrist_is_a_configuration_like_any_other():
+    """A student spun joint 6 past 2 pi during DAgger (the joints are continuous): the teacher labels it."""
+    sim = ffsim.Simulator(max_substep=5e-4)
+    sim.reset()
+    for _ in range(60):
+        sim.step([0, 0, 0, 0, 0, 3.0])           # the light wrist winds up
+    assert abs(sim.state().joint_pos[5]) > 2 * np.pi
+    u = HoldAvoid().torque(sim, sim.measured())
+    assert np.all(np.isfinite(u)) and np.all(np.abs(u) <= TORQUE_BOUNDS + 1e-12)
