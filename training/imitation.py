@@ -9,7 +9,11 @@ recover from its own mistakes. The result is an ordinary checkpoint (export/ffm_
 exports to the flight header. (Fine-tuning it with DDPG, warm-starting the actor, is the next step: not done yet.)
 
     python -m ffm.training.imitation --out runs/dagger-case1 [--config training/configs/case1.toml] [--iterations 6]
-                                 [--episodes 16] [--seed 0]
+                                 [--episodes 16] [--seed 0] [--teacher resolved-rate|hold-avoid] [--paper-fraction F]
+
+--teacher hold-avoid (training/baselines.py HoldAvoid, issue 15) is the teacher that holds and goes around the
+obstacle; with a distribution config (training/configs/random.toml) --paper-fraction keeps the paper scenario
+in the mix.
 """
 from __future__ import annotations
 
