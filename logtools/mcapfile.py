@@ -23,6 +23,7 @@ what is readable and warns; nothing is ever left half-written under the final na
 from __future__ import annotations
 
 import json
+import math
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -37,6 +38,7 @@ TRAIL_MAX_POINTS = 2000       # display only: a longer path is thinned by a stri
 WORLD = "world"
 UNKNOWN_SCHEMA = "unknown"
 MCAP_MAGIC = b"\x89MCAP0\r\n"
+POSE_FIELDS = ("base_pos", "base_quat", "joint_pos", "ee_pos", "target_pos", "target_quat", "obstacle_pos")
 
 
 @dataclass
@@ -70,6 +72,7 @@ class Scene:
         self.episode = None
         self.trail: list = []
         self.n = 0
+        self.non_finite = 0           # states whose pose fields are not all finite
 
     def schemas(self):
         fm = self.fm
@@ -157,6 +160,9 @@ class Scene:
         if new_episode:
             self.episode, self.trail, self.n = s.episode, [], 0
             out.append(("/scene/robot", self.robot_update(ts)))
+        if not all(math.isfinite(v) for name in POSE_FIELDS for v in getattr(s, name)):
+            self.non_finite += 1            # no frames for it: a viewer keeps the last good pose
+            return out
         tfs = [self._tf(ts, WORLD, self.rob.base, s.base_pos, s.base_quat)]
         for parent, child, p, q in robot.local_quats(self.rob, s.joint_pos):
             tfs.append(self._tf(ts, parent, child, p, q))
@@ -245,6 +251,10 @@ def to_mcap(log_path, out_path, progress=None, scene=True) -> tuple[flightlog.Fl
                     w.add_message(topic(name), ns, data, ns, seq)
                     st.scene_messages += 1
             flightlog.finish(log)
+            if sc is not None and sc.non_finite:
+                log.warnings.append(f"{log.path}: {sc.non_finite} states with a non-finite pose field (of "
+                                    f"{', '.join(POSE_FIELDS)}) have no /tf and no trail point; their raw and "
+                                    "JSON messages are written")
             w.add_metadata("ffm.lcmlog", {"source": str(log.path), "file_bytes": str(log.file_size),
                                           "bytes_read": str(log.bytes_read), "events": str(log.events),
                                           "warnings": str(len(log.warnings))})

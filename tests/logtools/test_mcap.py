@@ -289,3 +289,75 @@ def test_the_viewers_reader_reads_it(flight_mcap):
     assert got == py and ts["noSchema"] == 0 and ts["messages"] == summ.statistics.message_count
     st = ts["channels"]["FFM_STATE/json"]["firstJson"]
     assert set(st) == set(lcmschema.json_schema("FFM_STATE")["properties"]) and len(st["joint_pos"]) == 6
+
+
+# --- every write checked, hostile content ------------------------------------------------------------------
+
+def _enospc(*_a, **_k):
+    import errno
+    import os
+    raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC))
+
+
+@pytest.mark.parametrize("sub", ["mcap", "lcmlog", "replay"])
+def test_full_disk_is_exit_2_naming_the_file(good_log, tmp_path, monkeypatch, capsys, sub):
+    import os
+    from ffm.logtools import __main__ as logtools_main
+    path, _, _ = good_log
+    src = path
+    if sub == "lcmlog":
+        src = tmp_path / "in.mcap"
+        assert logtools_main.main(["mcap", str(path), "-o", str(src)]) == 0
+    out = tmp_path / "out" / "file"
+    monkeypatch.setattr(os, "fsync", _enospc)               # the disk fills as the file is committed
+    rc = logtools_main.main([sub, str(src), "-o", str(out)])
+    err = capsys.readouterr().err
+    assert rc == 2 and "No space left on device" in err and str(out) in err, err
+    assert list((tmp_path / "out").iterdir()) == []         # nothing half-written, no temporary file
+
+
+@pytest.mark.parametrize("sub", ["mcap", "lcmlog", "replay"])
+def test_output_onto_a_directory_is_refused(good_log, tmp_path, sub):
+    path, _, _ = good_log
+    src = path
+    if sub == "lcmlog":
+        src = tmp_path / "in.mcap"
+        cli("mcap", path, "-o", src, check=0)
+    d = tmp_path / "adir"
+    d.mkdir()
+    p = cli(sub, src, "-o", d)
+    assert p.returncode == 2 and "refusing to replace it: it is a directory" in p.stderr and list(d.iterdir()) == []
+
+
+def test_non_finite_and_hostile_fields_convert(tmp_path):
+    """NaN and infinities in a state, a runtime event text with markup: the JSON twin has null (JSON has no
+    NaN) and validates, the raw bytes come back unchanged, the replay is written."""
+    import lcm
+    from conftest import T0, episode_event, state
+    from ffm.logtools.flightlog import episode_event_t, runtime_event_t
+    src = tmp_path / "h.lcmlog"
+    w = lcm.EventLog(str(src), "w", overwrite=True)
+    w.write_event(T0, "FFM_EPISODE", episode_event(episode_event_t.START).encode())
+    for k in range(5):
+        s = state(k)
+        if k == 2:
+            s.base_pos, s.joint_pos = [float("nan"), 0.0, 0.0], [float("inf"), 0, 0, 0, 0, float("-inf")]
+        w.write_event(T0 + 1000 * (k + 1), "FFM_STATE", s.encode())
+    e = runtime_event_t()
+    e.text = list(b"</script><b>x</b>".ljust(96, b"\0"))
+    w.write_event(T0 + 9000, "FFM_RUNTIME_EVENT", e.encode())
+    w.close()
+    m, back, p1, _ = round_trip(src, tmp_path)
+    assert back.read_bytes() == src.read_bytes()
+    assert "1 states with a non-finite pose field" in p1.stderr and len(messages(m, "protobuf")) == 1 + 4 + 1   # robot, 4 /tf, 1 trail
+    with open(m, "rb") as f:
+        docs = {}
+        for schema, ch, msg in make_reader(f).iter_messages(log_time_order=False):
+            if ch.message_encoding == "json":
+                doc = json.loads(msg.data)
+                jsonschema.validate(doc, json.loads(schema.data))
+                docs.setdefault(ch.topic, []).append(doc)
+    assert docs["FFM_STATE/json"][2]["base_pos"][0] is None and docs["FFM_STATE/json"][2]["joint_pos"][5] is None
+    assert docs["FFM_RUNTIME_EVENT/json"][0]["text"] == "</script><b>x</b>"
+    p = cli("replay", src, "-o", tmp_path / "h.html", check=0)
+    assert "</script><b>" not in (tmp_path / "h.html").read_text().split('id="ffm-data">')[1].split("</script>")[0]
