@@ -232,7 +232,9 @@ def parser():
 
     from ffm.logtools import mcapfile, replay
     p = common(sub.add_parser("mcap", help="MCAP of the log: raw lcm and decoded json per channel, 3D scene",
-                              description=mcapfile.__doc__, formatter_class=argparse.RawDescriptionHelpFormatter))
+                              description=mcapfile.__doc__, formatter_class=argparse.RawDescriptionHelpFormatter),
+               one_log=False)
+    p.add_argument("log", help="LCM log file (flight.lcmlog); every episode is converted")
     p.add_argument("-o", "--out", metavar="OUT", help="output file (default: LOG with the suffix .mcap)")
     p.add_argument("--no-scene", action="store_true", help="only the log's channels, no /tf and /scene/*")
     p.add_argument("--progress", action="store_true", default=None, help="progress on stderr (default: when a tty)")
