@@ -1,0 +1,118 @@
+"""training/time_optimal.py: the CasADi model of the URDF agrees with the simulator's own reference dynamics
+and kinematics, the verifier is the simulator's verdict, the 25 ms grid is exact, and the CLI refuses bad
+input naming the field before any optimisation (writing nothing)."""
+from __future__ import annotations
+
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+pytest.importorskip("casadi", reason="casadi: make deps installs it")
+
+from ffm import sim as ffsim  # noqa: E402
+from ffm.training import scenarios as S  # noqa: E402
+from ffm.training import time_optimal as T  # noqa: E402
+
+FAR = dict(target_pos=[40, 40, 40], obstacle_pos=[-40, 40, 40])
+
+
+@pytest.fixture(scope="module")
+def model():
+    return T.ArmModel()
+
+
+def test_the_model_is_the_simulators_urdf(model):
+    s = ffsim.Simulator()
+    assert np.array_equal(model.effort, s.effort_limits())
+    rng = np.random.default_rng(3)
+    for _ in range(3):
+        q = rng.uniform(-1.2, 1.2, 6)
+        s.reset(ffsim.default_scenario(initial_joint_pos=q, **FAR), 0)
+        h_free, h_fixed = s.reference_joint_inertia()
+        assert np.allclose(np.array(model.H_free(q)), h_free, rtol=1e-9, atol=1e-9)
+        assert np.allclose(np.array(model.H_fixed(q)), h_fixed, rtol=1e-9, atol=1e-9)
+        st = s.state()
+        x = np.concatenate([q, np.zeros(6), [1, 0, 0, 0]])
+        ee_p, ee_q, base_p, c0, c1 = (np.array(v) for v in model.world(x, T._world_com(s, st)))
+        assert np.allclose(ee_p.ravel(), st.ee_pos, atol=1e-9)
+        assert abs(abs(float(ee_q.ravel() @ st.ee_quat)) - 1) < 1e-9
+        for i in range(6):
+            cap = s.capsule(i + 1)
+            assert np.allclose(c0[:, i], cap.p0[:], atol=1e-9) and np.allclose(c1[:, i], cap.p1[:], atol=1e-9)
+            assert model.capsule_radii[i] == pytest.approx(cap.radius)
+
+
+def test_the_model_dynamics_follow_the_reference_rollout(model):
+    q0 = np.array([0.02, -0.03, 0.04, 0.0, 0.01, -0.02])
+    s = ffsim.Simulator()
+    s.reset(ffsim.default_scenario(initial_joint_pos=q0, **FAR), 0)
+    com0 = T._world_com(s, s.state())
+    u = np.tile([[6.0, -6.0, 6.0, 3.0, -3.0, 3.0]], (60, 1)) * np.sign(np.sin(np.arange(60) / 9.0 + 0.1))[:, None]
+    ref = s.reference_rollout(u, 1e-3)
+    F = model.rk4(None, n_sub=2)
+    x = np.concatenate([q0, np.zeros(6), [1, 0, 0, 0]])
+    for k in range(60):
+        x = np.array(F(x, u[k], T.CONTROL_DT)).ravel()
+    q_ref = ref[-1, ffsim.field_slice("joint_pos")]
+    assert np.abs(q_ref - q0).max() > 1.0                      # it moved a lot
+    assert np.abs(x[:6] - q_ref).max() < 1e-3
+    assert np.abs(np.array(model.world(x, com0)[0]).ravel() - ref[-1, ffsim.field_slice("ee_pos")]).max() < 1e-3
+    # the base turns as the reference's does (zero momentum): the attitude is the model's, not assumed
+    bq = ref[-1, ffsim.field_slice("base_quat")]
+    assert 1 - abs(float(x[12:] @ bq) / np.linalg.norm(x[12:])) < 1e-8 and abs(bq[0]) < 1 - 1e-7
+
+
+def test_the_grid_is_whole_control_steps_and_zoh_repeats_each_torque():
+    for t in (0.3, 4.01, 5.55, 6.9):
+        n, k = T._grid(t, 10, 24)
+        assert 10 <= n <= 24 and n * k * T.CONTROL_DT >= t - 1e-12
+        assert n * k * T.CONTROL_DT < t + 0.2
+    sol = T.Solution(True, 0.5, np.arange(15, dtype=float).reshape(5, 3).repeat(2, axis=1), np.zeros((16, 6)),
+                     "x", steps=(3, 4, 2, 2))
+    u = T.zoh(sol)
+    assert u.shape == (16, 6) and (u[:4] == sol.torques[0]).all() and (u[12:14] == sol.torques[3]).all()
+
+
+def test_verify_is_the_simulators_verdict():
+    pb = T.load_problem(S.set_files("benchmark")[0])
+    r = T.verify(pb, np.zeros((0, 6)), steps=40)        # no torque: the arm stays where it starts
+    assert r["steps"] == 40 and r["strict_success"] is False and r["strict_time_to_capture_s"] is None
+    assert r["verdict_name"] == "NO_CAPTURE" and r["min_distance_m"] > 0.3
+
+
+def _cli(*args):
+    return subprocess.run([sys.executable, "-m", "ffm.training.time_optimal", *map(str, args)],
+                          capture_output=True, text=True, timeout=300)
+
+
+def test_help():
+    p = _cli("--help")
+    assert p.returncode == 0 and "time-optimal" in p.stdout.lower() and "--every" in p.stdout
+
+
+@pytest.mark.parametrize("args, field", [(["--every", "0"], "--every"), (["--limit", "-1"], "--limit"),
+                                         (["--set", "training"], "--set")])
+def test_bad_options_are_named(tmp_path, args, field):
+    out = tmp_path / "t.csv"
+    p = _cli(*args, "--out", out)
+    assert p.returncode == 2 and p.stderr.strip().splitlines()[-1].startswith(f"error: {field}:"), p.stderr
+    assert not out.exists()
+
+
+def test_a_bad_scenario_is_named_before_any_optimisation(tmp_path):
+    good = S.set_files("benchmark")[0].read_text()
+    bad = tmp_path / "bad.scenario"
+    bad.write_text("\n".join(ln for ln in good.splitlines() if not ln.startswith("obstacle_radius")) + "\n")
+    out = tmp_path / "t.csv"
+    p = _cli("--scenarios", S.set_files("benchmark")[0], bad, "--out", out, "--no-progress")
+    assert p.returncode == 2 and "obstacle_radius" in p.stderr and str(bad) in p.stderr, p.stderr
+    assert not out.exists()
+
+
+def test_the_csv_has_the_columns(tmp_path):
+    out = tmp_path / "t.csv"
+    T.write_csv(out, [{"scenario": "000.scenario", "time_to_capture_s": 4.2, "status": "verified"}])
+    lines = out.read_text().splitlines()
+    assert lines[0].split(",") == T.COLUMNS and lines[1].startswith("000.scenario,4.2,verified")

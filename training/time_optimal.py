@@ -1,0 +1,589 @@
+"""Time-optimal reference: the minimum time to capture of benchmark scenarios, by trajectory optimisation
+of the joint-torque sequence, each result replayed in the simulator and judged by its own verdict.
+
+    python -m ffm.training.time_optimal                         # every 10th benchmark scenario (20): the CSV
+    python -m ffm.training.time_optimal --every 10 --limit 2    # the first two of them
+    python -m ffm.training.time_optimal --scenarios a.scenario b.scenario --out runs/to.csv
+    make time-optimal [EVERY=10] [LIMIT=N] [OUT=file.csv] [FIG=file.png]
+
+The problem (docs/time_optimal.md): from the scenario's start (free-floating base, zero momentum, at rest)
+find joint torques |tau_i| <= the URDF's effort limits, held for each 25 ms control period, that bring the
+EE into the strict region (d <= strict_d_m, theta <= strict_theta_deg, sim_ode/verdict.conf) as early as
+possible, keep it there until the arm is at rest (then zero torque holds it: at zero momentum a resting
+arm stays at rest), with every link's capsule clear of the obstacle sphere at every control step.
+
+The model is the URDF (sim_ode/robot/ffm_arm.urdf, parsed here, the simulator's one robot description) in
+CasADi: the free-floating joint inertia H*(q) = H_mm - H_bm^T H_bb^-1 H_bm (zero momentum), the joint
+dynamics the Euler-Lagrange equations of 0.5 qd^T H*(q) qd (the zero-momentum Routhian), the base attitude
+integrated from the momentum constraint, its position from the fixed centre of mass. tests/training/
+test_time_optimal.py checks it against the simulator's reference dynamics (ffm.sim reference_joint_inertia,
+reference_rollout) and forward kinematics.
+
+Method: direct multiple shooting (RK4 inside each interval), IPOPT. Stage 1: free time, coarse grid
+(N1 intervals to the entry, N2 for the hold to rest), minimise the entry time. Stage 2: the 25 ms control
+grid itself, ceil(T1/0.025) steps to the entry, warm-started from stage 1 (if infeasible: one step more, up
+to 4). Margins: the optimiser aims inside d <= margin_d, theta <= margin_theta and keeps 0.01 m of obstacle
+clearance; the reported time is never the optimiser's: it is the simulator's.
+
+Verification: the stage-2 torques replayed by ffm.sim.Simulator at the flight's default substep (zero-order
+hold, 25 ms), zero torque after them, 400 steps (the 10 s episode); the verdict is
+Simulator.episode_result(): strict_time_to_capture_s, strict_longest_hold_s, strict_success, collision.
+"""
+from __future__ import annotations
+
+import argparse
+import csv
+import io
+import math
+import sys
+import time
+import xml.etree.ElementTree as ET
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+REPO = Path(__file__).resolve().parents[1]
+URDF = REPO / "sim_ode" / "robot" / "ffm_arm.urdf"
+CONTROL_DT = 0.025
+EPISODE_STEPS = 400
+COLUMNS = ["scenario", "time_to_capture_s", "status", "optimised_entry_s", "stage2_steps", "verdict",
+           "strict_success", "strict_longest_hold_s", "collision", "min_obstacle_clearance_m",
+           "min_self_clearance_m", "min_distance_m", "time_estimate_s", "solve_s"]
+
+
+class TimeOptimalError(ValueError):
+    """Bad input: the message names the field."""
+
+
+# ------------------------------------------------------------------------------------------ the model
+
+
+def _rpy(r, p, y):
+    cr, sr, cp, sp, cy, sy = math.cos(r), math.sin(r), math.cos(p), math.sin(p), math.cos(y), math.sin(y)
+    return np.array([[cy * cp, cy * sp * sr - sy * cr, cy * sp * cr + sy * sr],
+                     [sy * cp, sy * sp * sr + cy * cr, sy * sp * cr - cy * sr],
+                     [-sp, cp * sr, cp * cr]])
+
+
+def _origin(el):
+    o = el.find("origin") if el is not None else None
+    xyz = np.array([float(v) for v in (o.get("xyz", "0 0 0") if o is not None else "0 0 0").split()])
+    rpy = [float(v) for v in (o.get("rpy", "0 0 0") if o is not None else "0 0 0").split()]
+    return xyz, _rpy(*rpy)
+
+
+@dataclass
+class Body:
+    name: str
+    mass: float
+    com: np.ndarray          # in the body frame
+    com_rot: np.ndarray
+    inertia: np.ndarray      # about the COM, in the inertial frame's axes
+    capsule: tuple | None    # (p0, p1, radius) in the body frame
+
+
+@dataclass
+class Joint:
+    origin_xyz: np.ndarray
+    origin_rot: np.ndarray
+    axis: np.ndarray
+    effort: float
+
+
+def parse_urdf(path: Path = URDF):
+    """The serial chain base -> link1..6 -> tcp: bodies, revolute joints and the TCP offset, from the URDF."""
+    root = ET.parse(path).getroot()
+    links = {el.get("name"): el for el in root.findall("link")}
+    joints = root.findall("joint")
+    child_of = {j.find("parent").get("link"): j for j in joints}
+    parents = {j.find("child").get("link") for j in joints}
+    base = [n for n in links if n not in parents]
+    if len(base) != 1:
+        raise TimeOptimalError(f"urdf: expected one root link, got {base}")
+
+    def body(name):
+        el = links[name]
+        inl = el.find("inertial")
+        m, com, rot, inertia = 0.0, np.zeros(3), np.eye(3), np.zeros((3, 3))
+        if inl is not None:
+            com, rot = _origin(inl)
+            m = float(inl.find("mass").get("value"))
+            a = {k: float(inl.find("inertia").get(k, "0")) for k in ("ixx", "ixy", "ixz", "iyy", "iyz", "izz")}
+            i_local = np.array([[a["ixx"], a["ixy"], a["ixz"]], [a["ixy"], a["iyy"], a["iyz"]],
+                                [a["ixz"], a["iyz"], a["izz"]]])
+            inertia = rot @ i_local @ rot.T
+        cap = None
+        col = el.find("collision")
+        if col is not None and col.find("geometry/cylinder") is not None:
+            cyl = col.find("geometry/cylinder")
+            c, crot = _origin(col)
+            half = crot @ np.array([0, 0, float(cyl.get("length")) / 2])
+            cap = (c - half, c + half, float(cyl.get("radius")))
+        return Body(name, m, com, rot, inertia, cap)
+
+    bodies, chain, name = [body(base[0])], [], base[0]
+    tcp = None
+    while name in child_of:
+        j = child_of[name]
+        xyz, rot = _origin(j)
+        name = j.find("child").get("link")
+        if j.get("type") == "fixed":
+            tcp = (xyz, rot)
+            continue
+        axis = np.array([float(v) for v in j.find("axis").get("xyz").split()])
+        chain.append(Joint(xyz, rot, axis / np.linalg.norm(axis), float(j.find("limit").get("effort"))))
+        bodies.append(body(name))
+    if len(chain) != 6 or tcp is None:
+        raise TimeOptimalError(f"urdf: expected 6 revolute joints and a fixed tcp joint, got {len(chain)}")
+    return bodies, chain, tcp
+
+
+def _skew(v):
+    import casadi as ca
+    return ca.vertcat(ca.horzcat(0, -v[2], v[1]), ca.horzcat(v[2], 0, -v[0]), ca.horzcat(-v[1], v[0], 0))
+
+
+def _inv3(A):
+    """Inverse of a symbolic 3x3 matrix by its adjugate."""
+    import casadi as ca
+    a = [[A[i, j] for j in range(3)] for i in range(3)]
+    cof = [[a[(i + 1) % 3][(j + 1) % 3] * a[(i + 2) % 3][(j + 2) % 3] - a[(i + 1) % 3][(j + 2) % 3] * a[(i + 2) % 3][(j + 1) % 3]
+            for j in range(3)] for i in range(3)]
+    det = a[0][0] * cof[0][0] + a[0][1] * cof[0][1] + a[0][2] * cof[0][2]
+    return ca.vertcat(*[ca.horzcat(*[cof[j][i] / det for j in range(3)]) for i in range(3)])
+
+
+def _axis_rot(axis, q):
+    import casadi as ca
+    k = ca.DM(axis)
+    K = _skew(k)
+    return ca.DM.eye(3) + ca.sin(q) * K + (1 - ca.cos(q)) * (K @ K)
+
+
+def _quat_mat(qt):
+    import casadi as ca
+    w, x, y, z = qt[0], qt[1], qt[2], qt[3]
+    return ca.vertcat(ca.horzcat(1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)),
+                      ca.horzcat(2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)),
+                      ca.horzcat(2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)))
+
+
+def _mat_quat(R):
+    """Rotation matrix -> (w, x, y, z), the branch for w > 0 (the EE stays within 90 deg of... every use here
+    compares it with a target by |dot|, so the sign does not matter)."""
+    import casadi as ca
+    w = ca.sqrt(ca.fmax(1 + R[0, 0] + R[1, 1] + R[2, 2], 1e-12)) / 2
+    return ca.vertcat(w, (R[2, 1] - R[1, 2]) / (4 * w), (R[0, 2] - R[2, 0]) / (4 * w), (R[1, 0] - R[0, 1]) / (4 * w))
+
+
+class ArmModel:
+    """The URDF's free-floating arm in CasADi. State x = [q (6), qd (6), base quaternion (4, w first)]."""
+
+    def __init__(self, urdf: Path = URDF):
+        import casadi as ca
+        self.bodies, self.joints, (tcp_xyz, tcp_rot) = parse_urdf(urdf)
+        self.effort = np.array([j.effort for j in self.joints])
+        q, qd = ca.SX.sym("q", 6), ca.SX.sym("qd", 6)
+        # forward kinematics in the base frame
+        R, p = ca.DM.eye(3), ca.DM.zeros(3)
+        frames, axes = [(R, p)], []
+        for i, j in enumerate(self.joints):
+            p = p + R @ ca.DM(j.origin_xyz)
+            R = R @ ca.DM(j.origin_rot)
+            axes.append((R @ ca.DM(j.axis), p))
+            R = R @ _axis_rot(j.axis, q[i])
+            frames.append((R, p))
+        R_tcp, p_tcp = frames[-1][0] @ ca.DM(tcp_rot), frames[-1][1] + frames[-1][0] @ ca.DM(tcp_xyz)
+        # the 12x12 mass matrix in base coordinates, velocities [v_base, w_base, qd] (all in the base frame)
+        M = ca.SX.zeros(12, 12)
+        m_tot, mc = 0.0, ca.SX.zeros(3)
+        for i, b in enumerate(self.bodies):
+            Ri, pi = frames[i]
+            r = pi + Ri @ ca.DM(b.com)
+            Jr = ca.jacobian(r, q)
+            Jw = ca.SX.zeros(3, 6)
+            for k in range(i):             # joints 1..i move body i
+                Jw[:, k] = axes[k][0]
+            A = ca.horzcat(ca.SX.eye(3), -_skew(r), Jr)
+            B = ca.horzcat(ca.SX.zeros(3, 3), ca.SX.eye(3), Jw)
+            I_w = Ri @ ca.DM(b.inertia) @ Ri.T
+            M += b.mass * (A.T @ A) + B.T @ I_w @ B
+            m_tot += b.mass
+            mc += b.mass * r
+        Hbb, Hbm, Hmm = M[:6, :6], M[:6, 6:], M[6:, 6:]
+        # Hbb = [[m I, -m [c]x], [m [c]x, J]] (c: the COM in the base frame, J: the inertia about the base
+        # origin): its inverse in closed form through the inertia about the COM, J_c = J + m [c]x [c]x
+        c_b = mc / m_tot
+        S = _skew(c_b)
+        Jc = Hbb[3:, 3:] + m_tot * (S @ S)
+        Jc_inv = _inv3(Jc)
+        top = Hbm[:3, :] / m_tot
+        w_part = Jc_inv @ (Hbm[3:, :] - m_tot * (S @ top))
+        X = ca.vertcat(top + S @ w_part, w_part)          # Hbb^-1 Hbm
+        Hs = Hmm - Hbm.T @ X
+        self.H_free = ca.Function("H_free", [q], [Hs])
+        self.H_fixed = ca.Function("H_fixed", [q], [Hmm])
+        com_b = mc / m_tot                                  # the system's COM in the base frame
+        # dynamics: Euler-Lagrange of L = 0.5 qd' H*(q) qd
+        u = ca.SX.sym("u", 6)
+        pmom = Hs @ qd
+        cor = ca.jtimes(pmom, q, qd) - ca.gradient(0.5 * ca.dot(qd, pmom), q)   # Hdot qd - dT/dq
+        qdd = ca.solve(Hs, u - cor)
+        twist = -X @ qd                                     # base twist, base frame
+        qb = ca.SX.sym("qb", 4)
+        w = twist[3:]
+        qb_dot = 0.5 * ca.vertcat(-qb[1] * w[0] - qb[2] * w[1] - qb[3] * w[2],
+                                  qb[0] * w[0] + qb[2] * w[2] - qb[3] * w[1],
+                                  qb[0] * w[1] - qb[1] * w[2] + qb[3] * w[0],
+                                  qb[0] * w[2] + qb[1] * w[1] - qb[2] * w[0])
+        x = ca.vertcat(q, qd, qb)
+        self.f = ca.Function("f", [x, u], [ca.vertcat(qd, qdd, qb_dot)])
+        # world quantities: base attitude from x, base position from the fixed COM (com0: world COM)
+        com0 = ca.SX.sym("com0", 3)
+        Rb = _quat_mat(qb / ca.norm_2(qb))
+        pb = com0 - Rb @ com_b
+        ee_p = pb + Rb @ p_tcp
+        ee_R = Rb @ R_tcp
+        caps = []
+        for i, b in enumerate(self.bodies):
+            if b.capsule is None:
+                continue
+            Ri, pi = frames[i]
+            caps.append((pb + Rb @ (pi + Ri @ ca.DM(b.capsule[0])), pb + Rb @ (pi + Ri @ ca.DM(b.capsule[1])),
+                         b.capsule[2]))
+        self.capsule_radii = [c[2] for c in caps]
+        self.world = ca.Function("world", [x, com0], [ee_p, _mat_quat(ee_R), pb, ca.horzcat(*[c[0] for c in caps]),
+                                                      ca.horzcat(*[c[1] for c in caps])])
+        self.com_base = ca.Function("com_base", [q], [com_b])
+
+    def rk4(self, h: float | object, n_sub: int = 1):
+        """x_next = F(x, u, h): n_sub RK4 steps of length h/n_sub, u held."""
+        import casadi as ca
+        x, u, hh = ca.MX.sym("x", 16), ca.MX.sym("u", 6), ca.MX.sym("h")
+        dt, xk = hh / n_sub, x
+        for _ in range(n_sub):
+            k1 = self.f(xk, u)
+            k2 = self.f(xk + dt / 2 * k1, u)
+            k3 = self.f(xk + dt / 2 * k2, u)
+            k4 = self.f(xk + dt * k3, u)
+            xk = xk + dt / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+        return ca.Function("F", [x, u, hh], [xk])
+
+
+# ------------------------------------------------------------------------------------------ the problem
+
+
+@dataclass
+class Problem:
+    name: str
+    q0: np.ndarray
+    q_goal: np.ndarray
+    target_pos: np.ndarray
+    target_quat: np.ndarray
+    obstacle_pos: np.ndarray
+    obstacle_radius: float
+    com0: np.ndarray
+    time_estimate_s: float
+    scenario: object
+
+
+def load_problem(path: Path, kin=None) -> Problem:
+    """A scenario file, validated by the one check (training/scenarios.py check_file); the start's world COM
+    from the simulator itself (base and links at the reset)."""
+    from ffm import sim as ffsim
+    from ffm.training import scenarios
+    kin = kin or scenarios.Kinematics()
+    try:
+        d = scenarios.check_file(path, kin=kin)
+    except scenarios.ScenarioError as e:
+        raise TimeOptimalError(str(e)) from None
+    sc = d.scenario
+    s = ffsim.Simulator()
+    s.reset(sc, 0)
+    st = s.state()
+    v = lambda k: np.array(getattr(sc, k)[:], float)   # noqa: E731
+    return Problem(Path(path).name, v("initial_joint_pos"), np.array(d.goal_joint_pos, float), v("target_pos"),
+                   v("target_quat"), v("obstacle_pos"), float(sc.obstacle_radius), _world_com(s, st),
+                   float(d.time_estimate_s), sc)
+
+
+def _world_com(s, st) -> np.ndarray:
+    """The system's COM in the world at the reset, from the simulator (base pose + the model's COM offset is
+    the model's business; here the simulator's own link COMs, weighted by the URDF's masses)."""
+    bodies, _, _ = parse_urdf()
+    tot = sum(b.mass for b in bodies)
+    c = np.array(st.base_pos) * bodies[0].mass
+    for i in range(1, len(bodies)):
+        c = c + s.link_com(i) * bodies[i].mass
+    return c / tot
+
+
+def _seg_point_dist(p0, p1, c):
+    import casadi as ca
+    d = p1 - p0
+    t = ca.fmin(ca.fmax(ca.dot(c - p0, d) / ca.dot(d, d), 0), 1)
+    return ca.norm_2(p0 + t * d - c)
+
+
+@dataclass
+class Solution:
+    ok: bool
+    entry_s: float
+    torques: np.ndarray      # (intervals, 6): one torque per shooting interval
+    states: np.ndarray       # (16, intervals + 1)
+    status: str
+    h1: float = 0.0
+    h2: float = 0.0
+    steps: tuple = ()        # stage 2: (entry intervals, steps each, hold intervals, steps each)
+
+
+def _solve(model: ArmModel, pb: Problem, n1: int, n2: int, h1: float, h2: float, guess, margin_d: float,
+           margin_theta_deg: float, free_time: bool, n_sub: int = 2, ob_margin: float = 0.01, max_iter: int = 300,
+           quiet: bool = True) -> Solution:
+    """One multiple-shooting NLP: n1 intervals to the entry, n2 of hold to rest, torque constant in each.
+    free_time: the interval lengths are variables (h1, h2 their guesses), the objective the entry time;
+    else they are fixed at h1, h2 (multiples of the control period) and the objective a small torque norm."""
+    import casadi as ca
+    opti = ca.Opti()
+    N = n1 + n2
+    X, U = opti.variable(16, N + 1), opti.variable(6, N)
+    if free_time:
+        H1, H2 = opti.variable(), opti.variable()
+        opti.subject_to(opti.bounded(0.02, H1, 0.5))
+        opti.subject_to(opti.bounded(0.01, H2, 0.25))
+        opti.set_initial(H1, h1)
+        opti.set_initial(H2, h2)
+        hs = ca.horzcat(*([H1] * n1 + [H2] * n2))
+    else:
+        H1, H2 = h1, h2
+        hs = ca.DM([[h1] * n1 + [h2] * n2])
+    F = model.rk4(None, n_sub=n_sub)
+    x0 = np.concatenate([pb.q0, np.zeros(6), [1, 0, 0, 0]])
+    opti.subject_to(X[:, 0] == x0)
+    opti.subject_to(X[:, 1:] == F.map(N)(X[:, :-1], U, hs))
+    lim = model.effort
+    opti.subject_to(opti.bounded(np.tile(-lim[:, None], (1, N)), U, np.tile(lim[:, None], (1, N))))
+    opti.subject_to(X[6:12, N] == 0)
+    ee_p, ee_q, _, c0, c1 = model.world.map(N + 1)(X, ca.repmat(ca.DM(pb.com0), 1, N + 1))
+    pt, qt = ca.DM(pb.target_pos), ca.DM(pb.target_quat)
+    cos_half = math.cos(math.radians(margin_theta_deg) / 2)
+    for k in range(n1, N + 1):
+        e = ee_p[:, k] - pt
+        opti.subject_to(ca.dot(e, e) <= margin_d ** 2)
+        opti.subject_to(ca.dot(ee_q[:, k], qt) ** 2 >= cos_half ** 2)
+    nc = len(model.capsule_radii)
+    for k in range(1, N + 1):
+        for i in range(nc):
+            dist = _seg_point_dist(c0[:, k * nc + i], c1[:, k * nc + i], ca.DM(pb.obstacle_pos))
+            opti.subject_to(dist >= model.capsule_radii[i] + pb.obstacle_radius + ob_margin)
+    if free_time:
+        opti.minimize(n1 * H1 + 0.1 * n2 * H2 + 1e-4 * ca.sumsqr(U / lim[:, None]) / N)
+    else:
+        opti.minimize(ca.sumsqr(U / lim[:, None]) / N)
+    Xg, Ug = guess
+    opti.set_initial(X, Xg)
+    opti.set_initial(U, Ug)
+    opts = {"ipopt.max_iter": max_iter, "ipopt.tol": 1e-5, "ipopt.acceptable_tol": 1e-3,
+            "ipopt.acceptable_iter": 5, "ipopt.hessian_approximation": "limited-memory",
+            "ipopt.print_level": 0 if quiet else 5, "print_time": False, "ipopt.sb": "yes"}
+    opti.solver("ipopt", opts)
+    try:
+        sol = opti.solve()
+        ok, getv, status = True, sol.value, "solved"
+    except RuntimeError:
+        ok, getv = False, opti.debug.value
+        status = str(opti.debug.stats().get("return_status", "failed"))
+    h1v, h2v = (float(getv(H1)), float(getv(H2))) if free_time else (h1, h2)
+    return Solution(ok, n1 * h1v, np.array(getv(U)).T.reshape(N, 6), np.array(getv(X)), status, h1v, h2v)
+
+
+def _grid(t_total: float, n_lo: int, n_hi: int) -> tuple[int, int]:
+    """(intervals, control steps per interval) covering at least t_total on the 25 ms grid, the fewest steps
+    with an interval count in [n_lo, n_hi]."""
+    m = max(1, int(math.ceil(t_total / CONTROL_DT - 1e-9)))
+    while True:
+        for n in range(n_lo, n_hi + 1):
+            if m % n == 0:
+                return n, m // n
+        m += 1
+
+
+def _resample(Xs, Us, t_old, t_new):
+    """Piecewise-linear states and piecewise-constant torques from one grid to another."""
+    Xn = np.stack([np.interp(t_new, t_old, Xs[r]) for r in range(Xs.shape[0])])
+    idx = np.clip(np.searchsorted(t_old, t_new[:-1] + 1e-9, side="right") - 1, 0, len(Us) - 1)
+    return Xn, Us[idx].T
+
+
+def optimise(model: ArmModel, pb: Problem, n1: int = 16, n2: int = 4, margin_d: float = 0.04,
+             margin_theta_deg: float = 4.0, quiet: bool = True) -> tuple[Solution, Solution | None]:
+    """Stage 1 (free time) and stage 2 (interval lengths whole multiples of the 25 ms control period, so the
+    torque sequence is exactly a 25 ms zero-order hold); (stage 1, stage 2 or None)."""
+    N = n1 + n2
+    T1, Th = 0.8 * pb.time_estimate_s, 0.4
+    t = np.concatenate([np.linspace(0, T1, n1 + 1), T1 + np.linspace(0, Th, n2 + 1)[1:]])
+    s = np.clip(t / T1, 0, 1)
+    s = 3 * s ** 2 - 2 * s ** 3
+    q = pb.q0[:, None] + (pb.q_goal - pb.q0)[:, None] * s[None, :]
+    qd = np.gradient(q, t, axis=1)
+    qd[:, -1] = 0
+    Xg = np.vstack([q, qd, np.tile([[1], [0], [0], [0]], (1, N + 1))])
+    s1 = _solve(model, pb, n1, n2, T1 / n1, Th / n2, (Xg, np.zeros((6, N))), margin_d, margin_theta_deg, True,
+                n_sub=3, quiet=quiet)
+    if not s1.ok:
+        return s1, None
+    t_old = np.concatenate([np.arange(n1 + 1) * s1.h1, s1.entry_s + np.arange(1, n2 + 1) * s1.h2])
+    m2n, m2k = _grid(n2 * s1.h2, 2, 6)
+    s2 = None
+    for extra in range(3):
+        m1n, m1k = _grid(s1.entry_s + extra * CONTROL_DT, max(8, n1 - 6), n1 + 8)
+        h1, h2 = m1k * CONTROL_DT, m2k * CONTROL_DT
+        t_new = np.concatenate([np.arange(m1n + 1) * h1, m1n * h1 + np.arange(1, m2n + 1) * h2])
+        t_old_scaled = t_old * (m1n * h1 / s1.entry_s) if t_new[m1n] != s1.entry_s else t_old
+        Xn, Un = _resample(s1.states, s1.torques, t_old_scaled, t_new)
+        s2 = _solve(model, pb, m1n, m2n, h1, h2, (Xn, Un), margin_d, margin_theta_deg, False,
+                    n_sub=max(2, int(math.ceil(max(m1k, m2k) / 2))), quiet=quiet)
+        s2.steps = (m1n, m1k, m2n, m2k)
+        if s2.ok:
+            break
+    return s1, s2
+
+
+def zoh(sol: Solution) -> np.ndarray:
+    """The stage-2 torques on the 25 ms control grid: (steps, 6)."""
+    m1n, m1k, m2n, m2k = sol.steps
+    return np.concatenate([np.repeat(sol.torques[:m1n], m1k, axis=0), np.repeat(sol.torques[m1n:], m2k, axis=0)])
+
+
+# ------------------------------------------------------------------------------------------ verification
+
+
+def verify(pb: Problem, torques: np.ndarray, steps: int = EPISODE_STEPS) -> dict:
+    """Replay torques (zero-order hold, one row per 25 ms step, zero after them) in the simulator at the
+    flight's default substep for steps steps; the simulator's episode result."""
+    from ffm import sim as ffsim
+    s = ffsim.Simulator()
+    s.reset(pb.scenario, 0)
+    z = np.zeros(6)
+    for k in range(steps):
+        s.step(torques[k] if k < len(torques) else z)
+    return s.episode_result().as_dict()
+
+
+def run_one(model: ArmModel, path: Path, kin=None, quiet: bool = True) -> dict:
+    t0 = time.process_time()
+    pb = load_problem(path, kin)
+    s1, s2 = optimise(model, pb, quiet=quiet)
+    row = {"scenario": pb.name, "time_estimate_s": round(pb.time_estimate_s, 3),
+           "optimised_entry_s": round(s1.entry_s, 4) if s1.ok else "", "stage2_steps": ""}
+    if s2 is None or not s2.ok:
+        row.update({"status": f"no solution ({'stage 1' if s2 is None else 'stage 2'}: "
+                              f"{(s1 if s2 is None else s2).status})", "time_to_capture_s": ""})
+    else:
+        u = zoh(s2)
+        row["stage2_steps"] = len(u)
+    r = verify(pb, u) if s2 is not None and s2.ok else None
+    if r is not None:
+        t = r["strict_time_to_capture_s"]
+        row.update({"verdict": r["verdict_name"], "strict_success": r["strict_success"],
+                    "strict_longest_hold_s": round(r["strict_longest_hold_s"], 3), "collision": r["collision"],
+                    "min_obstacle_clearance_m": round(r["min_obstacle_clearance_m"], 4),
+                    "min_self_clearance_m": round(r["min_self_clearance_m"], 4),
+                    "min_distance_m": round(r["min_distance_m"], 4)})
+        if r["strict_success"]:
+            row.update({"status": "verified", "time_to_capture_s": round(t, 3)})
+        else:
+            row.update({"status": "not verified (" + ("collision" if r["collision"] else
+                                                      f"strict hold {r['strict_longest_hold_s']:.2f} s") + ")",
+                        "time_to_capture_s": ""})
+    row["solve_s"] = round(time.process_time() - t0, 1)
+    return row
+
+
+def select(set_name: str, every: int, limit: int) -> list[Path]:
+    from ffm.training import scenarios
+    files = scenarios.set_files(set_name)[::every]
+    return files[:limit] if limit else files
+
+
+def write_csv(path: Path, rows: list[dict]) -> None:
+    from ffm.fileio import atomic_write_text
+    buf = io.StringIO()
+    w = csv.DictWriter(buf, fieldnames=COLUMNS, extrasaction="ignore", lineterminator="\n")
+    w.writeheader()
+    for r in rows:
+        w.writerow({k: r.get(k, "") for k in COLUMNS})
+    atomic_write_text(path, buf.getvalue())
+
+
+def figure(path: Path, rows: list[dict]) -> None:
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    from ffm.fileio import atomic_write_via
+    ok = [r for r in rows if r.get("status") == "verified"]
+    fig, ax = plt.subplots(figsize=(8, 3.6))
+    x = np.arange(len(rows))
+    est = [float(r["time_estimate_s"]) for r in rows]
+    ax.bar(x - 0.2, est, 0.4, label="torque-limited estimate (bang-bang per joint, scenarios.py)", color="#bbbbbb")
+    ax.bar([i + 0.2 for i, r in enumerate(rows) if r in ok], [float(r["time_to_capture_s"]) for r in ok], 0.4,
+           label="time-optimal, verified in the simulator (strict entry, held)", color="#1f77b4")
+    ax.set_xticks(x, [r["scenario"].replace(".scenario", "") for r in rows], rotation=90, fontsize=7)
+    ax.set_ylabel("time to capture (s)")
+    ax.set_title(f"time-optimal reference: {len(ok)} of {len(rows)} benchmark scenarios verified")
+    ax.legend(fontsize=7, loc="lower right")
+    fig.tight_layout()
+    atomic_write_via(path, lambda tmp: fig.savefig(tmp, format="png", dpi=110), suffix=".png")
+    plt.close(fig)
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(prog="python -m ffm.training.time_optimal", description=__doc__,
+                                 formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--set", default="benchmark", help="benchmark | validation (default benchmark)")
+    ap.add_argument("--every", type=int, default=10, help="every N-th scenario of the set, from 000 (default 10: 20)")
+    ap.add_argument("--limit", type=int, default=0, help="only the first N selected (default all)")
+    ap.add_argument("--scenarios", nargs="+", type=Path, default=None, metavar="FILE", help="these files instead")
+    ap.add_argument("--out", type=Path, default=REPO / "docs" / "data" / "time_optimal.csv", help="the CSV")
+    ap.add_argument("--figure", type=Path, default=None, help="a PNG of the times (default: none)")
+    ap.add_argument("--no-progress", action="store_true", help="no progress bar on stderr")
+    ap.add_argument("--verbose", action="store_true", help="IPOPT's output")
+    a = ap.parse_args(argv)
+    try:
+        if a.set not in ("benchmark", "validation"):
+            raise TimeOptimalError(f"--set: {a.set!r}: expected benchmark or validation")
+        if a.every < 1:
+            raise TimeOptimalError(f"--every: must be >= 1, got {a.every}")
+        if a.limit < 0:
+            raise TimeOptimalError(f"--limit: must be >= 0, got {a.limit}")
+        files = list(a.scenarios) if a.scenarios else select(a.set, a.every, a.limit)
+        from ffm.training import scenarios
+        kin = scenarios.Kinematics()
+        for f in files:          # every file checked before any optimisation
+            load_problem(f, kin)
+        try:
+            import casadi  # noqa: F401
+        except ImportError:
+            raise TimeOptimalError("casadi: not installed (make deps installs it)") from None
+    except TimeOptimalError as e:
+        print(f"error: {e}", file=sys.stderr)
+        return 2
+    from tqdm import tqdm
+    model = ArmModel()
+    rows = []
+    bar = tqdm(files, desc="time-optimal", unit="scenario", file=sys.stderr, disable=a.no_progress)
+    for f in bar:
+        rows.append(run_one(model, f, kin, quiet=not a.verbose))
+        bar.set_postfix_str(f"{rows[-1]['scenario']}: {rows[-1]['status']} {rows[-1]['time_to_capture_s']}")
+        write_csv(a.out, rows)            # after every scenario: a stopped run keeps what it had
+    if a.figure:
+        figure(a.figure, rows)
+    ok = [float(r["time_to_capture_s"]) for r in rows if r["status"] == "verified"]
+    med = f"{np.median(ok):.2f} s" if ok else "n/a"
+    print(f"time-optimal: {len(ok)} of {len(rows)} verified, median time to capture {med} -> {a.out}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
