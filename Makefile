@@ -61,6 +61,7 @@ include runtime/flight/flight.mk
 include export/export.mk
 include training/training.mk
 include training/eval_set.mk
+include training/time_optimal.mk
 include tests/e2e/e2e.mk
 include logtools/logtools.mk
 include tests/fuzz/fuzz.mk

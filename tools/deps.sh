@@ -24,8 +24,9 @@ command -v npm >/dev/null || APT_PACKAGES+=(npm)
 # ray: training/sweep.py (make sweep); pinned, its cluster protocol must match across nodes
 # mcap, foxglove-sdk: logtools mcap (the MCAP writer and reader; the foxglove.* scene schemas); pinned, the
 # schemas written into every MCAP come from them
+# casadi (its IPOPT inside the wheel): training/time_optimal.py, the time-optimal reference (make time-optimal)
 PY_PACKAGES=(torch numpy lcm gymnasium matplotlib pytest tqdm stable-baselines3 onnx onnxruntime ray==2.60.0
-             mcap==1.6.0 foxglove-sdk==0.30.3)
+             mcap==1.6.0 foxglove-sdk==0.30.3 casadi==3.8.2)
 
 sudo_if_needed() { if [ "$(id -u)" -eq 0 ]; then "$@"; else sudo "$@"; fi; }
 
@@ -45,7 +46,7 @@ if [ ! -x .venv/bin/python ]; then
   echo "deps: creating .venv"
   "$PY" -m venv .venv
 fi
-if ! .venv/bin/python -c "import torch, numpy, lcm, gymnasium, matplotlib, pytest, tqdm, stable_baselines3, onnx, onnxruntime, ray, mcap, foxglove
+if ! .venv/bin/python -c "import torch, numpy, lcm, gymnasium, matplotlib, pytest, tqdm, stable_baselines3, onnx, onnxruntime, ray, mcap, foxglove, casadi
 import importlib.metadata as md
 assert ray.__version__ == '2.60.0' and md.version('mcap') == '1.6.0' and md.version('foxglove-sdk') == '0.30.3'" 2>/dev/null; then
   echo "deps: installing Python packages into .venv (torch is large: a few minutes)"
