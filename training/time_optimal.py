@@ -339,7 +339,7 @@ class Solution:
 
 
 def _solve(model: ArmModel, pb: Problem, n1: int, n2: int, h1: float, h2: float, guess, margin_d: float,
-           margin_theta_deg: float, free_time: bool, n_sub: int = 2, ob_margin: float = 0.01, max_iter: int = 300,
+           margin_theta_deg: float, free_time: bool, n_sub: int = 2, ob_margin: float = 0.01, max_iter: int = 150,
            quiet: bool = True) -> Solution:
     """One multiple-shooting NLP: n1 intervals to the entry, n2 of hold to rest, torque constant in each.
     free_time: the interval lengths are variables (h1, h2 their guesses), the objective the entry time;
@@ -380,7 +380,7 @@ def _solve(model: ArmModel, pb: Problem, n1: int, n2: int, h1: float, h2: float,
     if free_time:
         opti.minimize(n1 * H1 + 0.1 * n2 * H2 + 1e-4 * ca.sumsqr(U / lim[:, None]) / N)
     else:
-        opti.minimize(ca.sumsqr(U / lim[:, None]) / N)
+        opti.minimize(1e-3 * ca.sumsqr(U / lim[:, None]) / N)     # feasibility, barely regularised
     Xg, Ug = guess
     opti.set_initial(X, Xg)
     opti.set_initial(U, Ug)
@@ -392,8 +392,12 @@ def _solve(model: ArmModel, pb: Problem, n1: int, n2: int, h1: float, h2: float,
         sol = opti.solve()
         ok, getv, status = True, sol.value, "solved"
     except RuntimeError:
-        ok, getv = False, opti.debug.value
-        status = str(opti.debug.stats().get("return_status", "failed"))
+        getv, st = opti.debug.value, opti.debug.stats()
+        status = str(st.get("return_status", "failed"))
+        inf_pr = st.get("iterations", {}).get("inf_pr", [math.inf])[-1]
+        # out of iterations on a feasible iterate: a valid (not converged) trajectory, said so in the status
+        ok = status == "Maximum_Iterations_Exceeded" and inf_pr < 1e-5
+        status = f"iteration limit, feasible (inf_pr {inf_pr:.1e})" if ok else status
     h1v, h2v = (float(getv(H1)), float(getv(H2))) if free_time else (h1, h2)
     return Solution(ok, n1 * h1v, np.array(getv(U)).T.reshape(N, 6), np.array(getv(X)), status, h1v, h2v)
 
@@ -532,7 +536,8 @@ def figure(path: Path, rows: list[dict]) -> None:
     ax.set_xticks(x, [r["scenario"].replace(".scenario", "") for r in rows], rotation=90, fontsize=7)
     ax.set_ylabel("time to capture (s)")
     ax.set_title(f"time-optimal reference: {len(ok)} of {len(rows)} benchmark scenarios verified")
-    ax.legend(fontsize=7, loc="lower right")
+    ax.set_ylim(0, 1.35 * max(est + [1.0]))
+    ax.legend(fontsize=7, loc="upper right")
     fig.tight_layout()
     atomic_write_via(path, lambda tmp: fig.savefig(tmp, format="png", dpi=110), suffix=".png")
     plt.close(fig)
