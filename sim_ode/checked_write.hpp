@@ -40,9 +40,11 @@ inline std::string refuse_target(const std::string& path) {
   return "";
 }
 
-// PATH.partial in PATH's directory, written, fsynced, closed, renamed over PATH, the directory fsynced.
-// On failure returns false with *why set, and no PATH.partial is left.
-inline bool write_file_atomic(const std::string& path, const std::string& data, std::string* why) {
+// PATH.partial in PATH's directory, filled by write_body(fd) (true on success, errno set on failure),
+// fsynced, closed, renamed over PATH, the directory fsynced. On failure returns false with *why set, and
+// no PATH.partial is left.
+template <typename WriteBody>
+inline bool write_file_atomic_with(const std::string& path, WriteBody write_body, std::string* why) {
   std::string refused = refuse_target(path);
   const std::string tmp = path + ".partial";
   if (refused.empty()) refused = refuse_target(tmp);
@@ -55,7 +57,7 @@ inline bool write_file_atomic(const std::string& path, const std::string& data, 
     *why = "cannot create " + tmp + ": " + std::strerror(errno);
     return false;
   }
-  bool ok = write_all(fd, data.data(), data.size());
+  bool ok = write_body(fd);
   const char* step = "write";
   if (ok && ::fsync(fd) != 0) { ok = false; step = "fsync"; }
   const int saved = errno;
@@ -75,6 +77,11 @@ inline bool write_file_atomic(const std::string& path, const std::string& data, 
     ::close(dfd);
   }
   return true;
+}
+
+// write_file_atomic_with for a string held in memory.
+inline bool write_file_atomic(const std::string& path, const std::string& data, std::string* why) {
+  return write_file_atomic_with(path, [&data](int fd) { return write_all(fd, data.data(), data.size()); }, why);
 }
 
 }  // namespace ffm_io

@@ -17,6 +17,7 @@
 #include <signal.h>
 #include <sys/mman.h>
 #include <sys/signalfd.h>
+#include <sys/stat.h>
 #include <time.h>
 #include <unistd.h>
 
@@ -270,13 +271,45 @@ std::string episode_json(const ffm::episode_event_t& e) {
   return out;
 }
 
-void write_results(const std::string& path, const std::vector<std::string>& episodes) {
+// --result-json is a JSON array of one record per episode: "[]\n" before the first, then
+// "[\n" + records joined by ",\n" + "\n]\n". The records live in the file, not in the node's memory (held
+// in memory they grew the node by their 1.7 kB each: 0.7 MB of RSS over a 360-episode soak): each END
+// rewrites the file atomically as the records it holds plus the new one, copied through a fixed buffer.
+void start_results(const std::string& path) {
   if (path.empty()) return;
-  std::string text = "[";
-  for (size_t i = 0; i < episodes.size(); ++i) text += (i ? ",\n" : "\n") + episodes[i];
-  text += episodes.empty() ? "]\n" : "\n]\n";
   std::string why;
-  if (!ffm_io::write_file_atomic(path, text, &why)) die("--result-json: " + why);
+  if (!ffm_io::write_file_atomic(path, "[]\n", &why)) die("--result-json: " + why);
+}
+
+void append_result(const std::string& path, const std::string& record) {
+  if (path.empty()) return;
+  const int in = ::open(path.c_str(), O_RDONLY | O_NOFOLLOW | O_CLOEXEC);
+  if (in < 0) die("--result-json: cannot reopen " + path + ": " + std::strerror(errno));
+  struct stat st;
+  char head[3] = {0, 0, 0}, tail[3] = {0, 0, 0};
+  const bool read_ok = ::fstat(in, &st) == 0 && S_ISREG(st.st_mode) && st.st_size >= 3 &&
+                       ::pread(in, head, 3, 0) == 3 && ::pread(in, tail, 3, st.st_size - 3) == 3;
+  const bool none_yet = read_ok && st.st_size == 3 && std::memcmp(head, "[]\n", 3) == 0;
+  if (!none_yet && !(read_ok && head[0] == '[' && head[1] == '\n' && std::memcmp(tail, "\n]\n", 3) == 0)) {
+    ::close(in);
+    die("--result-json: " + path + " is not the array this node wrote (changed by another process?)");
+  }
+  const off_t keep = none_yet ? 1 : st.st_size - 3;  // "[" or "[\n" + the records so far
+  const std::string rest = (none_yet ? "\n" : ",\n") + record + "\n]\n";
+  std::string why;
+  const bool ok = ffm_io::write_file_atomic_with(path, [in, keep, &rest](int fd) {
+    char buf[16384];
+    for (off_t at = 0; at < keep;) {
+      const ssize_t k = ::pread(in, buf, static_cast<size_t>(std::min<off_t>(keep - at, sizeof buf)), at);
+      if (k < 0 && errno == EINTR) continue;
+      if (k <= 0) { if (k == 0) errno = EIO; return false; }
+      if (!ffm_io::write_all(fd, buf, static_cast<size_t>(k))) return false;
+      at += k;
+    }
+    return ffm_io::write_all(fd, rest.data(), rest.size());
+  }, &why);
+  ::close(in);
+  if (!ok) die("--result-json: " + why);
 }
 
 void fill_end(const ffsim_episode_result& r, const ffm_node::InboxCounts& c, ffm::episode_event_t* ev) {
@@ -418,8 +451,7 @@ int main(int argc, char** argv) {
   double limits[6];
   for (int j = 0; j < 6; ++j) limits[j] = ffsim_effort_limit(sim, j);
 
-  std::vector<std::string> results;
-  write_results(opt.result_json, results);  // fail fast: the path is writable before any flight
+  start_results(opt.result_json);  // fail fast: the path is writable before any flight
 
   // before LCM is opened: its receive thread inherits the policy (one left at normal priority would put the
   // machine's load back between the runtime's command and this node)
@@ -532,8 +564,7 @@ int main(int argc, char** argv) {
     fill_end(r, c, &ev);
     fill_timing(timing, opt.realtime ? static_cast<double>(budget_ns) / 1000.0 : 0.0, &ev);
     // the verdict file first: a launcher that trusts it never sees a verdict the bus has not been told
-    results.push_back(episode_json(ev));
-    write_results(opt.result_json, results);
+    append_result(opt.result_json, episode_json(ev));
     lcm.publish("FFM_EPISODE", &ev);  // exactly one END per episode
     total_timeouts += timeouts;
     total_timing.add(timing);

@@ -41,7 +41,7 @@ ALL += $(SIM_LIB) $(BIN)/ffsim-rollout $(BIN)/reference-dynamics-test $(VERDICT_
 # Physics tests: the reference's own checks, then the simulator against physics and the reference.
 .PHONY: test-sim bench-sim
 test-sim: $(SIM_LIB) $(BIN)/ffsim-rollout $(BIN)/reference-dynamics-test $(BIN)/test-verdict $(BIN)/test-command-inbox \
-          $(BIN)/verdict-gen $(BIN)/ffsim-node $(BIN)/test-node-publisher | $(DEPS_STAMP)
+          $(BIN)/verdict-gen $(BIN)/ffsim-node $(BIN)/test-node-publisher $(BIN)/ffm-flight | $(DEPS_STAMP)
 	$(BIN)/reference-dynamics-test sim_ode/robot/ffm_arm.urdf
 	$(BIN)/test-verdict
 	$(BIN)/test-command-inbox

@@ -46,6 +46,16 @@ python3 -c 'import json,sys; d=json.load(open(sys.argv[1])); assert len(d) == 1 
 fly realtime 40 rt
 grep -Eq "from_future [1-9]" "$tmp/rt.err" || fail "realtime: from_future rejections not counted"
 
+# three episodes against the flight runtime: three records in episode order, one valid array; the records
+# live in the file, not in the node's memory (each END rewrites it atomically as the records so far + one)
+"$BIN/ffm-flight" --mode lockstep --episodes 3 --quiet 2>"$tmp/multi-rt.err" & rt=$!
+"$BIN/ffsim-node" --mode lockstep --episodes 3 --steps 30 --quiet --result-json "$tmp/multi.json" 2>"$tmp/multi.err" \
+  || { cat "$tmp/multi.err" >&2; fail "three episodes: ffsim-node exited non-zero"; }
+wait "$rt" || fail "three episodes: ffm-flight exited $?"
+python3 -c 'import json,sys; d=json.load(open(sys.argv[1])); assert [e["episode"] for e in d] == [0, 1, 2] and all(e["steps"] == 30 for e in d), d' \
+  "$tmp/multi.json" || fail "three episodes: result json is not three records in order"
+[ ! -e "$tmp/multi.json.partial" ] || fail "three episodes: partial result left"
+
 # --result-json onto a device or a directory is refused before any work; bad options fail
 mknod "$tmp/dev" c 1 3
 if "$BIN/ffsim-node" --steps 1 --result-json "$tmp/dev" 2>"$tmp/e"; then fail "--result-json onto a device accepted"; fi
