@@ -100,6 +100,18 @@ int ffm_policy_file_load(ffm_policy_file *pf, const char *path, char *err, size_
         free(text);
         return -1;
     }
+    {   /* ffm-act parses fp32 headers (format 1); an int8 header (format 2) is compiled in (ffm-flight POLICY=) */
+        unsigned long format = 1;
+        if (macro(text, "FFM_POLICY_HEADER_FORMAT") != NULL && macro_ulong(text, "FFM_POLICY_HEADER_FORMAT", &format)) {
+            format = 0;
+        }
+        if (format != 1) {
+            snprintf(err, cap, "%s: FFM_POLICY_HEADER_FORMAT %lu: ffm-act reads fp32 headers (format 1) only; "
+                     "an int8 header (format 2) flies compiled in: make run POLICY=%s", path, format, path);
+            free(text);
+            return -1;
+        }
+    }
     if (n_in > FFM_MLP_MAX_IN || h1 > FFM_MLP_MAX_H1 || h2 > FFM_MLP_MAX_H2 || n_out > FFM_MLP_MAX_OUT) {
         snprintf(err, cap, "%s: dimensions %lu-%lu-%lu-%lu exceed the core's %d-%d-%d-%d", path, n_in, h1, h2,
                  n_out, FFM_MLP_MAX_IN, FFM_MLP_MAX_H1, FFM_MLP_MAX_H2, FFM_MLP_MAX_OUT);

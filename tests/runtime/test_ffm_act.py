@@ -79,6 +79,15 @@ def test_policy_file_matches_compiled_and_detects_tampering(tmp_path):
     assert r.returncode == 2 and "not an exported policy header" in r.stderr
 
 
+def test_int8_header_is_refused_naming_its_format():
+    # ffm-act parses fp32 headers; an int8 one (format 2) flies compiled in: a clear refusal, not a missing array
+    hdr = Path(os.environ.get("FFM_POLICY_HEADER_INT8", GEN / "default_policy_int8.h"))
+    assert hdr.exists(), hdr
+    r = run(["--policy", str(hdr)], OBS + "\n")
+    assert r.returncode == 2 and r.stdout == ""
+    assert "FFM_POLICY_HEADER_FORMAT 2" in r.stderr and "fp32 headers (format 1) only" in r.stderr
+
+
 def test_info():
     r = run(["--info"], "")
     assert r.returncode == 0 and "dims: 43-400-300-6" in r.stdout
