@@ -48,7 +48,18 @@ def test_summary_channels_sequences_safe_mode_and_slips(flight, flight_log):
     sq = rep["state_sequence"]
     assert sq["gaps"] == 0 and sq["missing"] == 0 and sq["duplicates"] == resends
     assert sq["episodes"][0]["expected"] == 401 and sq["episodes"][0]["missing_at_end"] == 0
-    assert rep["commands"]["states_unanswered"] == 0 and rep["commands"]["repeated_answers"] <= resends
+    assert rep["commands"]["states_unanswered"] == 0
+    # a repeated answer is the runtime re-sending its command for a state the node re-sent, or, on a machine
+    # so busy that no state came for a whole period, a stale tick's zero-torque SAFE command for the last
+    # state (runtime/flight/flight_loop.c): so every NOMINAL repeat has a state resend behind it
+    answers = {}
+    for c in log.messages("FFM_COMMAND"):
+        answers.setdefault((c.episode, c.state_seq), []).append(c)
+    nominal_repeats = sum(1 for cs in answers.values() for c in cs[1:] if c.mode == 0)
+    safe_repeats = sum(1 for cs in answers.values() for c in cs[1:] if c.mode != 0)
+    assert rep["commands"]["repeated_answers"] == nominal_repeats + safe_repeats
+    assert nominal_repeats <= resends
+    assert all(all(t == 0.0 for t in c.torque) for cs in answers.values() for c in cs[1:] if c.mode != 0)
     # safe-mode intervals: one per entry into SAFE in the runtime's events, the health counter agrees
     ev = log.messages("FFM_RUNTIME_EVENT")
     entries = [e for e in ev if e.to_mode == 1 and e.from_mode == 0]
