@@ -329,7 +329,11 @@ def start_ray(num_cpus: int | None):
         resources = ray.cluster_resources()
         print(f"sweep: Ray cluster at {address}: {json.dumps(resources, sort_keys=True)}", file=sys.stderr)
         return ray, True, address, resources
-    # A local Ray of our own (Ray's default token authentication; ERROR level hides its notice about it)
+    # A local Ray of our own (Ray's default token authentication; ERROR level hides its notice about it).
+    # Ray starts its workers at nice 15: on a busy machine (two CPU hogs) the sweep's points then get a few
+    # per cent of a core and the sweep crawls; the user asked for this sweep, so it runs at the caller's
+    # priority unless RAY_worker_niceness says otherwise.
+    os.environ.setdefault("RAY_worker_niceness", "0")
     ray.init(num_cpus=num_cpus or os.cpu_count() or 1, include_dashboard=False, logging_level=logging.ERROR,
              log_to_driver=False, object_store_memory=200 * 2**20)
     return ray, True, "local", ray.cluster_resources()

@@ -198,8 +198,15 @@ def local_ray():
     # The flights need the simulator node and the flight runtime (make test-training builds only the libraries).
     env = {k: v for k, v in os.environ.items() if k not in ("MAKEFLAGS", "MFLAGS", "MAKELEVEL")}
     subprocess.run(["make", "-s", "build/bin/ffsim-node", "build/bin/ffm-flight"], cwd=REPO, env=env, check=True)
+    # the workers at the suite's priority, not Ray's nice 15 (under make test-loaded's hogs a nice-15 point
+    # got 3-4 % of a core and the module took most of the suite's time), as sweep.py's own local Ray does
+    os.environ.setdefault("RAY_worker_niceness", "0")
     ray.init(num_cpus=2, include_dashboard=False, logging_level=logging.ERROR, log_to_driver=False,
              object_store_memory=200 * 2**20)
+    @ray.remote
+    def niceness():
+        return os.nice(0)
+    assert ray.get(niceness.remote()) == 0, "Ray workers niced: the sweep would starve on a busy machine"
     yield ray
     ray.shutdown()
 
