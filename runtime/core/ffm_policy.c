@@ -91,23 +91,39 @@ static uint32_t check_int8(const ffm_policy *p)
     return faults;
 }
 
+/* 1 when p, or any pointer its weight format reads, is NULL. Dims are not yet known to be right, so the
+ * int8 pointers are checked here and their contents later. */
+static int any_pointer_missing(const ffm_policy *p)
+{
+    int missing = 0;
+    if (p == NULL) {
+        missing = 1;
+    } else {
+        const ffm_mlp *m = &p->mlp;
+        if ((m->obs_mean == NULL) || (m->obs_std == NULL) || (m->w1 == NULL) || (m->b1 == NULL) ||
+            (m->b2 == NULL) || (m->w3 == NULL) || (m->b3 == NULL) || (m->action_scale == NULL)) {
+            missing = 1;
+        }
+        if ((p->weights == FFM_WEIGHTS_FP32) && (m->w2 == NULL)) {
+            missing = 1;
+        }
+        if ((p->weights == FFM_WEIGHTS_INT8) && ((p->q8.w2q == NULL) || (p->q8.w2_scale == NULL))) {
+            missing = 1;
+        }
+    }
+    return missing;
+}
+
 uint32_t ffm_policy_check(const ffm_policy *p)
 {
     uint32_t faults = 0u;
-    if (p == NULL) {
-        faults = FFM_FAULT_NULL_ARG;
-    } else if ((p->weights != FFM_WEIGHTS_FP32) && (p->weights != FFM_WEIGHTS_INT8)) {
+    if ((p != NULL) && (p->weights != FFM_WEIGHTS_FP32) && (p->weights != FFM_WEIGHTS_INT8)) {
         faults = FFM_FAULT_POLICY_LAYOUT; /* a header format this core does not know: nothing else is read */
-    } else if ((p->mlp.obs_mean == NULL) || (p->mlp.obs_std == NULL) ||
-               (p->mlp.w1 == NULL) || ((p->weights == FFM_WEIGHTS_FP32) && (p->mlp.w2 == NULL)) ||
-               (p->mlp.b1 == NULL) || (p->mlp.b2 == NULL) || (p->mlp.w3 == NULL) ||
-               (p->mlp.b3 == NULL) || (p->mlp.action_scale == NULL)) {
-        faults = FFM_FAULT_NULL_ARG;
+    } else if (any_pointer_missing(p) != 0) {
+        faults = FFM_FAULT_NULL_ARG;      /* nothing below may read through a NULL pointer */
     } else if ((p->mlp.n_in != FFM_OBS_DIM) || (p->mlp.n_h1 != FFM_HIDDEN1) || (p->mlp.n_h2 != FFM_HIDDEN2) ||
                (p->mlp.n_out != FFM_ACT_DIM)) {
         faults = FFM_FAULT_POLICY_SHAPE; /* nothing below may index by these dims */
-    } else if ((p->weights == FFM_WEIGHTS_INT8) && (check_int8(p) == FFM_FAULT_NULL_ARG)) {
-        faults = FFM_FAULT_NULL_ARG;     /* nothing below may read through a NULL int8 pointer */
     } else {
         const ffm_mlp *m = &p->mlp;
         int i;
