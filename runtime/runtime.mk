@@ -15,9 +15,11 @@ RT_CORE_SRC := $(addprefix $(RT_DIR)/,$(addsuffix .c,$(RT_CORE)))
 RT_CORE_OBJ := $(addprefix $(RT_OBJ)/,$(addsuffix .o,$(RT_CORE)))
 RT_HDRS   := $(wildcard $(RT_DIR)/*.h)
 
-# Python loads this one: always without sanitizers (an ASan .so cannot be dlopen'ed into python),
-# at the same path whatever SAN says, which is where python/ffm/obs.py looks.
-RT_PYLIB  := build/lib/libffm_obs.so
+# Python loads this one: always without sanitizers (an ASan .so cannot be dlopen'ed into python: its rule
+# uses $(OPT), never CFLAGS), in this build's $(LIB), where training.mk's TRAIN_LIBS also expects it
+# (`make BUILD=build-x eval-set` had no rule for build-x/lib/libffm_obs.so). The make rules pass it by
+# path (FFM_OBS_LIB, --obs-lib); python/ffm/obs.py's default, build/lib, is `make`'s own.
+RT_PYLIB  := $(LIB)/libffm_obs.so
 # The compiled-in policy: exported at build time from the shipped checkpoint (the checkpoint is the source;
 # the 2.5 MB header is generated, never committed). `make` leaves it at $(RT_POLICY) for embedded users.
 # Exported every time by the same deterministic exporter, it is byte-identical from build to build.
