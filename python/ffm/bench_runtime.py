@@ -80,8 +80,9 @@ def main():
         print(f"  ONNX Runtime: not measured ({ort_missing}); pip install onnx onnxruntime")
     if a.int8_bin:
         n_states = Path(a.int8_states).stat().st_size // (41 * 8)
+        n_dev = min(n_states, 10000)   # the deviation set: the first 10,000 recorded states
         q = {}
-        for line in subprocess.run([a.int8_bin, a.int8_states, str(min(n_states, 20000))], capture_output=True,
+        for line in subprocess.run([a.int8_bin, a.int8_states, str(n_dev)], capture_output=True,
                                    text=True, check=True).stdout.splitlines():
             k, v = line.split("=")
             q[k] = float(v)
@@ -94,8 +95,8 @@ def main():
             print(f"  {nm:8s} {q[nm + '_weights_bytes']:10.0f} {q[nm + '_forward_median_us']:11.2f} "
                   f"{q[nm + '_forward_p99_us']:8.2f} {q[nm + '_act_median_us']:9.2f} {q[nm + '_act_p99_us']:8.2f} "
                   f"{q[nm + '_forward_median_us'] / q['fp32_forward_median_us']:7.2f} {dev}")
-        print(f"  deviation: int8 action against fp32 over {q['dev_states']:.0f} states of {a.int8_states} "
-              f"(both accept every one); ffm_runtime {q['runtime_bytes']:.0f} B for either build")
+        print(f"  deviation: int8 action against fp32 over the {q['dev_states']:.0f} states both builds accept of the "
+              f"first {n_dev} of {a.int8_states}; ffm_runtime {q['runtime_bytes']:.0f} B for either build")
     flops = c["flops_per_call"]
     wb = c["weights_bytes"]
     t_compute = flops / (c["peak_gflops"] * 1e3)  # us

@@ -19,7 +19,9 @@ bench-runtime: $(BIN)/bench_runtime $(GEN)/init_checkpoint.pt $(BIN)/bench_int8 
 	$(RT_PYENV) $(PY) -m ffm.bench_runtime --bench-bin $(BIN)/bench_runtime --ckpt $(GEN)/init_checkpoint.pt \
 	  --obj-dir $(RT_OBJ) --int8-bin $(BIN)/bench_int8 --int8-states $(GEN)/flight_states.f64
 
-# The states of four flights of the shipped policy (no noise, then three noisy seeds): the int8 deviation set.
+# The states of 25 flights of the shipped policy (no noise, then 24 noisy seeds; 10,025 states, the bench uses
+# the first 10,000): the int8 deviation set.
 $(GEN)/flight_states.f64: $(RTT_DIR)/record_flight_states.py $(RT_SHIPPED_CKPT) $(SIM_LIB) $(RT_PYLIB) | $(DEPS_STAMP)
 	@mkdir -p $(dir $@)
-	$(SAN_PY_ENV) $(RT_PYENV) FFSIM_LIB=$(CURDIR)/$(SIM_LIB) $(PY) $(RTT_DIR)/record_flight_states.py --ckpt $(RT_SHIPPED_CKPT) --out $@
+	$(SAN_PY_ENV) $(RT_PYENV) FFSIM_LIB=$(CURDIR)/$(SIM_LIB) $(PY) $(RTT_DIR)/record_flight_states.py --ckpt $(RT_SHIPPED_CKPT) \
+	  --noisy-seeds 24 --out $@
