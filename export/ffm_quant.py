@@ -9,6 +9,8 @@ tests and the deviation study. One definition of the scheme (runtime/README.md, 
   float(sum) * (sx * s_j) + b_j;
 - layer 3 and tanh: fp32, exactly as the fp32 build.
 """
+import sys
+
 import numpy as np
 
 Q8_VERSION = 1          # FFM_MLP_Q8_VERSION (runtime/core/ffm_mlp_q8.h)
@@ -88,3 +90,44 @@ def forward(arrays, obs):
     h2 = np.maximum((isum.astype(f) * (sx[:, None] * A["w2_scale"])) + A["b2"], f(0))
     z = _blocked_axpy(np.broadcast_to(A["b3"], (n, A["b3"].size)).astype(f), h2, A["w3"])
     return np.tanh(z.astype(np.float64)).astype(f), z
+
+
+def l1_weight_only(ck):
+    """The layer-1 int8 study (runtime/README.md, "int8"; not a shipped build): a copy of the checkpoint whose
+    l1.weight is replaced by its int8 weight-only dequantization, one symmetric scale per input (per row of the
+    header's input-major w1): w[j][i] = q[j][i] * s[i], s[i] = max_j |w[j][i]| / 127. Exported with --int8, it
+    flies through the C loop the function a layer-1 int8 kernel with fp32 activations computes (up to the
+    rounding order of x * s * q). Returns (checkpoint, max |dw|)."""
+    import copy
+    import torch
+    out = copy.deepcopy(ck)
+    w = np.ascontiguousarray(ck["actor"]["l1.weight"].detach().cpu().numpy(), dtype=np.float32)
+    q, s = quantize_rows(w.T)                      # rows of w.T: one per input
+    wq = (q.astype(np.float32) * s[:, None]).T.astype(np.float32)
+    out["actor"]["l1.weight"] = torch.from_numpy(np.ascontiguousarray(wq))
+    return out, float(np.abs(wq - w).max())
+
+
+def main(argv=None):
+    import argparse
+    from ffm.export import ffm_checkpoint
+    ap = argparse.ArgumentParser(prog="python -m ffm.export.ffm_quant", description=(
+        "The layer-1 int8 study checkpoint (runtime/README.md, \"int8\"): CKPT with l1.weight replaced by its int8 "
+        "weight-only dequantization, one scale per input. Export it with `ffm_export OUT.pt -o OUT.h --int8` and "
+        "fly it (`make run POLICY=OUT.h MODE=lockstep`). Not a shipped build."))
+    ap.add_argument("ckpt", help="the checkpoint (e.g. runtime/policy/default_policy.pt)")
+    ap.add_argument("-o", "--out", required=True, help="the study checkpoint to write")
+    a = ap.parse_args(argv)
+    try:
+        ck = ffm_checkpoint.load(a.ckpt)
+    except (OSError, ValueError, RuntimeError) as e:      # CheckpointError is a ValueError
+        print(f"ffm_quant: ckpt: {e}", file=sys.stderr)
+        return 2
+    out, dw = l1_weight_only(ck)
+    ffm_checkpoint.save(a.out, out)
+    print(f"ffm_quant: wrote {a.out} (l1.weight int8 weight-only per input, max |dw| {dw:.3g})")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

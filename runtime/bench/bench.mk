@@ -25,3 +25,13 @@ $(GEN)/flight_states.f64: $(RTT_DIR)/record_flight_states.py $(RT_SHIPPED_CKPT) 
 	@mkdir -p $(dir $@)
 	$(SAN_PY_ENV) $(RT_PYENV) FFSIM_LIB=$(CURDIR)/$(SIM_LIB) $(PY) $(RTT_DIR)/record_flight_states.py --ckpt $(RT_SHIPPED_CKPT) \
 	  --noisy-seeds 24 --out $@
+
+# make bench-l1-int8: the measured trade-off of layer 1 int8 weight-only (runtime/README.md, "int8"), not a shipped
+# build: the shipped layer 1 in fp32 against an int8 kernel with fp32 activations, alternating, and its deviation.
+.PHONY: bench-l1-int8
+$(BIN)/bench_l1_int8: runtime/bench/bench_l1_int8.c $(RT_CORE_OBJ) $(RT_OBJ)/policy_default.o
+	@mkdir -p $(dir $@)
+	$(CC) $(CFLAGS) -std=c99 $(RT_FPFLAGS) $(WARN) -D_POSIX_C_SOURCE=200809L -I$(RT_DIR) $^ -o $@ -lm
+
+bench-l1-int8: $(BIN)/bench_l1_int8 $(GEN)/flight_states.f64
+	$< $(GEN)/flight_states.f64 10000

@@ -49,7 +49,7 @@ int main(int argc, char **argv)
     int j, k, r;
     FILE *f;
     if (argc != 3) { fprintf(stderr, "usage: %s STATES.f64 N\n", argv[0]); return 2; }
-    n_max = atol(argv[2]);
+    { char *end; n_max = strtol(argv[2], &end, 10); if (end == argv[2] || *end != '\0') n_max = -1; }
     if (n_max < 1 || n_max > 20000) { fprintf(stderr, "bench_int8: N must be 1..20000\n"); return 2; }
     for (k = 0; k < 2; k++) {
         if (ffm_runtime_init(&rt[k], p[k]) != 0) { fprintf(stderr, "bench_int8: the %s policy fails its checks\n", names[k]); return 1; }
@@ -101,7 +101,7 @@ int main(int argc, char **argv)
         }
     }
     printf("fp32_weights_bytes=%ld\n", 4L * (43 * 400 + 400 + 400 * 300 + 300 + 300 * 6 + 6 + 2 * 43 + 6));
-    printf("int8_weights_bytes=%ld\n", 1L * (300 * 400) + 4L * (43 * 400 + 400 + 300 + 300 + 300 * 6 + 6 + 2 * 43 + 6));
+    printf("int8_weights_bytes=%ld\n", 300L * 400L + 4L * (43 * 400 + 400 + 300 + 300 + 300 * 6 + 6 + 2 * 43 + 6));
     printf("runtime_bytes=%lu\n", (unsigned long)sizeof(ffm_runtime));
     return 0;
 }

@@ -120,3 +120,25 @@ def test_int8_flight_captures_and_holds(tmp_path):
     # what flew is the int8 header (the launcher copies it beside the log and refuses a runtime whose health
     # reports another policy CRC)
     assert (run / "policy.h").read_bytes() == int8_header().read_bytes()
+
+
+def test_l1_weight_only_study_checkpoint(ck, tmp_path):
+    """The layer-1 int8 study (not shipped): l1.weight becomes q * s with one scale per input, within half a step
+    of the original, at most 255 levels per input; every other tensor is untouched; the CLI writes a checkpoint
+    that loads, and names a bad input."""
+    st, dw = ffm_quant.l1_weight_only(ck)
+    w = ck["actor"]["l1.weight"].numpy()
+    wq = st["actor"]["l1.weight"].numpy()
+    s = np.abs(w).max(axis=0) / np.float32(127.0)                # one scale per input (column of l1.weight)
+    assert wq.shape == w.shape and wq.dtype == np.float32 and dw > 0
+    assert np.all(np.abs(wq - w) <= s[None, :] / 2 * (1 + 1e-5))
+    assert all(len(np.unique(wq[:, i])) <= 255 for i in range(w.shape[1]))
+    for k in ck["actor"]:
+        if k != "l1.weight":
+            assert np.array_equal(st["actor"][k].numpy(), ck["actor"][k].numpy()), k
+    assert np.array_equal(w, ffm_checkpoint.load(SHIPPED)["actor"]["l1.weight"].numpy())   # the input is not modified
+    out = tmp_path / "l1q.pt"
+    assert ffm_quant.main([str(SHIPPED), "-o", str(out)]) == 0
+    assert np.array_equal(ffm_checkpoint.load(out)["actor"]["l1.weight"].numpy(), wq)
+    assert ffm_quant.main([str(tmp_path / "missing.pt"), "-o", str(tmp_path / "x.pt")]) == 2
+    assert not (tmp_path / "x.pt").exists()
