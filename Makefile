@@ -39,6 +39,10 @@ ifeq ($(SAN),1)
 endif
 
 # The Python parts are one installed package, `ffm` (pyproject.toml), installed editable by `make deps`.
+# PYTEST_PAR: how the Python test directories whose tests need nothing shared (each flight makes its own
+# network namespace, each test its own tmp_path) spread over the cores: one worker per core, a module's
+# tests (and its module-scoped fixtures) in one worker. PYTEST_PAR= runs them in one process.
+PYTEST_PAR ?= -n $(shell nproc) --dist loadfile
 
 ALL     :=
 TESTS   :=

@@ -9,4 +9,4 @@ export: $(RT_PYLIB) | $(DEPS_STAMP)
 	$(PY) -m ffm.export.ffm_export "$(CKPT)" -o "$(OUT)" --obs-lib $(RT_PYLIB) $(if $(ONNX),--onnx "$(ONNX)")
 
 test-export: $(RT_PYLIB) | $(DEPS_STAMP)
-	$(RT_PYENV) $(PY) -m pytest -q tests/export
+	$(RT_PYENV) $(PY) -m pytest -q $(PYTEST_PAR) tests/export

@@ -45,7 +45,7 @@ inspect: $(LCM_STAMP) $(REPLAY_JS) | $(DEPS_STAMP)
 # Flies one lockstep episode (ffm.flight.launcher, in its own private netns) and crafts bad logs.
 # test_replay.py drives Debian's chromium headless (playwright-core from $(REPLAY_DIR)).
 test-logtools: $(BIN)/ffsim-node $(BIN)/ffm-flight $(LCM_STAMP) $(REPLAY_JS) $(REPLAY_CHECKS) | $(DEPS_STAMP)
-	FFM_BIN=$(CURDIR)/$(BIN) $(PY) -m pytest -q tests/logtools
+	FFM_BIN=$(CURDIR)/$(BIN) $(PY) -m pytest -q $(PYTEST_PAR) tests/logtools
 
 TESTS += test-logtools
 

@@ -25,8 +25,10 @@ command -v npm >/dev/null || APT_PACKAGES+=(npm)
 # mcap, foxglove-sdk: logtools mcap (the MCAP writer and reader; the foxglove.* scene schemas); pinned, the
 # schemas written into every MCAP come from them
 # casadi (its IPOPT inside the wheel): training/time_optimal.py, the time-optimal reference (make time-optimal)
-PY_PACKAGES=(torch numpy lcm gymnasium matplotlib pytest tqdm stable-baselines3 onnx onnxruntime ray==2.60.0
-             mcap==1.6.0 foxglove-sdk==0.30.3 casadi==3.8.2)
+# pytest-xdist: the Python test directories whose tests each bring their own namespace run on both cores
+# (PYTEST_PAR in the Makefile); pinned, its `--dist loadfile` keeps a module's fixtures in one worker
+PY_PACKAGES=(torch numpy lcm gymnasium matplotlib pytest pytest-xdist==3.8.0 tqdm stable-baselines3 onnx onnxruntime
+             ray==2.60.0 mcap==1.6.0 foxglove-sdk==0.30.3 casadi==3.8.2)
 
 sudo_if_needed() { if [ "$(id -u)" -eq 0 ]; then "$@"; else sudo "$@"; fi; }
 
@@ -48,7 +50,8 @@ if [ ! -x .venv/bin/python ]; then
 fi
 if ! .venv/bin/python -c "import torch, numpy, lcm, gymnasium, matplotlib, pytest, tqdm, stable_baselines3, onnx, onnxruntime, ray, mcap, foxglove, casadi
 import importlib.metadata as md
-assert ray.__version__ == '2.60.0' and md.version('mcap') == '1.6.0' and md.version('foxglove-sdk') == '0.30.3'" 2>/dev/null; then
+assert ray.__version__ == '2.60.0' and md.version('mcap') == '1.6.0' and md.version('foxglove-sdk') == '0.30.3'
+assert md.version('pytest-xdist') == '3.8.0'" 2>/dev/null; then
   echo "deps: installing Python packages into .venv (torch is large: a few minutes)"
   .venv/bin/pip install -q --upgrade pip
   .venv/bin/pip install -q "${PY_PACKAGES[@]}"

@@ -28,7 +28,7 @@ sweep: $(TRAIN_LIBS) $(BIN)/ffm-flight $(BIN)/ffsim-node | $(DEPS_STAMP)
 	$(TRAIN_ENV) $(PY) -m ffm.training.sweep $(GRID) --out $(if $(filter file,$(origin OUT)),runs/sweep-$(shell date +%Y%m%d-%H%M%S),$(OUT)) $(ARGS)
 
 test-training: $(TRAIN_LIBS) $(BIN)/ffsim-node $(BIN)/ffm-flight | $(DEPS_STAMP)   # the flight tests fly the C loop
-	$(TRAIN_ENV) $(PY) -m pytest -q tests/training
+	$(TRAIN_ENV) $(PY) -m pytest -q $(PYTEST_PAR) tests/training
 
 bench-train: $(TRAIN_LIBS) | $(DEPS_STAMP)
 	$(TRAIN_ENV) $(PY) -m ffm.training.bench

@@ -93,8 +93,12 @@ def test_export_csv_and_npz_hold_the_decoded_fields(flight_log, tmp_path):
     np.testing.assert_array_equal(np.stack([npz[f"joint_pos_{k}"] for k in range(6)], 1), jp)
     np.testing.assert_array_equal(np.array([[float(r[f"joint_pos_{k}"]) for k in range(6)] for r in rows]), jp)
     np.testing.assert_array_equal(np.unique(npz["seq"]), np.arange(401))
-    # time from the episode start: the first state comes with the START event, in order after
-    assert npz["t_s"][0] == pytest.approx(0.0, abs=0.05) and np.all(np.diff(npz["t_s"]) >= 0)
+    # time from the episode start on the logger clock: the first state after the START event, in order
+    # (how long after depends on scheduling, so it is computed from the log, never bounded by a guess)
+    start_us = flightlog.episodes(flight_log)[0].start_us
+    first_state_us = flight_log.records["FFM_STATE"][0].timestamp_us
+    assert npz["t_s"][0] == (first_state_us - start_us) / 1e6 and npz["t_s"][0] >= 0
+    assert np.all(np.diff(npz["t_s"]) >= 0)
     cmd = np.load(out / "FFM_COMMAND.npz")
     np.testing.assert_array_equal(cmd["t_sim_s"], npz["sim_time"][cmd["state_seq"]])
     ev = np.load(out / "FFM_RUNTIME_EVENT.npz")
