@@ -72,7 +72,8 @@ def main():
             ("PyTorch eager, 1 thread", *t_torch)]
     if t_ort:
         rows.append(("ONNX Runtime, 1 thread", *t_ort))
-    print("forward pass 43-400-300-6, batch 1, one core (median and p99 over 20000 C / 5000 Python calls):")
+    print("forward pass 43-400-300-6, batch 1, one core (median and p99 over 20000 C calls, the core's forward and "
+          "tick alternating call by call, / 5000 Python calls):")
     print(f"  {'':40s} {'median us':>10s} {'p99 us':>10s} {'x core':>8s}")
     for name, med, p99 in rows:
         print(f"  {name:40s} {med:10.2f} {p99:10.2f} {med / base:8.2f}")

@@ -24,13 +24,13 @@ static int cmp(const void *a, const void *b)
     return (x > y) - (x < y);
 }
 
-static double samples[CALLS];
+static double samples[3][CALLS];
 
-static void report(const char *name)
+static void report(const char *name, double *smp)
 {
-    qsort(samples, CALLS, sizeof samples[0], cmp);
-    printf("%s_median_us=%.3f\n%s_p99_us=%.3f\n", name, samples[CALLS / 2] / 1e3, name,
-           samples[CALLS * 99 / 100] / 1e3);
+    qsort(smp, CALLS, sizeof smp[0], cmp);
+    printf("%s_median_us=%.3f\n%s_p99_us=%.3f\n", name, smp[CALLS / 2] / 1e3, name,
+           smp[CALLS * 99 / 100] / 1e3);
 }
 
 /* PyTorch's own layout, w[out][in], one dot product per output: the baseline the core's layout beats. */
@@ -73,15 +73,23 @@ int main(void)
     s.target_quat[0] = 0.7071; s.target_quat[2] = 0.7071; s.obstacle_pos[0] = 1.5; s.obstacle_pos[2] = 1;
     ffm_obs_build(obs, &s);
 
-    for (i = -WARMUP; i < CALLS; i++) { /* input-major axpy: the core's layout */
+    /* The core's forward pass and its whole tick (the same weights) alternate call by call, so a burst of load
+     * on a shared machine hits both alike (timed one after the other, a 2-core machine at load 5 once put the
+     * forward pass at 23 us against 10 us for the tick that contains it). The row-major copy is timed on its
+     * own: interleaved, its 559 KB pass through the cache between the core's calls (18.7 us instead of 12.5). */
+    for (i = -WARMUP; i < CALLS; i++) {
         double t0;
         obs[0] = (float)(i & 7) * 0.01f; /* a changing input keeps the call from being hoisted */
-        t0 = now_ns();
+        t0 = now_ns();                   /* input-major axpy: the core's layout */
         ffm_mlp_forward(a, m, obs, &rt.ws);
-        if (i >= 0) samples[i] = now_ns() - t0;
+        if (i >= 0) samples[0][i] = now_ns() - t0;
         sink = a[0];
+        s.joint_pos[0] = (double)(i & 7) * 0.01;
+        t0 = now_ns();                   /* the whole tick: guards + observation builder + forward + checks */
+        ffm_act(t, &rt, &s);
+        if (i >= 0) samples[2][i] = now_ns() - t0;
+        sink = t[0];
     }
-    report("c_axpy");
     for (i = -WARMUP; i < CALLS; i++) { /* row-major dot products */
         double t0;
         obs[0] = (float)(i & 7) * 0.01f;
@@ -93,19 +101,12 @@ int main(void)
         ffm_relu(h2, m->n_h2);
         linear_rowmajor(a, h2, w3r, m->b3, m->n_h2, m->n_out);
         for (k = 0; k < m->n_out; k++) a[k] = tanhf(a[k]);
-        if (i >= 0) samples[i] = now_ns() - t0;
+        if (i >= 0) samples[1][i] = now_ns() - t0;
         sink = a[0];
     }
-    report("c_rowmajor");
-    for (i = -WARMUP; i < CALLS; i++) { /* the whole tick: guards + observation builder + forward + checks */
-        double t0;
-        s.joint_pos[0] = (double)(i & 7) * 0.01;
-        t0 = now_ns();
-        ffm_act(t, &rt, &s);
-        if (i >= 0) samples[i] = now_ns() - t0;
-        sink = t[0];
-    }
-    report("c_act");
+    report("c_axpy", samples[0]);
+    report("c_rowmajor", samples[1]);
+    report("c_act", samples[2]);
     {   /* compute ceiling: independent multiply-adds over a register-sized block the compiler vectorizes */
         static float acc[64];
         const float mul = 0.999999f, add = 1e-7f;
