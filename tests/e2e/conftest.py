@@ -18,6 +18,25 @@ def pytest_sessionstart(session):
     if os.environ.get("FFM_IN_NETNS") != "1":
         raise pytest.UsageError("tests/e2e must run inside a private network namespace: `make test-e2e` "
                                 "(tools/netns_run.sh) does that")
+    if os.environ.get("PYTEST_XDIST_WORKER"):
+        own_network_namespace()
+
+
+def own_network_namespace():
+    """Under pytest-xdist (make's PYTEST_PAR) each worker flies in a namespace of its own, nested in the
+    one make test-e2e made: two workers' flights on the same multicast group would hear each other. The
+    worker is single-threaded here (xdist's main-thread execution), and a namespace is per thread, so the
+    check below reads the calling thread's namespace, which is what its children inherit."""
+    import ctypes
+    from ffm.flight.launcher import setup_loopback
+    before = os.readlink("/proc/thread-self/ns/net")
+    libc = ctypes.CDLL(None, use_errno=True)
+    if libc.unshare(0x40000000) != 0:   # CLONE_NEWNET
+        raise pytest.UsageError(f"tests/e2e worker: unshare(CLONE_NEWNET): {os.strerror(ctypes.get_errno())}")
+    setup_loopback()
+    os.environ["FFM_E2E_SHARED_NETNS"] = before    # for the test that this worker left it
+    if os.readlink("/proc/thread-self/ns/net") == before:
+        raise pytest.UsageError("tests/e2e worker: still in the shared network namespace after unshare")
 
 
 def publish_state(lc, seq, episode=0, **override):

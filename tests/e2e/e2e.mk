@@ -1,4 +1,5 @@
-# End-to-end tests of the flight loop over LCM, each inside a private network namespace.
+# End-to-end tests of the flight loop over LCM, inside a private network namespace (with PYTEST_PAR, one
+# per pytest-xdist worker: tests/e2e/conftest.py).
 E2E_DIR := tests/e2e
 
 $(BIN)/tests/inproc_rollout: $(E2E_DIR)/inproc_rollout.c $(RT_CORE_OBJ) $(RT_OBJ)/policy_default.o $(SIM_LIB)
@@ -7,7 +8,7 @@ $(BIN)/tests/inproc_rollout: $(E2E_DIR)/inproc_rollout.c $(RT_CORE_OBJ) $(RT_OBJ
 
 .PHONY: test-e2e
 test-e2e: $(BIN)/ffsim-node $(BIN)/ffm-flight $(BIN)/tests/inproc_rollout $(LCM_STAMP) | $(DEPS_STAMP)
-	FFM_BIN=$(CURDIR)/$(BIN) tools/netns_run.sh $(PY) -m pytest -q $(E2E_DIR)
+	FFM_BIN=$(CURDIR)/$(BIN) tools/netns_run.sh $(PY) -m pytest -q $(PYTEST_PAR) $(E2E_DIR)
 
 TESTS += test-e2e
 

@@ -1,4 +1,5 @@
 """The flight loop over LCM: determinism against an in-process rollout, metrics, faults."""
+import os
 import subprocess
 import time
 
@@ -161,3 +162,14 @@ def test_truncated_and_garbled_states_are_rejected_and_counted(procs, tmp_path):
     out = procs.output("runtime")
     assert "rejected states       3 (of which undecodable 3)" in out, out
     assert "accepted 1" in out, out
+
+
+def test_a_parallel_worker_flies_in_a_namespace_of_its_own():
+    """Under pytest-xdist every worker has left the namespace that make test-e2e made (conftest.py), and
+    the processes it starts are in its own: no two workers' flights share a multicast group."""
+    if not os.environ.get("PYTEST_XDIST_WORKER"):
+        pytest.skip("one process (PYTEST_PAR empty): the whole run shares make's private namespace")
+    mine = os.readlink("/proc/thread-self/ns/net")
+    assert mine != os.environ["FFM_E2E_SHARED_NETNS"]
+    child = subprocess.run(["readlink", "/proc/self/ns/net"], capture_output=True, text=True, check=True)
+    assert child.stdout.strip() == mine
