@@ -82,6 +82,9 @@ def main():
     if a.int8_bin:
         n_states = Path(a.int8_states).stat().st_size // (41 * 8)
         n_dev = min(n_states, 10000)   # the deviation set: the first 10,000 recorded states
+        if n_dev < 10000:
+            print(f"bench_runtime: warning: {a.int8_states} holds {n_states} states, fewer than 10,000 (recorded by an "
+                  f"older rule?): delete it and rerun to record 25 flights", file=sys.stderr)
         q = {}
         for line in subprocess.run([a.int8_bin, a.int8_states, str(n_dev)], capture_output=True,
                                    text=True, check=True).stdout.splitlines():
