@@ -443,6 +443,56 @@ def figure(rep: dict, path: Path):
     _save(fig, path)
 
 
+def ab_summary(run_dir: Path, d0: float = 0.2) -> dict:
+    """One arm of an A/B: its greedy evaluations (eval.csv) and training episodes (metrics.csv)."""
+    ev, me = read_csv(run_dir / "eval.csv"), read_csv(run_dir / "metrics.csv")
+    if not ev or not me:
+        raise DiagnoseError(f"{run_dir}: no eval.csv or metrics.csv rows (not a train.py run folder with evaluations)")
+    try:
+        e = {k: np.array([float(r[k]) for r in ev]) for k in ("global_step", "wall_s", "min_d", "time_in_capture_s")}
+        e["held"] = np.array([r["captured_and_held"] == "True" for r in ev])
+        m = {k: np.array([float(r[k]) for r in me]) for k in ("global_step", "wall_s", "min_d", "time_in_capture_s")}
+    except (KeyError, ValueError) as err:
+        raise DiagnoseError(f"{run_dir}: bad eval.csv/metrics.csv row ({err})") from None
+    first = e["global_step"][e["held"]]
+    return {"name": run_dir.name, "eval": e, "metrics": m, "steps": int(m["global_step"][-1]),
+            "wall_s": float(m["wall_s"][-1]), "best_eval_min_d": float(e["min_d"].min()),
+            "evals": len(ev), "evals_in_region": int((e["time_in_capture_s"] > 0).sum()),
+            "evals_d_below_d0": int((e["min_d"] < d0).sum()), "evals_held": int(e["held"].sum()),
+            "first_held_step": int(first[0]) if len(first) else None,
+            "train_episodes_d_below_d0": int((m["min_d"] < d0).sum()), "train_episodes": len(me)}
+
+
+def ab_figure(arms: list[dict], path: Path, d0: float = 0.2, window: int = 40):
+    """The arms' greedy min d and time in the capture region per evaluation, against env steps and wall time."""
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    from ffm.training.plots import _save, moving_average
+    fig, ax = plt.subplots(2, 2, figsize=(13, 8))
+    for arm in arms:
+        e, m = arm["eval"], arm["metrics"]
+        lab = f"{arm['name']} (best {arm['best_eval_min_d']:.3f} m, held {arm['evals_held']}/{arm['evals']})"
+        line, = ax[0, 0].plot(e["global_step"] / 1e3, e["min_d"], ".-", label=lab)
+        c = line.get_color()
+        ax[0, 1].plot(e["wall_s"] / 60, e["min_d"], ".-", color=c)
+        for a, x in ((ax[0, 0], e["global_step"] / 1e3), (ax[0, 1], e["wall_s"] / 60)):
+            a.plot(x[e["held"]], e["min_d"][e["held"]], "*", color=c, ms=12)
+        ax[1, 0].plot(e["global_step"] / 1e3, e["time_in_capture_s"], ".-", color=c, label=arm["name"])
+        ax[1, 1].plot(m["global_step"] / 1e3, moving_average(m["min_d"], window), color=c, label=arm["name"])
+    for a in (ax[0, 0], ax[0, 1], ax[1, 1]):
+        a.axhline(d0, color="r", ls="--", lw=1)
+        a.set_ylim(0, None)
+    ax[0, 0].set(xlabel="env steps (thousands)", ylabel="greedy min d (m)", title="greedy evaluations (star: captured and held)")
+    ax[0, 1].set(xlabel="wall time (min)", ylabel="greedy min d (m)", title="the same against wall time (one machine, concurrent)")
+    ax[1, 0].set(xlabel="env steps (thousands)", ylabel="s", title="greedy evaluation: time in the capture region")
+    ax[1, 1].set(xlabel="env steps (thousands)", ylabel="m", title=f"training episodes: min d, {window}-episode mean")
+    ax[0, 0].legend(fontsize=8)
+    ax[1, 0].legend(fontsize=8)
+    fig.tight_layout()
+    _save(fig, path)
+
+
 def _public(x):
     """The report without traces, NaN -> None (JSON has no NaN)."""
     if isinstance(x, dict):
@@ -457,7 +507,10 @@ def _public(x):
 def parse_args(argv=None):
     p = argparse.ArgumentParser(prog="python -m ffm.training.diagnose", description=__doc__,
                                 formatter_class=argparse.RawDescriptionHelpFormatter)
-    p.add_argument("run_dir", metavar="RUN_DIR", help="a train.py run folder (its resume.pt is read, never written)")
+    p.add_argument("run_dir", metavar="RUN_DIR", nargs="?", help="a train.py run folder (its resume.pt is read, never "
+                   "written)")
+    p.add_argument("--ab", nargs="+", metavar="RUN", help="instead: the A/B figure of these runs' greedy evaluations "
+                   "against env steps and wall time, into --out (ab.png) with a summary line per run")
     p.add_argument("--episodes", type=int, default=8, help="greedy and noisy episodes each (default 8)")
     p.add_argument("--out", help="output folder (default RUN_DIR/diagnosis)")
     p.add_argument("--seed", type=int, default=0, help="seed of the episodes, the noise and the replay sample")
@@ -470,6 +523,22 @@ def parse_args(argv=None):
 def main(argv=None):
     args = parse_args(argv)
     try:
+        if args.ab:
+            if args.run_dir or not args.out:
+                raise DiagnoseError("--ab RUN...: give the runs after --ab, no RUN_DIR, and --out")
+            arms = [ab_summary(Path(r)) for r in args.ab]
+            out = ensure_dir(Path(args.out))
+            ab_figure(arms, out / "ab.png")
+            for a in arms:
+                print(f"{a['name']}: {a['steps']:,} env steps in {a['wall_s'] / 60:.1f} min "
+                      f"({a['steps'] / max(a['wall_s'], 1e-9):.0f} steps/s), {a['evals']} greedy evaluations: best min d "
+                      f"{a['best_eval_min_d']:.3f} m, {a['evals_d_below_d0']} below d0, {a['evals_in_region']} in the "
+                      f"capture region, {a['evals_held']} captured and held (first at step {a['first_held_step']}); "
+                      f"training episodes below d0: {a['train_episodes_d_below_d0']} of {a['train_episodes']}")
+            print(f"diagnose: wrote {out / 'ab.png'}")
+            return 0
+        if not args.run_dir:
+            raise DiagnoseError("RUN_DIR: missing (or --ab RUN...)")
         if args.episodes < 1:
             raise DiagnoseError(f"--episodes {args.episodes}: must be >= 1")
         if args.buffer_samples < 1:

@@ -152,3 +152,31 @@ def test_bad_numbers_are_refused(tiny_run):
         with pytest.raises(SystemExit) as e:
             diagnose.main([str(tiny_run), *argv, "--no-progress"])
         assert what in str(e.value.code)
+
+
+def _fake_arm(d, mins, held):
+    d.mkdir()
+    ev = [{"episode": 40 * (i + 1), "global_step": 16000 * (i + 1), "wall_s": 60.0 * (i + 1), "min_d": m,
+           "time_in_capture_s": 1.0 if m < 0.2 else 0.0, "captured_and_held": h} for i, (m, h) in enumerate(zip(mins, held))]
+    train.write_csv(d / "eval.csv", train.EVAL_FIELDS, ev)
+    train.write_csv(d / "metrics.csv", train.METRIC_FIELDS, [{"episode": i, "global_step": 400 * (i + 1), "wall_s": i,
+                                                              "min_d": 0.1 if i == 3 else 0.5, "time_in_capture_s": 0}
+                                                             for i in range(8)])
+
+
+def test_ab_counts_and_figure(tmp_path, capsys):
+    _fake_arm(tmp_path / "a", [0.9, 0.5, 0.3], [False, False, False])
+    _fake_arm(tmp_path / "b", [0.9, 0.15, 0.05], [False, False, True])
+    b = diagnose.ab_summary(tmp_path / "b")
+    assert (b["best_eval_min_d"], b["evals_d_below_d0"], b["evals_held"], b["first_held_step"]) == (0.05, 2, 1, 48000)
+    assert b["train_episodes_d_below_d0"] == 1 and b["steps"] == 3200
+    assert diagnose.ab_summary(tmp_path / "a")["first_held_step"] is None
+    assert diagnose.main(["--ab", str(tmp_path / "a"), str(tmp_path / "b"), "--out", str(tmp_path / "o")]) == 0
+    assert (tmp_path / "o" / "ab.png").stat().st_size > 20_000
+    assert "b: 3,200 env steps" in capsys.readouterr().out
+
+
+def test_ab_of_a_run_without_evaluations_is_one_clear_error(tiny_run, tmp_path):
+    with pytest.raises(SystemExit) as e:
+        diagnose.main(["--ab", str(tiny_run), "--out", str(tmp_path / "o")])
+    assert "no eval.csv or metrics.csv rows" in str(e.value.code) and "\n" not in str(e.value.code)
