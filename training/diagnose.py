@@ -224,6 +224,9 @@ def replay_analysis(run: Run, n_step: int, samples: int, rng: np.random.Generato
     q = q_value(run.critic, buf["obs"][order[pick]], buf["act"][order[pick]])
     out["q_vs_nstep"] = compare(q, g)
     out["scatter"] = (q.tolist(), g.tolist())
+    # No return can exceed r_max / (1 - gamma), r_max the largest reward ever stored: a Q above it is overestimation.
+    out["q_ceiling"] = out["reward_max"] / (1.0 - acfg.gamma) if acfg.gamma < 1 else None
+    out["q_above_ceiling"] = float((q > out["q_ceiling"]).mean()) if out["q_ceiling"] is not None else None
     return out
 
 
@@ -302,6 +305,8 @@ def diagnose(run: Run, episodes: int = 8, seed: int = 0, n_step: int = 50, buffe
                   "correlation_steps": -1.0 / math.log(1 - theta) if ou and 0 < theta < 1 else 0.0},
         "_greedy": greedy, "_noisy": noisy,
     }
+    if replay.get("q_ceiling") is not None:
+        rep["greedy"]["q_above_ceiling"] = float(np.mean(greedy["q_mu"] > replay["q_ceiling"]))
     return rep
 
 
@@ -337,6 +342,10 @@ def markdown(rep: dict) -> str:
     row("greedy G_t bootstrapped at T with Q(s_T, mu(s_T)), all t", g["q_vs_g_boot"])
     row("noisy: Q(s_t, a_t executed) vs bootstrapped G_t", n["q_exec_vs_g_boot"])
     row(f"replay: Q(s, a) vs {rp['n_step']}-step return + bootstrap ({rp['chains']:,} chains)", rp["q_vs_nstep"])
+    if rp.get("q_above_ceiling") is not None:
+        L += ["", f"No return made of the stored rewards exceeds r_max / (1 - gamma) = {rp['q_ceiling']:+.2f} (r_max = "
+              f"{rp['reward_max']:+.3f}, the largest reward in the buffer): {100 * rp['q_above_ceiling']:.1f} % of the "
+              f"sampled replay Q(s, a) and {100 * g['q_above_ceiling']:.1f} % of the greedy Q(s_t, mu(s_t)) lie above it."]
     L += ["", "## Actor saturation (|a| > 0.99 of the bound; joints 1-6)", "",
           "| quantity | greedy episodes | noisy episodes | replay states |", "|---|---|---|---|",
           f"| share of mu(s) saturated | {_joints(g['saturation_mu'], pct=True)} | {_joints(n['saturation_mu'], pct=True)} "

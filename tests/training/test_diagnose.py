@@ -180,3 +180,12 @@ def test_ab_of_a_run_without_evaluations_is_one_clear_error(tiny_run, tmp_path):
     with pytest.raises(SystemExit) as e:
         diagnose.main(["--ab", str(tiny_run), "--out", str(tmp_path / "o")])
     assert "no eval.csv or metrics.csv rows" in str(e.value.code) and "\n" not in str(e.value.code)
+
+
+def test_q_ceiling_is_the_largest_stored_reward_over_one_minus_gamma(report):
+    run, rep = report
+    rp, gamma = rep["replay"], run.cfg.agent.gamma
+    assert rp["q_ceiling"] == pytest.approx(float(run.buffer["rew"].max()) / (1 - gamma))
+    q, _ = rp["scatter"]
+    assert rp["q_above_ceiling"] == pytest.approx(np.mean(np.array(q) > rp["q_ceiling"]))
+    assert rep["greedy"]["q_above_ceiling"] == pytest.approx(np.mean(rep["_greedy"]["q_mu"] > rp["q_ceiling"]))
