@@ -51,7 +51,7 @@ CONTROL_DT = 0.025
 EPISODE_STEPS = 400
 COLUMNS = ["scenario", "time_to_capture_s", "status", "optimised_entry_s", "stage2_steps", "verdict",
            "strict_success", "strict_longest_hold_s", "collision", "min_obstacle_clearance_m",
-           "min_self_clearance_m", "min_distance_m", "time_estimate_s", "solve_s"]
+           "min_self_clearance_m", "min_distance_m", "time_estimate_s", "solve_s", "ipopt_iterations", "method"]
 
 
 class TimeOptimalError(ValueError):
@@ -255,6 +255,8 @@ class ArmModel:
             caps.append((pb + Rb @ (pi + Ri @ ca.DM(b.capsule[0])), pb + Rb @ (pi + Ri @ ca.DM(b.capsule[1])),
                          b.capsule[2]))
         self.capsule_radii = [c[2] for c in caps]
+        self.capsule_lengths = [float(np.linalg.norm(b.capsule[1] - b.capsule[0])) for b in self.bodies
+                                if b.capsule is not None]
         self.world = ca.Function("world", [x, com0], [ee_p, _mat_quat(ee_R), pb, ca.horzcat(*[c[0] for c in caps]),
                                                       ca.horzcat(*[c[1] for c in caps])])
         self.com_base = ca.Function("com_base", [q], [com_b])
@@ -322,10 +324,38 @@ def _world_com(s, st) -> np.ndarray:
 
 
 def _seg_point_dist(p0, p1, c):
+    """The clamped segment-point distance (the former obstacle constraint: kinks at the clamp and the root)."""
     import casadi as ca
     d = p1 - p0
     t = ca.fmin(ca.fmax(ca.dot(c - p0, d) / ca.dot(d, d), 0), 1)
     return ca.norm_2(p0 + t * d - c)
+
+
+SAMPLE_SPACING = 0.125   # m: the most between two sampled points of a capsule's segment
+
+
+def capsule_samples(length: float, spacing: float = SAMPLE_SPACING) -> np.ndarray:
+    """Where a capsule's segment is sampled for the smooth obstacle constraint: n >= 2 evenly spaced
+    fractions in [0, 1], both ends included, at most `spacing` apart along the segment."""
+    n = max(2, int(math.ceil(length / spacing - 1e-9)) + 1)
+    return np.linspace(0.0, 1.0, n)
+
+
+def sampled_min_sq_dist(p0, p1, c, fractions) -> float:
+    """min over the sampled points p0 + t (p1 - p0) of |p - c|^2 (numbers or CasADi expressions alike)."""
+    return min(float(np.sum((np.asarray(p0) + t * (np.asarray(p1) - np.asarray(p0)) - np.asarray(c)) ** 2))
+               for t in fractions)
+
+
+def _smooth_obstacle_rows(p0, p1, c, fractions, required: float, length: float):
+    """Smooth obstacle constraints of one capsule: for every sampled point p, |p - c|^2 - (required^2 + (s/2)^2)
+    >= 0, s the sample spacing. Why it is exact enough: the nearest point of the segment to c is an end (a
+    sample) or the foot of the perpendicular, which lies within s/2 of a sample along the segment; by
+    Pythagoras that sample is at |p - c|^2 <= dist^2 + (s/2)^2. So all rows >= 0 imply segment distance >=
+    required (never optimistic), and demand at most sqrt(required^2 + (s/2)^2) - required more than it."""
+    import casadi as ca
+    half = length * (fractions[1] - fractions[0]) / 2
+    return [ca.sumsqr(p0 + float(t) * (p1 - p0) - c) - (required ** 2 + half ** 2) for t in fractions]
 
 
 @dataclass
@@ -338,15 +368,25 @@ class Solution:
     h1: float = 0.0
     h2: float = 0.0
     steps: tuple = ()        # stage 2: (entry intervals, steps each, hold intervals, steps each)
+    iterations: int = 0
+    cpu_s: float = 0.0
+
+
+OBSTACLE_MODES = ("smooth", "segment", "none")
 
 
 def _solve(model: ArmModel, pb: Problem, n1: int, n2: int, h1: float, h2: float, guess, margin_d: float,
            margin_theta_deg: float, free_time: bool, n_sub: int = 2, ob_margin: float = 0.01, max_iter: int = 150,
-           quiet: bool = True) -> Solution:
+           quiet: bool = True, obstacle: str = "smooth", hessian: str = "limited-memory") -> Solution:
     """One multiple-shooting NLP: n1 intervals to the entry, n2 of hold to rest, torque constant in each.
     free_time: the interval lengths are variables (h1, h2 their guesses), the objective the entry time;
-    else they are fixed at h1, h2 (multiples of the control period) and the objective a small torque norm."""
+    else they are fixed at h1, h2 (multiples of the control period) and the objective a small torque norm.
+    obstacle: "smooth" (squared distances of sampled capsule points, _smooth_obstacle_rows), "segment" (the
+    clamped segment distance) or "none" (the homotopy's first problem)."""
     import casadi as ca
+    if obstacle not in OBSTACLE_MODES:
+        raise TimeOptimalError(f"obstacle: {obstacle!r}: expected one of {OBSTACLE_MODES}")
+    t_cpu = time.process_time()
     opti = ca.Opti()
     N = n1 + n2
     X, U = opti.variable(16, N + 1), opti.variable(6, N)
@@ -375,10 +415,19 @@ def _solve(model: ArmModel, pb: Problem, n1: int, n2: int, h1: float, h2: float,
         opti.subject_to(ca.dot(e, e) <= margin_d ** 2)
         opti.subject_to(ca.dot(ee_q[:, k], qt) ** 2 >= cos_half ** 2)
     nc = len(model.capsule_radii)
-    for k in range(1, N + 1):
+    oc = ca.DM(pb.obstacle_pos)
+    rows = []
+    for k in range(1, N + 1) if obstacle != "none" else ():
         for i in range(nc):
-            dist = _seg_point_dist(c0[:, k * nc + i], c1[:, k * nc + i], ca.DM(pb.obstacle_pos))
-            opti.subject_to(dist >= model.capsule_radii[i] + pb.obstacle_radius + ob_margin)
+            req = model.capsule_radii[i] + pb.obstacle_radius + ob_margin
+            p0, p1 = c0[:, k * nc + i], c1[:, k * nc + i]
+            if obstacle == "segment":
+                rows.append(_seg_point_dist(p0, p1, oc) - req)
+            else:
+                L = model.capsule_lengths[i]
+                rows += _smooth_obstacle_rows(p0, p1, oc, capsule_samples(L), req, L)
+    if rows:
+        opti.subject_to(ca.vertcat(*rows) >= 0)
     if free_time:
         opti.minimize(n1 * H1 + 0.1 * n2 * H2 + 1e-4 * ca.sumsqr(U / lim[:, None]) / N)
     else:
@@ -387,12 +436,13 @@ def _solve(model: ArmModel, pb: Problem, n1: int, n2: int, h1: float, h2: float,
     opti.set_initial(X, Xg)
     opti.set_initial(U, Ug)
     opts = {"ipopt.max_iter": max_iter, "ipopt.tol": 1e-5, "ipopt.acceptable_tol": 1e-3,
-            "ipopt.acceptable_iter": 5, "ipopt.hessian_approximation": "limited-memory",
+            "ipopt.acceptable_iter": 5, "ipopt.hessian_approximation": hessian,
             "ipopt.print_level": 0 if quiet else 5, "print_time": False, "ipopt.sb": "yes"}
     opti.solver("ipopt", opts)
     try:
         sol = opti.solve()
         ok, getv, status = True, sol.value, "solved"
+        st = sol.stats()
     except RuntimeError:
         getv, st = opti.debug.value, opti.debug.stats()
         status = str(st.get("return_status", "failed"))
@@ -401,7 +451,8 @@ def _solve(model: ArmModel, pb: Problem, n1: int, n2: int, h1: float, h2: float,
         ok = status == "Maximum_Iterations_Exceeded" and inf_pr < 1e-5
         status = f"iteration limit, feasible (inf_pr {inf_pr:.1e})" if ok else status
     h1v, h2v = (float(getv(H1)), float(getv(H2))) if free_time else (h1, h2)
-    return Solution(ok, n1 * h1v, np.array(getv(U)).T.reshape(N, 6), np.array(getv(X)), status, h1v, h2v)
+    return Solution(ok, n1 * h1v, np.array(getv(U)).T.reshape(N, 6), np.array(getv(X)), status, h1v, h2v,
+                    iterations=int(st.get("iter_count", 0)), cpu_s=time.process_time() - t_cpu)
 
 
 def _grid(t_total: float, n_lo: int, n_hi: int) -> tuple[int, int]:
@@ -422,10 +473,9 @@ def _resample(Xs, Us, t_old, t_new):
     return Xn, Us[idx].T
 
 
-def optimise(model: ArmModel, pb: Problem, n1: int = 16, n2: int = 4, margin_d: float = 0.04,
-             margin_theta_deg: float = 4.0, quiet: bool = True) -> tuple[Solution, Solution | None]:
-    """Stage 1 (free time) and stage 2 (interval lengths whole multiples of the 25 ms control period, so the
-    torque sequence is exactly a 25 ms zero-order hold); (stage 1, stage 2 or None)."""
+def straight_guess(pb: Problem, n1: int, n2: int):
+    """The former initial guess: a smooth joint-space move from the start to the scenario's IK solution in 0.8
+    x its torque-limited estimate, then 0.4 s at rest; zero torque. (Xg, Ug, T1, Th)."""
     N = n1 + n2
     T1, Th = 0.8 * pb.time_estimate_s, 0.4
     t = np.concatenate([np.linspace(0, T1, n1 + 1), T1 + np.linspace(0, Th, n2 + 1)[1:]])
@@ -434,9 +484,88 @@ def optimise(model: ArmModel, pb: Problem, n1: int = 16, n2: int = 4, margin_d: 
     q = pb.q0[:, None] + (pb.q_goal - pb.q0)[:, None] * s[None, :]
     qd = np.gradient(q, t, axis=1)
     qd[:, -1] = 0
-    Xg = np.vstack([q, qd, np.tile([[1], [0], [0], [0]], (1, N + 1))])
-    s1 = _solve(model, pb, n1, n2, T1 / n1, Th / n2, (Xg, np.zeros((6, N))), margin_d, margin_theta_deg, True,
-                n_sub=3, quiet=quiet)
+    return np.vstack([q, qd, np.tile([[1], [0], [0], [0]], (1, N + 1))]), np.zeros((6, N)), T1, Th
+
+
+def fly_teacher(pb: Problem, steps: int = EPISODE_STEPS, substep: float = 5e-4) -> dict:
+    """The privileged hold-and-avoid teacher (training/baselines.py HoldAvoid) flown in-process on the
+    scenario: the state x = [q, qd, base quaternion] before every step, its torque, d and theta."""
+    from ffm import sim as ffsim
+    from ffm.training.baselines import HoldAvoid
+    sim = ffsim.Simulator(max_substep=substep)
+    sim.reset(pb.scenario, 0)
+    teacher = HoldAvoid()
+    xs, us, d, th = [], [], [], []
+    for _ in range(steps + 1):
+        st = sim.state()
+        xs.append(np.concatenate([st.joint_pos, st.joint_vel, st.base_quat]))
+        e = np.asarray(st.target_pos) - np.asarray(st.ee_pos)
+        d.append(float(np.linalg.norm(e)))
+        th.append(float(np.degrees(np.linalg.norm(ffsim.rotation_error(np.asarray(st.target_quat),
+                                                                        np.asarray(st.ee_quat))))))
+        if len(us) == steps:
+            break
+        u = teacher.torque(sim, sim.measured())
+        us.append(u)
+        sim.step(u)
+    return {"x": np.array(xs).T, "u": np.array(us), "d": np.array(d), "theta_deg": np.array(th),
+            "result": sim.episode_result().as_dict()}
+
+
+def flown_guess(pb: Problem, n1: int, n2: int, d_in: float = 0.05, theta_in: float = 5.0, flown=None):
+    """The initial guess from a collision-free flown trajectory (the teacher's, fly_teacher): its entry into
+    the strict region (d <= d_in, theta <= theta_in; if it never enters, its closest approach) is the guess of
+    the entry time T1, its states at the node times (linear between steps), its torque the mean over each
+    interval; the hold phase the next 0.4 s. (Xg, Ug, T1, Th, flown)."""
+    fl = flown if flown is not None else fly_teacher(pb)
+    x, u, d, th = fl["x"], fl["u"], fl["d"], fl["theta_deg"]
+    inside = np.flatnonzero((d <= d_in) & (th <= theta_in))
+    k1 = int(inside[0]) if inside.size else int(np.argmin(d + 0.01 * th))
+    T1, Th = max(k1, n1) * CONTROL_DT, 0.4
+    t = np.concatenate([np.linspace(0, T1, n1 + 1), T1 + np.linspace(0, Th, n2 + 1)[1:]])
+    t_steps = np.arange(x.shape[1]) * CONTROL_DT
+    Xg = np.stack([np.interp(t, t_steps, x[r]) for r in range(x.shape[0])])
+    Xg[:, 0] = np.concatenate([pb.q0, np.zeros(6), [1, 0, 0, 0]])
+    Ug = np.zeros((6, n1 + n2))
+    for j in range(n1 + n2):
+        a, b = int(round(t[j] / CONTROL_DT)), max(int(round(t[j + 1] / CONTROL_DT)), int(round(t[j] / CONTROL_DT)) + 1)
+        Ug[:, j] = u[min(a, len(u) - 1):min(b, len(u))].mean(axis=0) if a < len(u) else 0.0
+    return Xg, Ug, T1, Th, fl
+
+
+GUESSES = ("flown", "straight")
+
+
+def optimise(model: ArmModel, pb: Problem, n1: int = 16, n2: int = 4, margin_d: float = 0.04,
+             margin_theta_deg: float = 4.0, quiet: bool = True, guess: str = "flown", homotopy: bool = True,
+             obstacle: str = "smooth", n_sub1: int = 3, max_iter: int = 150, hessian: str = "limited-memory",
+             log=None) -> tuple[Solution, Solution | None]:
+    """Stage 1 (free time) and stage 2 (interval lengths whole multiples of the 25 ms control period, so the
+    torque sequence is exactly a 25 ms zero-order hold); (stage 1, stage 2 or None). guess: "flown" (the
+    teacher's trajectory, flown_guess) or "straight" (straight_guess). homotopy: stage 1 solved without the
+    obstacle first, then with it warm-started from that solution (stage 1's iterations and CPU are both's)."""
+    if guess not in GUESSES:
+        raise TimeOptimalError(f"guess: {guess!r}: expected one of {GUESSES}")
+    if obstacle not in OBSTACLE_MODES:
+        raise TimeOptimalError(f"obstacle: {obstacle!r}: expected one of {OBSTACLE_MODES}")
+    Xg, Ug, T1, Th = (flown_guess(pb, n1, n2) if guess == "flown" else straight_guess(pb, n1, n2))[:4]
+    common = dict(margin_d=margin_d, margin_theta_deg=margin_theta_deg, quiet=quiet, max_iter=max_iter,
+                  hessian=hessian)
+    h1, h2 = T1 / n1, Th / n2
+    it, cpu, stages = 0, 0.0, []
+    if homotopy and obstacle != "none":
+        s0 = _solve(model, pb, n1, n2, h1, h2, (Xg, Ug), free_time=True, n_sub=n_sub1, obstacle="none", **common)
+        it, cpu = s0.iterations, s0.cpu_s
+        stages.append(f"obstacle-free {s0.status}, {s0.iterations} it, entry {s0.entry_s:.3f} s")
+        if log:
+            log(stages[-1])
+        if s0.ok:
+            Xg, Ug, h1, h2 = s0.states, s0.torques.T, s0.h1, s0.h2
+    s1 = _solve(model, pb, n1, n2, h1, h2, (Xg, Ug), free_time=True, n_sub=n_sub1, obstacle=obstacle, **common)
+    s1.iterations += it
+    s1.cpu_s += cpu
+    if log:
+        log(f"stage 1 {s1.status}, {s1.iterations} it, {s1.cpu_s:.1f} CPU s, entry {s1.entry_s:.3f} s")
     if not s1.ok:
         return s1, None
     t_old = np.concatenate([np.arange(n1 + 1) * s1.h1, s1.entry_s + np.arange(1, n2 + 1) * s1.h2])
@@ -448,9 +577,11 @@ def optimise(model: ArmModel, pb: Problem, n1: int = 16, n2: int = 4, margin_d: 
         t_new = np.concatenate([np.arange(m1n + 1) * h1, m1n * h1 + np.arange(1, m2n + 1) * h2])
         t_old_scaled = t_old * (m1n * h1 / s1.entry_s) if t_new[m1n] != s1.entry_s else t_old
         Xn, Un = _resample(s1.states, s1.torques, t_old_scaled, t_new)
-        s2 = _solve(model, pb, m1n, m2n, h1, h2, (Xn, Un), margin_d, margin_theta_deg, False,
-                    n_sub=max(2, int(math.ceil(max(m1k, m2k) / 2))), quiet=quiet)
+        s2 = _solve(model, pb, m1n, m2n, h1, h2, (Xn, Un), free_time=False,
+                    n_sub=max(2, int(math.ceil(max(m1k, m2k) / 2))), obstacle=obstacle, **common)
         s2.steps = (m1n, m1k, m2n, m2k)
+        if log:
+            log(f"stage 2 +{extra}: {s2.status}, {s2.iterations} it, {s2.cpu_s:.1f} CPU s, {m1n}x{m1k}+{m2n}x{m2k} steps")
         if s2.ok:
             break
     return s1, s2
@@ -477,12 +608,16 @@ def verify(pb: Problem, torques: np.ndarray, steps: int = EPISODE_STEPS) -> dict
     return s.episode_result().as_dict()
 
 
-def run_one(model: ArmModel, path: Path, kin=None, quiet: bool = True) -> dict:
+def run_one(model: ArmModel, path: Path, kin=None, quiet: bool = True, guess: str = "flown",
+            homotopy: bool = True, obstacle: str = "smooth", max_iter: int = 150, log=None) -> dict:
     t0 = time.process_time()
     pb = load_problem(path, kin)
-    s1, s2 = optimise(model, pb, quiet=quiet)
+    s1, s2 = optimise(model, pb, quiet=quiet, guess=guess, homotopy=homotopy, obstacle=obstacle,
+                      max_iter=max_iter, log=log)
     row = {"scenario": pb.name, "time_estimate_s": round(pb.time_estimate_s, 3),
-           "optimised_entry_s": round(s1.entry_s, 4) if s1.ok else "", "stage2_steps": ""}
+           "optimised_entry_s": round(s1.entry_s, 4) if s1.ok else "", "stage2_steps": "",
+           "ipopt_iterations": f"{s1.iterations}+{s2.iterations if s2 is not None else 0}",
+           "method": f"{guess} guess, {obstacle} obstacle{', homotopy' if homotopy else ''}"}
     if s2 is None or not s2.ok:
         row.update({"status": f"no solution ({'stage 1' if s2 is None else 'stage 2'}: "
                               f"{(s1 if s2 is None else s2).status})", "time_to_capture_s": ""})
@@ -555,7 +690,13 @@ def main(argv=None) -> int:
     ap.add_argument("--out", type=Path, default=REPO / "docs" / "data" / "time_optimal.csv", help="the CSV")
     ap.add_argument("--figure", type=Path, default=None, help="a PNG of the times (default: none)")
     ap.add_argument("--no-progress", action="store_true", help="no progress bar on stderr")
-    ap.add_argument("--verbose", action="store_true", help="IPOPT's output")
+    ap.add_argument("--guess", default="flown", help="initial guess: flown (the hold-avoid teacher's "
+                    "trajectory, default) | straight (a joint-space move to the IK goal)")
+    ap.add_argument("--obstacle", default="smooth", help="obstacle constraint: smooth (sampled squared "
+                    "distances, default) | segment (the clamped segment distance) | none")
+    ap.add_argument("--no-homotopy", action="store_true", help="no obstacle-free first solve")
+    ap.add_argument("--max-iter", type=int, default=150, help="IPOPT iteration limit per solve (default 150)")
+    ap.add_argument("--verbose", action="store_true", help="IPOPT's output and each stage's line")
     a = ap.parse_args(argv)
     try:
         if a.set not in ("benchmark", "validation"):
@@ -564,6 +705,12 @@ def main(argv=None) -> int:
             raise TimeOptimalError(f"--every: must be >= 1, got {a.every}")
         if a.limit < 0:
             raise TimeOptimalError(f"--limit: must be >= 0, got {a.limit}")
+        if a.guess not in GUESSES:
+            raise TimeOptimalError(f"--guess: {a.guess!r}: expected one of {GUESSES}")
+        if a.obstacle not in OBSTACLE_MODES:
+            raise TimeOptimalError(f"--obstacle: {a.obstacle!r}: expected one of {OBSTACLE_MODES}")
+        if a.max_iter < 1:
+            raise TimeOptimalError(f"--max-iter: must be >= 1, got {a.max_iter}")
         files = list(a.scenarios) if a.scenarios else select(a.set, a.every, a.limit)
         from ffm.training import scenarios
         kin = scenarios.Kinematics()
@@ -581,7 +728,9 @@ def main(argv=None) -> int:
     rows = []
     bar = tqdm(files, desc="time-optimal", unit="scenario", file=sys.stderr, disable=a.no_progress)
     for f in bar:
-        rows.append(run_one(model, f, kin, quiet=not a.verbose))
+        rows.append(run_one(model, f, kin, quiet=not a.verbose, guess=a.guess, homotopy=not a.no_homotopy,
+                            obstacle=a.obstacle, max_iter=a.max_iter,
+                            log=(lambda m: bar.write(f"{f.name}: {m}")) if a.verbose else None))
         bar.set_postfix_str(f"{rows[-1]['scenario']}: {rows[-1]['status']} {rows[-1]['time_to_capture_s']}")
         write_csv(a.out, rows)            # after every scenario: a stopped run keeps what it had
     if a.figure:

@@ -3,6 +3,7 @@ and kinematics, the verifier is the simulator's verdict, the 25 ms grid is exact
 input naming the field before any optimisation (writing nothing)."""
 from __future__ import annotations
 
+import math
 import subprocess
 import sys
 
@@ -93,7 +94,8 @@ def test_help():
 
 
 @pytest.mark.parametrize("args, field", [(["--every", "0"], "--every"), (["--limit", "-1"], "--limit"),
-                                         (["--set", "training"], "--set")])
+                                         (["--set", "training"], "--set"), (["--guess", "x"], "--guess"),
+                                         (["--obstacle", "x"], "--obstacle"), (["--max-iter", "0"], "--max-iter")])
 def test_bad_options_are_named(tmp_path, args, field):
     out = tmp_path / "t.csv"
     p = _cli(*args, "--out", out)
@@ -116,3 +118,73 @@ def test_the_csv_has_the_columns(tmp_path):
     T.write_csv(out, [{"scenario": "000.scenario", "time_to_capture_s": 4.2, "status": "verified"}])
     lines = out.read_text().splitlines()
     assert lines[0].split(",") == T.COLUMNS and lines[1].startswith("000.scenario,4.2,verified")
+
+
+def _seg_dist(p0, p1, c):
+    d = p1 - p0
+    t = np.clip((c - p0) @ d / (d @ d), 0, 1)
+    return float(np.linalg.norm(p0 + t * d - c))
+
+
+def test_the_smooth_obstacle_constraint_is_never_optimistic_and_at_most_s2_over_2r_conservative(model):
+    """The sampled squared distances (issue 15's smooth constraint): for every segment and centre, the true
+    segment distance d satisfies d <= min sampled distance <= sqrt(d^2 + (s/2)^2); so the rows
+    |p - c|^2 - (R^2 + (s/2)^2) >= 0 imply d >= R, and a d above sqrt(R^2 + (s/2)^2) satisfies them."""
+    import casadi as ca
+    rng = np.random.default_rng(7)
+    assert sorted(set(model.capsule_lengths)) == [0.2, 0.25, 0.75]
+    worst_extra = 0.0
+    for L in model.capsule_lengths:
+        f = T.capsule_samples(L)
+        s = L * (f[1] - f[0])
+        assert f[0] == 0 and f[-1] == 1 and s <= T.SAMPLE_SPACING + 1e-12
+        for _ in range(300):
+            p0 = rng.normal(size=3)
+            u = rng.normal(size=3)
+            p1 = p0 + L * u / np.linalg.norm(u)
+            c = p0 + rng.uniform(-0.5, 1.5) * (p1 - p0) + rng.normal(scale=0.3, size=3)
+            d = _seg_dist(p0, p1, c)
+            ds = math.sqrt(T.sampled_min_sq_dist(p0, p1, c, f))
+            assert d - 1e-12 <= ds <= math.sqrt(d * d + (s / 2) ** 2) + 1e-12
+            R = d * rng.uniform(0.5, 1.5)
+            rows = [float(r) for r in T._smooth_obstacle_rows(ca.DM(p0), ca.DM(p1), ca.DM(c), f, R, L)]
+            if min(rows) >= 0:
+                assert d >= R - 1e-12                                   # never optimistic
+            if d >= math.sqrt(R * R + (s / 2) ** 2) + 1e-12:
+                assert min(rows) >= 0                                   # bounded conservatism
+        # what it costs at the smallest required distance of these scenarios (capsule 0.05 + obstacle 0.08 + 0.01)
+        R = 0.14
+        worst_extra = max(worst_extra, math.sqrt(R * R + (s / 2) ** 2) - R)
+    assert worst_extra <= (T.SAMPLE_SPACING / 2) ** 2 / (2 * 0.14) + 1e-12 and worst_extra < 0.014
+
+
+def test_the_flown_guess_starts_at_the_start_and_clears_the_obstacle_at_every_node(model):
+    """The initial guess from the hold-and-avoid teacher's flight: it is the scenario's start at node 0,
+    the flown states at the nodes, torques within the bounds, and every node satisfies the smooth obstacle
+    rows with the optimiser's margin (what the obstacle-free homotopy stage does not need and the second
+    stage does); it is not dynamically consistent (mean torques): the NLP closes the defects."""
+    pb = T.load_problem(S.set_files("benchmark")[0])
+    n1, n2 = 16, 4
+    Xg, Ug, T1, Th, fl = T.flown_guess(pb, n1, n2)
+    assert fl["result"]["collision"] is False
+    assert Xg.shape == (16, n1 + n2 + 1) and Ug.shape == (6, n1 + n2)
+    assert np.array_equal(Xg[:, 0], np.concatenate([pb.q0, np.zeros(6), [1, 0, 0, 0]]))
+    assert np.all(np.abs(Ug) <= model.effort[:, None] + 1e-12)
+    d_at_entry = np.interp(T1, np.arange(len(fl["d"])) * T.CONTROL_DT, fl["d"])
+    assert 0.4 < T1 < 10 and d_at_entry <= 0.05 + 1e-9
+    _, _, _, c0, c1 = (np.array(v) for v in model.world.map(n1 + n2 + 1)(Xg, np.tile(pb.com0[:, None], (1, n1 + n2 + 1))))
+    nc = len(model.capsule_radii)
+    for k in range(n1 + n2 + 1):
+        for i in range(nc):
+            req = model.capsule_radii[i] + pb.obstacle_radius + 0.01
+            L = model.capsule_lengths[i]
+            f = T.capsule_samples(L)
+            half = L * (f[1] - f[0]) / 2
+            assert T.sampled_min_sq_dist(c0[:, k * nc + i], c1[:, k * nc + i], pb.obstacle_pos, f) >= req ** 2 + half ** 2
+
+
+@pytest.mark.parametrize("kw, field", [({"guess": "random"}, "guess"), ({"obstacle": "box"}, "obstacle")])
+def test_optimise_names_a_bad_choice(model, kw, field):
+    pb = T.load_problem(S.set_files("benchmark")[0])
+    with pytest.raises(T.TimeOptimalError, match=f"^{field}:"):
+        T.optimise(model, pb, **kw)
