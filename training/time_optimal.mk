@@ -4,10 +4,13 @@
 #   make time-optimal [EVERY=10] [LIMIT=N] [OUT=docs/data/time_optimal.csv] [FIG=docs/img/time_optimal.png] [ARGS=...]
 # The values reach the command through the environment, never re-parsed by the shell.
 .PHONY: time-optimal
-time-optimal: export FFM_TO_EVERY := $(or $(EVERY),10)
-time-optimal: export FFM_TO_LIMIT := $(or $(LIMIT),0)
-time-optimal: export FFM_TO_OUT := $(or $(OUT),docs/data/time_optimal.csv)
-time-optimal: export FFM_TO_FIG := $(or $(FIG),docs/img/time_optimal.png)
+# Only a value given on the command line or in the environment counts: training.mk has a default OUT of its
+# own (runs/case1-seed0), which the first run of this target took for its CSV path.
+to_given = $(if $(filter command line environment,$(origin $(1))),$($(1)),$(2))
+time-optimal: export FFM_TO_EVERY := $(call to_given,EVERY,10)
+time-optimal: export FFM_TO_LIMIT := $(call to_given,LIMIT,0)
+time-optimal: export FFM_TO_OUT := $(call to_given,OUT,docs/data/time_optimal.csv)
+time-optimal: export FFM_TO_FIG := $(call to_given,FIG,docs/img/time_optimal.png)
 time-optimal: $(TRAIN_LIBS) | $(DEPS_STAMP)
 	@$(TRAIN_ENV) $(PY) -m ffm.training.time_optimal --every "$$FFM_TO_EVERY" --limit "$$FFM_TO_LIMIT" \
 	  --out "$$FFM_TO_OUT" --figure "$$FFM_TO_FIG" $(ARGS)

@@ -373,6 +373,7 @@ class Solution:
 
 
 OBSTACLE_MODES = ("smooth", "segment", "none")
+HESSIANS = ("exact", "limited-memory")
 
 
 def _solve(model: ArmModel, pb: Problem, n1: int, n2: int, h1: float, h2: float, guess, margin_d: float,
@@ -386,6 +387,8 @@ def _solve(model: ArmModel, pb: Problem, n1: int, n2: int, h1: float, h2: float,
     import casadi as ca
     if obstacle not in OBSTACLE_MODES:
         raise TimeOptimalError(f"obstacle: {obstacle!r}: expected one of {OBSTACLE_MODES}")
+    if hessian not in HESSIANS:
+        raise TimeOptimalError(f"hessian: {hessian!r}: expected one of {HESSIANS}")
     t_cpu = time.process_time()
     opti = ca.Opti()
     N = n1 + n2
@@ -538,7 +541,7 @@ GUESSES = ("flown", "straight")
 
 def optimise(model: ArmModel, pb: Problem, n1: int = 16, n2: int = 4, margin_d: float = 0.04,
              margin_theta_deg: float = 4.0, quiet: bool = True, guess: str = "flown", homotopy: bool = True,
-             obstacle: str = "smooth", n_sub1: int = 3, max_iter: int = 150, hessian: str = "limited-memory",
+             obstacle: str = "smooth", n_sub1: int = 2, max_iter: int = 150, hessian: str = "exact",
              log=None) -> tuple[Solution, Solution | None]:
     """Stage 1 (free time) and stage 2 (interval lengths whole multiples of the 25 ms control period, so the
     torque sequence is exactly a 25 ms zero-order hold); (stage 1, stage 2 or None). guess: "flown" (the
@@ -608,16 +611,22 @@ def verify(pb: Problem, torques: np.ndarray, steps: int = EPISODE_STEPS) -> dict
     return s.episode_result().as_dict()
 
 
+def method_name(guess: str, obstacle: str, homotopy: bool, hessian: str) -> str:
+    """The CSV's method column: what produced the row (--resume keeps only rows of the same method)."""
+    return f"{guess} guess; {obstacle} obstacle{'; homotopy' if homotopy else ''}; {hessian} Hessian"
+
+
 def run_one(model: ArmModel, path: Path, kin=None, quiet: bool = True, guess: str = "flown",
-            homotopy: bool = True, obstacle: str = "smooth", max_iter: int = 150, log=None) -> dict:
+            homotopy: bool = True, obstacle: str = "smooth", max_iter: int = 150, hessian: str = "exact",
+            log=None) -> dict:
     t0 = time.process_time()
     pb = load_problem(path, kin)
     s1, s2 = optimise(model, pb, quiet=quiet, guess=guess, homotopy=homotopy, obstacle=obstacle,
-                      max_iter=max_iter, log=log)
+                      max_iter=max_iter, hessian=hessian, log=log)
     row = {"scenario": pb.name, "time_estimate_s": round(pb.time_estimate_s, 3),
            "optimised_entry_s": round(s1.entry_s, 4) if s1.ok else "", "stage2_steps": "",
            "ipopt_iterations": f"{s1.iterations}+{s2.iterations if s2 is not None else 0}",
-           "method": f"{guess} guess, {obstacle} obstacle{', homotopy' if homotopy else ''}"}
+           "method": method_name(guess, obstacle, homotopy, hessian)}
     if s2 is None or not s2.ok:
         row.update({"status": f"no solution ({'stage 1' if s2 is None else 'stage 2'}: "
                               f"{(s1 if s2 is None else s2).status})", "time_to_capture_s": ""})
@@ -658,6 +667,15 @@ def write_csv(path: Path, rows: list[dict]) -> None:
     atomic_write_text(path, buf.getvalue())
 
 
+def read_csv(path: Path) -> list[dict]:
+    """The rows of a CSV write_csv wrote (for --resume); a file without the columns is refused, naming it."""
+    with open(path, newline="") as fh:
+        r = csv.DictReader(fh)
+        if r.fieldnames != COLUMNS:
+            raise TimeOptimalError(f"--resume: {path}: not this tool's columns ({r.fieldnames})")
+        return list(r)
+
+
 def figure(path: Path, rows: list[dict]) -> None:
     import matplotlib
     matplotlib.use("Agg")
@@ -695,7 +713,11 @@ def main(argv=None) -> int:
     ap.add_argument("--obstacle", default="smooth", help="obstacle constraint: smooth (sampled squared "
                     "distances, default) | segment (the clamped segment distance) | none")
     ap.add_argument("--no-homotopy", action="store_true", help="no obstacle-free first solve")
+    ap.add_argument("--hessian", default="exact", help="IPOPT's Hessian: exact (CasADi's, default) | "
+                    "limited-memory (L-BFGS)")
     ap.add_argument("--max-iter", type=int, default=150, help="IPOPT iteration limit per solve (default 150)")
+    ap.add_argument("--resume", action="store_true", help="keep the rows --out already has for the selected "
+                    "scenarios (same method column) and optimise only the others: how a stopped run goes on")
     ap.add_argument("--verbose", action="store_true", help="IPOPT's output and each stage's line")
     a = ap.parse_args(argv)
     try:
@@ -709,6 +731,8 @@ def main(argv=None) -> int:
             raise TimeOptimalError(f"--guess: {a.guess!r}: expected one of {GUESSES}")
         if a.obstacle not in OBSTACLE_MODES:
             raise TimeOptimalError(f"--obstacle: {a.obstacle!r}: expected one of {OBSTACLE_MODES}")
+        if a.hessian not in HESSIANS:
+            raise TimeOptimalError(f"--hessian: {a.hessian!r}: expected one of {HESSIANS}")
         if a.max_iter < 1:
             raise TimeOptimalError(f"--max-iter: must be >= 1, got {a.max_iter}")
         files = list(a.scenarios) if a.scenarios else select(a.set, a.every, a.limit)
@@ -720,6 +744,10 @@ def main(argv=None) -> int:
             import casadi  # noqa: F401
         except ImportError:
             raise TimeOptimalError("casadi: not installed (make deps installs it)") from None
+        method = method_name(a.guess, a.obstacle, not a.no_homotopy, a.hessian)
+        done = {}
+        if a.resume and a.out.exists():
+            done = {r["scenario"]: r for r in read_csv(a.out) if r.get("method") == method}
     except TimeOptimalError as e:
         print(f"error: {e}", file=sys.stderr)
         return 2
@@ -728,8 +756,12 @@ def main(argv=None) -> int:
     rows = []
     bar = tqdm(files, desc="time-optimal", unit="scenario", file=sys.stderr, disable=a.no_progress)
     for f in bar:
+        if Path(f).name in done:
+            rows.append(done[Path(f).name])
+            write_csv(a.out, rows)
+            continue
         rows.append(run_one(model, f, kin, quiet=not a.verbose, guess=a.guess, homotopy=not a.no_homotopy,
-                            obstacle=a.obstacle, max_iter=a.max_iter,
+                            obstacle=a.obstacle, max_iter=a.max_iter, hessian=a.hessian,
                             log=(lambda m: bar.write(f"{f.name}: {m}")) if a.verbose else None))
         bar.set_postfix_str(f"{rows[-1]['scenario']}: {rows[-1]['status']} {rows[-1]['time_to_capture_s']}")
         write_csv(a.out, rows)            # after every scenario: a stopped run keeps what it had

@@ -95,7 +95,8 @@ def test_help():
 
 @pytest.mark.parametrize("args, field", [(["--every", "0"], "--every"), (["--limit", "-1"], "--limit"),
                                          (["--set", "training"], "--set"), (["--guess", "x"], "--guess"),
-                                         (["--obstacle", "x"], "--obstacle"), (["--max-iter", "0"], "--max-iter")])
+                                         (["--obstacle", "x"], "--obstacle"), (["--max-iter", "0"], "--max-iter"),
+                                         (["--hessian", "bfgs"], "--hessian")])
 def test_bad_options_are_named(tmp_path, args, field):
     out = tmp_path / "t.csv"
     p = _cli(*args, "--out", out)
@@ -188,3 +189,20 @@ def test_optimise_names_a_bad_choice(model, kw, field):
     pb = T.load_problem(S.set_files("benchmark")[0])
     with pytest.raises(T.TimeOptimalError, match=f"^{field}:"):
         T.optimise(model, pb, **kw)
+
+
+def test_resume_keeps_the_rows_of_the_same_method_and_optimises_nothing_else(tmp_path):
+    out = tmp_path / "t.csv"
+    first = S.set_files("benchmark")[0]
+    method = T.method_name("flown", "smooth", True, "exact")
+    T.write_csv(out, [{"scenario": first.name, "time_to_capture_s": 4.2, "status": "verified", "method": method,
+                       "time_estimate_s": 6.446}])
+    p = _cli("--scenarios", first, "--out", out, "--resume", "--no-progress")
+    assert p.returncode == 0, p.stderr
+    assert "1 of 1 verified, median time to capture 4.20 s" in p.stdout
+    assert out.read_text().splitlines()[1].startswith(f"{first.name},4.2,verified")
+    foreign = tmp_path / "f.csv"
+    foreign.write_text("a,b\n1,2\n")
+    p = _cli("--scenarios", first, "--out", foreign, "--resume", "--no-progress")
+    assert p.returncode == 2 and p.stderr.strip().splitlines()[-1].startswith("error: --resume:"), p.stderr
+    assert foreign.read_text() == "a,b\n1,2\n"
