@@ -494,7 +494,9 @@ def ab_figure(arms: list[dict], path: Path, d0: float = 0.2, window: int = 40):
         a.set_ylim(0, None)
     ax[0, 0].set(xlabel="env steps (thousands)", ylabel="greedy min d (m)", title="greedy evaluations (star: captured and held)")
     ax[0, 1].set(xlabel="wall time (min)", ylabel="greedy min d (m)", title="the same against wall time (one machine, concurrent)")
-    ax[1, 0].set(xlabel="env steps (thousands)", ylabel="s", title="greedy evaluation: time in the capture region")
+    top = max([1.0] + [float(a["eval"]["time_in_capture_s"].max()) for a in arms])
+    ax[1, 0].set(xlabel="env steps (thousands)", ylabel="s", title="greedy evaluation: time in the capture region",
+                 ylim=(0, 1.05 * top))
     ax[1, 1].set(xlabel="env steps (thousands)", ylabel="m", title=f"training episodes: min d, {window}-episode mean")
     ax[0, 0].legend(fontsize=8)
     ax[1, 0].legend(fontsize=8)
