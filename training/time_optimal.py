@@ -19,13 +19,17 @@ integrated from the momentum constraint, its position from the fixed centre of m
 test_time_optimal.py checks it against the simulator's reference dynamics (ffm.sim reference_joint_inertia,
 reference_rollout) and forward kinematics.
 
-Method: direct multiple shooting (RK4 inside each interval, torque constant per interval), IPOPT with a
-limited-memory Hessian. Stage 1: free time, 16 intervals to the entry and 4 for the hold to rest, minimise
-the entry time. Stage 2: intervals of whole 25 ms control steps (_grid), at least the stage-1 time, warm-
-started from stage 1, a feasibility solve (one step more if it fails, up to 2); its torques repeated per step
-(zoh) are exactly a 25 ms zero-order hold. Margins: the optimiser aims inside d <= 0.04 m, theta <= 4 deg and
-keeps 0.01 m of obstacle clearance; the reported time is never the optimiser's: it is the simulator's.
-Status so far (docs/time_optimal.md): stage 1 did not reach feasibility within 150 iterations on scenario 000.
+Method: direct multiple shooting (RK4 inside each interval, torque constant per interval), IPOPT with the
+exact Hessian (--hessian limited-memory: L-BFGS). Initial guess: the hold-avoid teacher's collision-free
+flight (flown_guess; --guess straight: a joint-space move to the IK goal). Obstacle: squared distances of
+points sampled along each capsule, the bound widened so that it is never optimistic (_smooth_obstacle_rows).
+Stage 1: free time, 16 intervals to the entry and 4 for the hold to rest, minimise the entry time; solved
+without the obstacle first, then with it, warm-started (the homotopy; --no-homotopy). Stage 2: intervals of
+whole 25 ms control steps (_grid), at least the stage-1 time, warm-started from stage 1, a feasibility solve
+(one step more if it fails, up to 2); its torques repeated per step (zoh) are exactly a 25 ms zero-order
+hold. Margins: the optimiser aims inside d <= 0.04 m, theta <= 4 deg and keeps 0.01 m of obstacle clearance;
+the reported time is never the optimiser's: it is the simulator's. Status (docs/time_optimal.md): on 000 the
+obstacle-free stage converges (88 exact iterations, entry 4.45 s); no scenario verified yet.
 
 Verification: the stage-2 torques replayed by ffm.sim.Simulator at the flight's default substep (zero-order
 hold, 25 ms), zero torque after them, 400 steps (the 10 s episode); the verdict is
