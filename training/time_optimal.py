@@ -546,7 +546,7 @@ GUESSES = ("flown", "straight")
 def optimise(model: ArmModel, pb: Problem, n1: int = 16, n2: int = 4, margin_d: float = 0.04,
              margin_theta_deg: float = 4.0, quiet: bool = True, guess: str = "flown", homotopy: bool = True,
              obstacle: str = "smooth", n_sub1: int = 2, max_iter: int = 150, hessian: str = "exact",
-             log=None) -> tuple[Solution, Solution | None]:
+             log=None, cache: Path | None = None) -> tuple[Solution, Solution | None]:
     """Stage 1 (free time) and stage 2 (interval lengths whole multiples of the 25 ms control period, so the
     torque sequence is exactly a 25 ms zero-order hold); (stage 1, stage 2 or None). guess: "flown" (the
     teacher's trajectory, flown_guess) or "straight" (straight_guess). homotopy: stage 1 solved without the
@@ -555,6 +555,11 @@ def optimise(model: ArmModel, pb: Problem, n1: int = 16, n2: int = 4, margin_d: 
         raise TimeOptimalError(f"guess: {guess!r}: expected one of {GUESSES}")
     if obstacle not in OBSTACLE_MODES:
         raise TimeOptimalError(f"obstacle: {obstacle!r}: expected one of {OBSTACLE_MODES}")
+    s1 = load_stage1(cache) if cache is not None else None
+    if s1 is not None:
+        if log:
+            log(f"stage 1 from {cache}: entry {s1.entry_s:.3f} s")
+        return s1, _stage2(model, pb, s1, n1, n2, margin_d, margin_theta_deg, quiet, max_iter, hessian, obstacle, log)
     Xg, Ug, T1, Th = (flown_guess(pb, n1, n2) if guess == "flown" else straight_guess(pb, n1, n2))[:4]
     common = dict(margin_d=margin_d, margin_theta_deg=margin_theta_deg, quiet=quiet, max_iter=max_iter,
                   hessian=hessian)
@@ -575,11 +580,21 @@ def optimise(model: ArmModel, pb: Problem, n1: int = 16, n2: int = 4, margin_d: 
         log(f"stage 1 {s1.status}, {s1.iterations} it, {s1.cpu_s:.1f} CPU s, entry {s1.entry_s:.3f} s")
     if not s1.ok:
         return s1, None
+    if cache is not None:
+        save_stage1(cache, s1)
+    return s1, _stage2(model, pb, s1, n1, n2, margin_d, margin_theta_deg, quiet, max_iter, hessian, obstacle, log)
+
+
+def _stage2(model, pb, s1, n1, n2, margin_d, margin_theta_deg, quiet, max_iter, hessian, obstacle, log):
+    common = dict(margin_d=margin_d, margin_theta_deg=margin_theta_deg, quiet=quiet, max_iter=max_iter,
+                  hessian=hessian)
     t_old = np.concatenate([np.arange(n1 + 1) * s1.h1, s1.entry_s + np.arange(1, n2 + 1) * s1.h2])
-    m2n, m2k = _grid(n2 * s1.h2, 2, 6)
+    # at least as many intervals as stage 1 had: coarser torque steps cannot follow a time-optimal (nearly
+    # bang-bang) profile (000: 10 intervals of 18 steps for stage 1's 16 started stage 2 at inf_pr 28)
+    m2n, m2k = _grid(n2 * s1.h2, n2, n2 + 4)
     s2 = None
     for extra in range(3):
-        m1n, m1k = _grid(s1.entry_s + extra * CONTROL_DT, max(8, n1 - 6), n1 + 8)
+        m1n, m1k = _grid(s1.entry_s + extra * CONTROL_DT, n1, n1 + 8)
         h1, h2 = m1k * CONTROL_DT, m2k * CONTROL_DT
         t_new = np.concatenate([np.arange(m1n + 1) * h1, m1n * h1 + np.arange(1, m2n + 1) * h2])
         t_old_scaled = t_old * (m1n * h1 / s1.entry_s) if t_new[m1n] != s1.entry_s else t_old
@@ -591,7 +606,24 @@ def optimise(model: ArmModel, pb: Problem, n1: int = 16, n2: int = 4, margin_d: 
             log(f"stage 2 +{extra}: {s2.status}, {s2.iterations} it, {s2.cpu_s:.1f} CPU s, {m1n}x{m1k}+{m2n}x{m2k} steps")
         if s2.ok:
             break
-    return s1, s2
+    return s2
+
+
+def save_stage1(path: Path, s1: Solution) -> None:
+    """A solved stage 1 (arrays only, no pickle), so that a stopped run does not solve it again."""
+    from ffm.fileio import atomic_write_via
+    atomic_write_via(path, lambda tmp: np.savez(tmp, states=s1.states, torques=s1.torques,
+                                                 scalars=np.array([s1.entry_s, s1.h1, s1.h2, s1.iterations,
+                                                                   s1.cpu_s])), suffix=".npz")
+
+
+def load_stage1(path: Path) -> Solution | None:
+    if not Path(path).exists():
+        return None
+    with np.load(path, allow_pickle=False) as z:
+        e, h1, h2, it, cpu = (float(v) for v in z["scalars"])
+        return Solution(True, e, z["torques"], z["states"], "solved (cached)", h1, h2, iterations=int(it),
+                        cpu_s=cpu)
 
 
 def zoh(sol: Solution) -> np.ndarray:
@@ -622,11 +654,17 @@ def method_name(guess: str, obstacle: str, homotopy: bool, hessian: str) -> str:
 
 def run_one(model: ArmModel, path: Path, kin=None, quiet: bool = True, guess: str = "flown",
             homotopy: bool = True, obstacle: str = "smooth", max_iter: int = 150, hessian: str = "exact",
-            log=None) -> dict:
+            log=None, cache_dir: Path | None = None) -> dict:
     t0 = time.process_time()
     pb = load_problem(path, kin)
+    cache = None
+    if cache_dir is not None:
+        import hashlib
+        key = hashlib.sha256((Path(path).read_text() + method_name(guess, obstacle, homotopy, hessian)
+                              + f"{max_iter}").encode()).hexdigest()[:16]
+        cache = Path(cache_dir) / f"{pb.name}-stage1-{key}.npz"
     s1, s2 = optimise(model, pb, quiet=quiet, guess=guess, homotopy=homotopy, obstacle=obstacle,
-                      max_iter=max_iter, hessian=hessian, log=log)
+                      max_iter=max_iter, hessian=hessian, log=log, cache=cache)
     row = {"scenario": pb.name, "time_estimate_s": round(pb.time_estimate_s, 3),
            "optimised_entry_s": round(s1.entry_s, 4) if s1.ok else "", "stage2_steps": "",
            "ipopt_iterations": f"{s1.iterations}+{s2.iterations if s2 is not None else 0}",
@@ -722,6 +760,10 @@ def main(argv=None) -> int:
     ap.add_argument("--max-iter", type=int, default=150, help="IPOPT iteration limit per solve (default 150)")
     ap.add_argument("--resume", action="store_true", help="keep the rows --out already has for the selected "
                     "scenarios (same method column) and optimise only the others: how a stopped run goes on")
+    ap.add_argument("--cache", type=Path, default=REPO / "runs" / "time-optimal-cache",
+                    help="where each solved stage 1 is kept (npz, keyed by the scenario file and the method) and "
+                    "taken from on a later run (default runs/time-optimal-cache)")
+    ap.add_argument("--no-cache", action="store_true", help="neither read nor write the stage-1 cache")
     ap.add_argument("--verbose", action="store_true", help="IPOPT's output and each stage's line")
     a = ap.parse_args(argv)
     try:
@@ -766,6 +808,7 @@ def main(argv=None) -> int:
             continue
         rows.append(run_one(model, f, kin, quiet=not a.verbose, guess=a.guess, homotopy=not a.no_homotopy,
                             obstacle=a.obstacle, max_iter=a.max_iter, hessian=a.hessian,
+                            cache_dir=None if a.no_cache else a.cache,
                             log=(lambda m: bar.write(f"{f.name}: {m}")) if a.verbose else None))
         bar.set_postfix_str(f"{rows[-1]['scenario']}: {rows[-1]['status']} {rows[-1]['time_to_capture_s']}")
         write_csv(a.out, rows)            # after every scenario: a stopped run keeps what it had

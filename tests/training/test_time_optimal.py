@@ -206,3 +206,16 @@ def test_resume_keeps_the_rows_of_the_same_method_and_optimises_nothing_else(tmp
     p = _cli("--scenarios", first, "--out", foreign, "--resume", "--no-progress")
     assert p.returncode == 2 and p.stderr.strip().splitlines()[-1].startswith("error: --resume:"), p.stderr
     assert foreign.read_text() == "a,b\n1,2\n"
+
+
+def test_a_solved_stage1_is_kept_and_read_back_without_pickle(tmp_path):
+    rng = np.random.default_rng(1)
+    s1 = T.Solution(True, 4.448, rng.normal(size=(20, 6)), rng.normal(size=(16, 21)), "solved", 0.278, 0.25,
+                    iterations=139, cpu_s=509.7)
+    path = tmp_path / "000.scenario-stage1-x.npz"
+    assert T.load_stage1(path) is None
+    T.save_stage1(path, s1)
+    r = T.load_stage1(path)
+    assert r.ok and r.entry_s == s1.entry_s and (r.h1, r.h2, r.iterations) == (0.278, 0.25, 139)
+    assert np.array_equal(r.states, s1.states) and np.array_equal(r.torques, s1.torques)
+    assert sorted(p.name for p in tmp_path.iterdir()) == [path.name]       # no temporary file left
