@@ -543,6 +543,23 @@ def flown_guess(pb: Problem, n1: int, n2: int, d_in: float = 0.05, theta_in: flo
 GUESSES = ("flown", "straight")
 
 
+def obstacle_slack(model: ArmModel, pb: Problem, X: np.ndarray, ob_margin: float = 0.01) -> float:
+    """The smallest smooth obstacle row (m^2) over nodes 1..N of the states X (16, N + 1): >= 0 where the
+    capsules clear the obstacle as the NLP's constraint demands."""
+    n = X.shape[1]
+    _, _, _, c0, c1 = (np.array(v) for v in model.world.map(n)(X, np.tile(pb.com0[:, None], (1, n))))
+    nc, worst = len(model.capsule_radii), math.inf
+    for k in range(1, n):
+        for i in range(nc):
+            req = model.capsule_radii[i] + pb.obstacle_radius + ob_margin
+            L = model.capsule_lengths[i]
+            f = capsule_samples(L)
+            half = L * (f[1] - f[0]) / 2
+            worst = min(worst, sampled_min_sq_dist(c0[:, k * nc + i], c1[:, k * nc + i], pb.obstacle_pos, f)
+                        - (req ** 2 + half ** 2))
+    return worst
+
+
 def optimise(model: ArmModel, pb: Problem, n1: int = 16, n2: int = 4, margin_d: float = 0.04,
              margin_theta_deg: float = 4.0, quiet: bool = True, guess: str = "flown", homotopy: bool = True,
              obstacle: str = "smooth", n_sub1: int = 2, max_iter: int = 150, hessian: str = "exact",
@@ -573,9 +590,19 @@ def optimise(model: ArmModel, pb: Problem, n1: int = 16, n2: int = 4, margin_d: 
             log(stages[-1])
         if s0.ok:
             Xg, Ug, h1, h2 = s0.states, s0.torques.T, s0.h1, s0.h2
-    s1 = _solve(model, pb, n1, n2, h1, h2, (Xg, Ug), free_time=True, n_sub=n_sub1, obstacle=obstacle, **common)
-    s1.iterations += it
-    s1.cpu_s += cpu
+    slack = obstacle_slack(model, pb, Xg) if homotopy and obstacle == "smooth" and s0.status == "solved" else -1.0
+    if slack > 1e-9:
+        # the obstacle-free optimum clears the obstacle strictly at every node: it is a KKT point of the
+        # problem with the obstacle too (its rows inactive, multipliers zero), and IPOPT's restart would only
+        # move it off and back (000: 51 iterations, 4.454 -> 4.448 s)
+        s1 = s0
+        s1.status = f"solved (obstacle inactive: slack {slack:.2e} m^2)"
+        if log:
+            log(s1.status)
+    else:
+        s1 = _solve(model, pb, n1, n2, h1, h2, (Xg, Ug), free_time=True, n_sub=n_sub1, obstacle=obstacle, **common)
+        s1.iterations += it
+        s1.cpu_s += cpu
     if log:
         log(f"stage 1 {s1.status}, {s1.iterations} it, {s1.cpu_s:.1f} CPU s, entry {s1.entry_s:.3f} s")
     if not s1.ok:

@@ -182,6 +182,10 @@ def test_the_flown_guess_starts_at_the_start_and_clears_the_obstacle_at_every_no
             f = T.capsule_samples(L)
             half = L * (f[1] - f[0]) / 2
             assert T.sampled_min_sq_dist(c0[:, k * nc + i], c1[:, k * nc + i], pb.obstacle_pos, f) >= req ** 2 + half ** 2
+    # the homotopy's test of an obstacle-free solution (obstacle inactive: no second solve) agrees
+    assert T.obstacle_slack(model, pb, Xg) > 0
+    far = T.Problem(**{**pb.__dict__, "obstacle_pos": c0[:, 3 * nc + 2] + np.array([0.0, 0.0, 0.01])})
+    assert T.obstacle_slack(model, far, Xg) < 0                 # an obstacle on link 3 at node 3 is seen
 
 
 @pytest.mark.parametrize("kw, field", [({"guess": "random"}, "guess"), ({"obstacle": "box"}, "obstacle")])
