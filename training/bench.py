@@ -66,9 +66,10 @@ class Setting:
     sim_threads: int = 2
     batch: int = 128
     learns: bool = True
-    """A route with a training curve that learns (docs/training.md "Training speed"): the candidates for
-    "fastest". The paper-faithful rows are the paper's algorithm; the fast rows say whether a case-1 run
-    of that route was shown to learn."""
+    """A route that learns the task: the candidates for "fastest". The paper-faithful rows are the paper's
+    algorithm; a fast row counts once a case-1 run of that route has captured and held the target in a
+    greedy evaluation. A return curve that rises out of the penalties is not enough: both fast routes have
+    one and neither has captured (docs/training.md "Why it plateaus: a diagnosis")."""
 
 
 GRAPH = dict(update="graph", gemm_dtype="bf16", compile=True, overlap=True, sim_threads=1)
@@ -79,7 +80,7 @@ SETTINGS = [
     Setting("graph fp32 + compile + overlap", True, "graph", "fp32", True, True, sim_threads=1),
     Setting("graph bf16 + compile (2 sim threads)", True, "graph", "bf16", True),
     Setting("graph bf16 + compile + overlap", True, **GRAPH),
-    Setting("fast: graph bf16 + overlap, 8 envs, UTD 0.25", False, utd=0.25, n_envs=8, **GRAPH),
+    Setting("fast: graph bf16 + overlap, 8 envs, UTD 0.25", False, utd=0.25, n_envs=8, learns=False, **GRAPH),
     Setting("fast: graph bf16 + overlap, 8 envs, UTD 0.125", False, utd=0.125, n_envs=8, learns=False, **GRAPH),
 ]
 
@@ -199,7 +200,7 @@ def main(argv=None):
     fastest = max((x for x in res if x[0].learns), key=lambda x: x[1]["steps_per_s"])
     top = max(res, key=lambda x: x[1]["steps_per_s"])
     if top is not fastest:
-        print(f"(faster still, without a learning curve: {top[0].name}, {top[1]['steps_per_s']:.0f} steps/s)")
+        print(f"(faster still, not yet shown to capture: {top[0].name}, {top[1]['steps_per_s']:.0f} steps/s)")
     for r in runs:
         r.learner.close()
     print(f"paper-faithful: {faithful[0].name}; fastest: {fastest[0].name}")

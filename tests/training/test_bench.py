@@ -14,6 +14,7 @@ def test_bench_prints_its_summary_line(capsys):
     assert len(rows) == 2            # --no-compile leaves out every compiled row
 
 
-def test_every_fast_setting_says_whether_it_learns():
-    assert all(s.learns for s in bench.SETTINGS if s.paper_faithful)
-    assert any(s.learns and not s.paper_faithful for s in bench.SETTINGS)     # a fastest route with a curve
+def test_only_routes_shown_to_capture_count_as_fastest():
+    assert all(s.learns for s in bench.SETTINGS if s.paper_faithful)     # the paper's algorithm
+    # no fast route has captured and held yet (docs/training.md, the diagnosis): mark one only with that run
+    assert [s.name for s in bench.SETTINGS if s.learns and not s.paper_faithful] == []
