@@ -541,6 +541,10 @@ def flown_guess(pb: Problem, n1: int, n2: int, d_in: float = 0.05, theta_in: flo
 
 
 GUESSES = ("flown", "straight")
+# RK4 substeps per stage-1 interval. 2 (0.14 s steps on 000) let the optimum spin joint 6 to 26 rad/s where
+# RK4 is wrong: the same torques under 5 substeps leave defects of 1.0 rad/s (qd6), 0.45 (qd5), 0.26 rad (q6)
+# and stage 2 could not repair them (inf_pr 18 -> 0.18 in 36 iterations). Part of the cache key.
+STAGE1_SUBSTEPS = 2
 
 
 def obstacle_slack(model: ArmModel, pb: Problem, X: np.ndarray, ob_margin: float = 0.01) -> float:
@@ -562,7 +566,7 @@ def obstacle_slack(model: ArmModel, pb: Problem, X: np.ndarray, ob_margin: float
 
 def optimise(model: ArmModel, pb: Problem, n1: int = 16, n2: int = 4, margin_d: float = 0.04,
              margin_theta_deg: float = 4.0, quiet: bool = True, guess: str = "flown", homotopy: bool = True,
-             obstacle: str = "smooth", n_sub1: int = 2, max_iter: int = 150, hessian: str = "exact",
+             obstacle: str = "smooth", n_sub1: int | None = None, max_iter: int = 150, hessian: str = "exact",
              log=None, cache: Path | None = None) -> tuple[Solution, Solution | None]:
     """Stage 1 (free time) and stage 2 (interval lengths whole multiples of the 25 ms control period, so the
     torque sequence is exactly a 25 ms zero-order hold); (stage 1, stage 2 or None). guess: "flown" (the
@@ -577,6 +581,7 @@ def optimise(model: ArmModel, pb: Problem, n1: int = 16, n2: int = 4, margin_d: 
         if log:
             log(f"stage 1 from {cache}: entry {s1.entry_s:.3f} s")
         return s1, _stage2(model, pb, s1, n1, n2, margin_d, margin_theta_deg, quiet, max_iter, hessian, obstacle, log)
+    n_sub1 = STAGE1_SUBSTEPS if n_sub1 is None else n_sub1
     Xg, Ug, T1, Th = (flown_guess(pb, n1, n2) if guess == "flown" else straight_guess(pb, n1, n2))[:4]
     common = dict(margin_d=margin_d, margin_theta_deg=margin_theta_deg, quiet=quiet, max_iter=max_iter,
                   hessian=hessian)
@@ -688,7 +693,7 @@ def run_one(model: ArmModel, path: Path, kin=None, quiet: bool = True, guess: st
     if cache_dir is not None:
         import hashlib
         key = hashlib.sha256((Path(path).read_text() + method_name(guess, obstacle, homotopy, hessian)
-                              + f"{max_iter}").encode()).hexdigest()[:16]
+                              + f"{max_iter} {STAGE1_SUBSTEPS}").encode()).hexdigest()[:16]
         cache = Path(cache_dir) / f"{pb.name}-stage1-{key}.npz"
     s1, s2 = optimise(model, pb, quiet=quiet, guess=guess, homotopy=homotopy, obstacle=obstacle,
                       max_iter=max_iter, hessian=hessian, log=log, cache=cache)
