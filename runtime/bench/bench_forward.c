@@ -6,29 +6,17 @@
 #include <string.h>
 #include <time.h>
 
+#include "bench_common.h"
 #include "ffm_policy.h"
 
 #define CALLS 20000
 #define WARMUP 2000
 
-static double now_ns(void)
-{
-    struct timespec t;
-    clock_gettime(CLOCK_MONOTONIC, &t);
-    return (double)t.tv_sec * 1e9 + (double)t.tv_nsec;
-}
-
-static int cmp(const void *a, const void *b)
-{
-    double x = *(const double *)a, y = *(const double *)b;
-    return (x > y) - (x < y);
-}
-
 static double samples[3][CALLS];
 
 static void report(const char *name, double *smp)
 {
-    qsort(smp, CALLS, sizeof smp[0], cmp);
+    qsort(smp, CALLS, sizeof smp[0], bench_cmp_double);
     printf("%s_median_us=%.3f\n%s_p99_us=%.3f\n", name, smp[CALLS / 2] / 1e3, name,
            smp[CALLS * 99 / 100] / 1e3);
 }
@@ -80,20 +68,20 @@ int main(void)
     for (i = -WARMUP; i < CALLS; i++) {
         double t0;
         obs[0] = (float)(i & 7) * 0.01f; /* a changing input keeps the call from being hoisted */
-        t0 = now_ns();                   /* input-major axpy: the core's layout */
+        t0 = bench_now_ns();                   /* input-major axpy: the core's layout */
         ffm_mlp_forward(a, m, obs, &rt.ws);
-        if (i >= 0) samples[0][i] = now_ns() - t0;
+        if (i >= 0) samples[0][i] = bench_now_ns() - t0;
         sink = a[0];
         s.joint_pos[0] = (double)(i & 7) * 0.01;
-        t0 = now_ns();                   /* the whole tick: guards + observation builder + forward + checks */
+        t0 = bench_now_ns();                   /* the whole tick: guards + observation builder + forward + checks */
         ffm_act(t, &rt, &s);
-        if (i >= 0) samples[2][i] = now_ns() - t0;
+        if (i >= 0) samples[2][i] = bench_now_ns() - t0;
         sink = t[0];
     }
     for (i = -WARMUP; i < CALLS; i++) { /* row-major dot products */
         double t0;
         obs[0] = (float)(i & 7) * 0.01f;
-        t0 = now_ns();
+        t0 = bench_now_ns();
         for (k = 0; k < m->n_in; k++) x[k] = (obs[k] - m->obs_mean[k]) / m->obs_std[k];
         linear_rowmajor(h1, x, w1r, m->b1, m->n_in, m->n_h1);
         ffm_relu(h1, m->n_h1);
@@ -101,7 +89,7 @@ int main(void)
         ffm_relu(h2, m->n_h2);
         linear_rowmajor(a, h2, w3r, m->b3, m->n_h2, m->n_out);
         for (k = 0; k < m->n_out; k++) a[k] = tanhf(a[k]);
-        if (i >= 0) samples[1][i] = now_ns() - t0;
+        if (i >= 0) samples[1][i] = bench_now_ns() - t0;
         sink = a[0];
     }
     report("c_axpy", samples[0]);
@@ -113,11 +101,11 @@ int main(void)
         long reps = 2000000;
         double t0;
         for (k = 0; k < 64; k++) acc[k] = (float)k;
-        t0 = now_ns();
+        t0 = bench_now_ns();
         for (i = 0; i < reps; i++)
             for (k = 0; k < 64; k++) acc[k] = acc[k] * mul + add;
         sink = acc[3];
-        printf("peak_gflops=%.3f\n", 2.0 * 64 * (double)reps / (now_ns() - t0));
+        printf("peak_gflops=%.3f\n", 2.0 * 64 * (double)reps / (bench_now_ns() - t0));
     }
     {   /* memory ceilings: streaming reads of a weights-sized (cache) and a 64 MiB (DRAM) buffer */
         size_t sizes[2] = {(size_t)(m->n_in * m->n_h1 + m->n_h1 * m->n_h2 + m->n_h2 * m->n_out), 16u << 20};
@@ -129,12 +117,12 @@ int main(void)
             long reps = (long)(400000000 / n) + 1, r;
             double t0;
             for (j = 0; j < n; j++) buf[j] = 1e-3f;
-            t0 = now_ns();
+            t0 = bench_now_ns();
             for (r = 0; r < reps; r++)
                 for (j = 0; j + 16 <= n; j += 16)
                     for (k = 0; k < 16; k++) sum[k] += buf[j + (size_t)k];
             sink = sum[5];
-            printf("%s=%.3f\n", names[b], (double)reps * (double)n * 4.0 / (now_ns() - t0));
+            printf("%s=%.3f\n", names[b], (double)reps * (double)n * 4.0 / (bench_now_ns() - t0));
             free(buf);
         }
     }

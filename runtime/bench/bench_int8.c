@@ -8,6 +8,7 @@
 #include <string.h>
 #include <time.h>
 
+#include "bench_common.h"
 #include "ffm_policy.h"
 
 const ffm_policy *ffm_policy_compiled_int8(void); /* ffm_policy_compiled.c built with the int8 header */
@@ -15,25 +16,12 @@ const ffm_policy *ffm_policy_compiled_int8(void); /* ffm_policy_compiled.c built
 #define CALLS 20000
 #define WARMUP 2000
 
-static double now_ns(void)
-{
-    struct timespec t;
-    clock_gettime(CLOCK_MONOTONIC, &t);
-    return (double)t.tv_sec * 1e9 + (double)t.tv_nsec;
-}
-
-static int cmp(const void *a, const void *b)
-{
-    double x = *(const double *)a, y = *(const double *)b;
-    return (x > y) - (x < y);
-}
-
 static double samples[2][CALLS];
 static volatile float sink;
 
 static void report(const char *name, double *s)
 {
-    qsort(s, CALLS, sizeof s[0], cmp);
+    qsort(s, CALLS, sizeof s[0], bench_cmp_double);
     printf("%s_median_us=%.3f\n%s_p99_us=%.3f\n", name, s[CALLS / 2] / 1e3, name, s[CALLS * 99 / 100] / 1e3);
 }
 
@@ -43,23 +31,16 @@ int main(int argc, char **argv)
     static ffm_state states[20000];
     const ffm_policy *p[2] = {ffm_policy_compiled(), ffm_policy_compiled_int8()};
     const char *names[2] = {"fp32", "int8"};
-    long n_max, n = 0, n_used = 0, i;
+    long n, n_used = 0, i;
     double sum = 0.0, dmax = 0.0;
     long arg_max = -1;
     int j, k, r;
-    FILE *f;
-    if (argc != 3) { fprintf(stderr, "usage: %s STATES.f64 N\n", argv[0]); return 2; }
-    { char *end; n_max = strtol(argv[2], &end, 10); if (end == argv[2] || *end != '\0') n_max = -1; }
-    if (n_max < 1 || n_max > 20000) { fprintf(stderr, "bench_int8: N must be 1..20000\n"); return 2; }
+    n = bench_read_states(states, 20000, argc, argv, "bench_int8");
+    if (n < 0) return 2;
     for (k = 0; k < 2; k++) {
         if (ffm_runtime_init(&rt[k], p[k]) != 0) { fprintf(stderr, "bench_int8: the %s policy fails its checks\n", names[k]); return 1; }
     }
     if (p[0]->weights != FFM_WEIGHTS_FP32 || p[1]->weights != FFM_WEIGHTS_INT8) { fprintf(stderr, "bench_int8: wrong headers\n"); return 1; }
-    f = fopen(argv[1], "rb");
-    if (f == NULL) { fprintf(stderr, "bench_int8: cannot open %s\n", argv[1]); return 2; }
-    while (n < n_max && fread(&states[n], sizeof states[0], 1, f) == 1) n++;
-    fclose(f);
-    if (n < n_max) { fprintf(stderr, "bench_int8: %s holds %ld states, %ld asked\n", argv[1], n, n_max); return 2; }
 
     /* deviation: both builds on every state both accept; |a_int8 - a_fp32| over the 6 actions */
     for (i = 0; i < n; i++) {
@@ -83,14 +64,14 @@ int main(int argc, char **argv)
             float obs[FFM_OBS_DIM], a[FFM_ACT_DIM];
             ffm_obs_build(obs, s);
             for (k = 0; k < 2; k++) {
-                double t0 = now_ns();
+                double t0 = bench_now_ns();
                 if (r == 0) {
                     if (k == 0) ffm_mlp_forward(a, &p[0]->mlp, obs, &rt[0].ws);
                     else ffm_mlp_q8_forward(a, &p[1]->mlp, &p[1]->q8, obs, &rt[1].ws);
                 } else {
                     ffm_act(a, &rt[k], s);
                 }
-                if (i >= 0) samples[k][i] = now_ns() - t0;
+                if (i >= 0) samples[k][i] = bench_now_ns() - t0;
                 sink = a[0];
             }
         }

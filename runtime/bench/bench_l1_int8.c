@@ -12,6 +12,7 @@
 #include <stdlib.h>
 #include <time.h>
 
+#include "bench_common.h"
 #include "ffm_policy.h"
 
 #define CALLS 20000
@@ -53,19 +54,6 @@ static void linear_w8(float *restrict out, const float *restrict xs, const int8_
     }
 }
 
-static double now_ns(void)
-{
-    struct timespec t;
-    clock_gettime(CLOCK_MONOTONIC, &t);
-    return (double)t.tv_sec * 1e9 + (double)t.tv_nsec;
-}
-
-static int cmp(const void *a, const void *b)
-{
-    double x = *(const double *)a, y = *(const double *)b;
-    return (x > y) - (x < y);
-}
-
 static ffm_state states[NMAX];
 static float xn[NMAX][N_IN];
 static int8_t w1q[N_IN * N_H1];
@@ -78,20 +66,13 @@ int main(int argc, char **argv)
     const ffm_policy *p = ffm_policy_compiled();
     const ffm_mlp *m = &p->mlp;
     float h[2][N_H1], xs[N_IN], obs[FFM_OBS_DIM];
-    long n_max, n = 0, n_used = 0, i;
+    long n, n_used = 0, i;
     double sum = 0.0, dmax = 0.0, hmax = 0.0;
     int j, k;
-    FILE *f;
-    if (argc != 3) { fprintf(stderr, "usage: %s STATES.f64 N\n", argv[0]); return 2; }
-    { char *end; n_max = strtol(argv[2], &end, 10); if (end == argv[2] || *end != '\0') n_max = -1; }
-    if (n_max < 1 || n_max > NMAX) { fprintf(stderr, "bench_l1_int8: N must be 1..%d\n", NMAX); return 2; }
     if (p->weights != FFM_WEIGHTS_FP32 || m->n_in != N_IN || m->n_h1 != N_H1) {
         fprintf(stderr, "bench_l1_int8: needs the fp32 %d-%d header\n", N_IN, N_H1); return 1; }
-    f = fopen(argv[1], "rb");
-    if (f == NULL) { fprintf(stderr, "bench_l1_int8: cannot open %s\n", argv[1]); return 2; }
-    while (n < n_max && fread(&states[n], sizeof states[0], 1, f) == 1) n++;
-    fclose(f);
-    if (n < n_max) { fprintf(stderr, "bench_l1_int8: %s holds %ld states, %ld asked\n", argv[1], n, n_max); return 2; }
+    n = bench_read_states(states, NMAX, argc, argv, "bench_l1_int8");
+    if (n < 0) return 2;
 
     /* per-input symmetric quantization of the input-major w1 (row i: the 400 weights of input i) */
     for (i = 0; i < N_IN; i++) {
@@ -124,16 +105,16 @@ int main(int argc, char **argv)
     for (i = -WARMUP; i < CALLS; i++) {
         const float *x = xn[(i < 0 ? -i : i) % n_used];
         double t0, t1, t2;
-        t0 = now_ns();
+        t0 = bench_now_ns();
         ffm_linear(h[0], x, m->w1, m->b1, N_IN, N_H1);
-        t1 = now_ns();
+        t1 = bench_now_ns();
         for (k = 0; k < N_IN; k++) xs[k] = x[k] * w1s[k];
         linear_w8(h[1], xs, w1q, m->b1, N_IN, N_H1);
-        t2 = now_ns();
+        t2 = bench_now_ns();
         sink = h[0][i & 255] + h[1][i & 255];
         if (i >= 0) { samples[0][i] = t1 - t0; samples[1][i] = t2 - t1; }
     }
-    for (k = 0; k < 2; k++) qsort(samples[k], CALLS, sizeof samples[k][0], cmp);
+    for (k = 0; k < 2; k++) qsort(samples[k], CALLS, sizeof samples[k][0], bench_cmp_double);
     printf("fp32_l1_median_us=%.3f\nfp32_l1_p99_us=%.3f\n", samples[0][CALLS / 2] / 1e3, samples[0][CALLS * 99 / 100] / 1e3);
     printf("int8_l1_median_us=%.3f\nint8_l1_p99_us=%.3f\n", samples[1][CALLS / 2] / 1e3, samples[1][CALLS * 99 / 100] / 1e3);
     printf("ratio=%.3f\n", samples[1][CALLS / 2] / samples[0][CALLS / 2]);
