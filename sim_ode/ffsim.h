@@ -15,7 +15,7 @@ extern "C" {
 #define FFSIM_NUM_JOINTS 6
 #define FFSIM_NUM_LINKS 7          /* base + 6 arm links */
 #define FFSIM_NUM_SELF_PAIRS 15    /* non-adjacent link pairs */
-#define FFSIM_ABI_VERSION 2         /* 2: the verdict in ffsim_episode_result */
+#define FFSIM_ABI_VERSION 3         /* 2: the verdict in ffsim_episode_result; 3: ffsim_step_delayed */
 
 enum { FFSIM_OK = 0, FFSIM_EINVAL = -1, FFSIM_EMODEL = -2, FFSIM_EINTERNAL = -3 };
 
@@ -154,6 +154,10 @@ const char* ffsim_last_error(const ffsim* sim);
 
 int ffsim_reset(ffsim* sim, const ffsim_scenario* scenario, uint64_t seed);
 int ffsim_step(ffsim* sim, const double torque[FFSIM_NUM_JOINTS]);
+/* ffsim_step with the command taking effect delay_s into the step, rounded to whole substeps; until then the
+ * torque applied over the previous step stays on (a plant that sees the command delay_s after the state it
+ * answers was sampled). 0 <= delay_s < control_dt, else FFSIM_EINVAL; delay 0 is ffsim_step, bit for bit. */
+int ffsim_step_delayed(ffsim* sim, const double torque[FFSIM_NUM_JOINTS], double delay_s);
 /* Reads a scenario file (key = values lines, see sim_ode/scenarios/paper.scenario) over the defaults. */
 int ffsim_load_scenario_file(const char* path, ffsim_scenario* out, char* err, size_t err_len);
 

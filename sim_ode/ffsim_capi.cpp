@@ -191,12 +191,14 @@ int ffsim_load_scenario_file(const char* path, ffsim_scenario* out, char* err, s
   }
 }
 
-int ffsim_step(ffsim* sim, const double torque[FFSIM_NUM_JOINTS]) {
+int ffsim_step(ffsim* sim, const double torque[FFSIM_NUM_JOINTS]) { return ffsim_step_delayed(sim, torque, 0.0); }
+
+int ffsim_step_delayed(ffsim* sim, const double torque[FFSIM_NUM_JOINTS], double delay_s) {
   if (!torque) return FFSIM_EINVAL;
   return guarded(sim, [&] {
     Joints u;
     for (int j = 0; j < FFSIM_NUM_JOINTS; ++j) u[j] = torque[j];
-    sim->sim->step(u);
+    sim->sim->step_delayed(u, delay_s);
     sim->metrics.observe(*sim->sim);
   });
 }

@@ -8,6 +8,8 @@
 // the node waits for the command answering k until the compute budget (--compute-budget-ms), then steps with
 // it: with no missed deadline the episode is the lockstep episode, bit for bit. A command not there by the
 // budget is a counted deadline miss and the step holds the previous command (the inbox's hold rules).
+// --actuation-delay-ms models what a plant would see of the computer's latency: each command takes effect
+// that far into its step (fixed, or each step's measured latency), the previous torque on until then.
 // Timing (CLOCK_MONOTONIC, latency_histogram.hpp): state -> command latency, step compute, release jitter,
 // deadline misses and slips, per episode in the END event and in total on the end lines.
 #include <errno.h>
@@ -66,6 +68,11 @@ const char* kUsage =
     "  --compute-budget-ms MS     realtime: after publishing state k, wait this long (at most to the next release)\n"
     "                             for the command answering k, then step with it; not there by then: a counted\n"
     "                             deadline miss, and the step holds the previous command (default 5)\n"
+    "  --actuation-delay-ms MS|measured\n"
+    "                             model the plant's actuation delay: each step's command takes effect MS into the\n"
+    "                             step (the previous torque stays on until then), 0 <= MS < 25; 'measured' (real\n"
+    "                             time only): each step's own measured state->command latency. Shows what latency\n"
+    "                             costs; with it a real-time episode is no longer the lockstep one (default 0: off)\n"
     "  --rt-priority N            run at SCHED_FIFO priority N (1-99) with memory locked (mlockall); needs root\n"
     "                             or CAP_SYS_NICE (refused -> a warning, normal scheduling)\n"
     "  --command-timeout-ms MS    lockstep: wait this long for an answer, then step with zero torque (default 500)\n"
@@ -117,6 +124,8 @@ struct Options {
   int steps = 400;
   int hold_steps = 3;
   double compute_budget_ms = 5.0;
+  double actuation_delay_ms = 0.0;   // fixed modelled delay; ignored when actuation_delay_measured
+  bool actuation_delay_measured = false;
   int rt_priority = 0;
   int command_timeout_ms = 500;
   double startup_timeout_s = 20.0;
@@ -175,6 +184,15 @@ Options parse(int argc, char** argv) {
       o.compute_budget_ms = parse_double(a, value());
       if (!(o.compute_budget_ms > 0.0 && o.compute_budget_ms <= 1000.0)) die("--compute-budget-ms must be in (0, 1000]");
     }
+    else if (a == "--actuation-delay-ms") {
+      const std::string v = value();
+      if (v == "measured") {
+        o.actuation_delay_measured = true;
+      } else {
+        o.actuation_delay_ms = parse_double(a, v);
+        if (!(o.actuation_delay_ms >= 0.0 && o.actuation_delay_ms < 25.0)) die("--actuation-delay-ms must be 'measured' or in [0, 25), got '" + v + "'");
+      }
+    }
     else if (a == "--rt-priority") o.rt_priority = static_cast<int>(parse_long(a, value(), 1, 99));
     else if (a == "--command-timeout-ms") o.command_timeout_ms = static_cast<int>(parse_long(a, value(), 1, 600000));
     else if (a == "--startup-timeout-s") {
@@ -197,6 +215,7 @@ Options parse(int argc, char** argv) {
     }
     else die("unknown option '" + a + "' (see --help)");
   }
+  if (o.actuation_delay_measured && !o.realtime) die("--actuation-delay-ms measured needs --mode realtime (lockstep has no latency to measure)");
   char why[256] = "";
   if (ffm_lcm_url_check(o.url.c_str(), nullptr, why, sizeof why) != 0) die(std::string("--lcm-url: ") + why);
   return o;
@@ -354,10 +373,15 @@ struct Timing {
   ffm_node::StepHistogram compute;      // one ffsim_step
   ffm_node::LatencyHistogram jitter;    // real time: publish time - scheduled release
   int64_t misses = 0, first_miss = -1, slips = 0;
-  void clear() { latency.clear(); compute.clear(); jitter.clear(); misses = 0; first_miss = -1; slips = 0; }
+  int64_t delay_sum_ns = 0;             // --actuation-delay-ms: the modelled delays, summed over the steps
+  int64_t delay_steps = 0;
+  void clear() { latency.clear(); compute.clear(); jitter.clear(); misses = 0; first_miss = -1; slips = 0; delay_sum_ns = 0; delay_steps = 0; }
+  double mean_delay_us() const {
+    return delay_steps > 0 ? static_cast<double>(delay_sum_ns) / static_cast<double>(delay_steps) / 1000.0 : 0.0;
+  }
   void add(const Timing& o) {
     latency.add(o.latency); compute.add(o.compute); jitter.add(o.jitter);
-    misses += o.misses; slips += o.slips;
+    misses += o.misses; slips += o.slips; delay_sum_ns += o.delay_sum_ns; delay_steps += o.delay_steps;
     if (first_miss < 0) first_miss = o.first_miss;
   }
 };
@@ -377,17 +401,18 @@ void fill_timing(const Timing& t, double budget_us, ffm::episode_event_t* ev) {
   ev->step_compute_max_us = t.compute.max_us();
   ev->release_jitter_p99_us = t.jitter.percentile_us(0.99);
   ev->release_jitter_max_us = t.jitter.max_us();
+  ev->actuation_delay_mean_us = t.mean_delay_us();
 }
 
 std::string timing_line(const Timing& t) {
   char buf[512];
   std::snprintf(buf, sizeof buf,
                 "state->command p50 %.0f us, p99 %.0f us, p99.9 %.0f us, max %.0f us over %lld; step compute p50 %.0f us, "
-                "p99 %.0f us, p99.9 %.0f us, max %.0f us; release jitter p99 %.0f us, max %.0f us; %lld deadline misses, %lld slips",
+                "p99 %.0f us, p99.9 %.0f us, max %.0f us; release jitter p99 %.0f us, max %.0f us; %lld deadline misses, %lld slips; modelled actuation delay mean %.0f us",
                 t.latency.percentile_us(0.5), t.latency.percentile_us(0.99), t.latency.percentile_us(0.999), t.latency.max_us(),
                 static_cast<long long>(t.latency.count()), t.compute.percentile_us(0.5), t.compute.percentile_us(0.99),
                 t.compute.percentile_us(0.999), t.compute.max_us(), t.jitter.percentile_us(0.99), t.jitter.max_us(),
-                static_cast<long long>(t.misses), static_cast<long long>(t.slips));
+                static_cast<long long>(t.misses), static_cast<long long>(t.slips), t.mean_delay_us());
   return buf;
 }
 
@@ -507,15 +532,19 @@ int main(int argc, char** argv) {
       if (seq >= opt.steps) break;  // the final state is published, then the episode ends
 
       double torque[6] = {0, 0, 0, 0, 0, 0};
+      double delay_s = opt.actuation_delay_ms / 1000.0;  // when the command reaches the plant, into the step
       if (opt.realtime) {
         // the answer to this state, until the budget (never past the next release)
         const int64_t deadline = std::min(published_ns + budget_ns, next_release + period_ns);
         int64_t answered_ns = 0;
         if (wait_for_answer(lcm, inbox, deadline, &answered_ns)) {
           timing.latency.add(static_cast<double>(answered_ns - published_ns) / 1000.0);
+          // the plant sees this command when it arrived (bounded by the budget, itself below the period)
+          if (opt.actuation_delay_measured) delay_s = std::min(static_cast<double>(answered_ns - published_ns) * 1e-9, dt * (1.0 - 1e-9));
         } else {  // a deadline miss: the step holds the previous command (within --hold-steps), or zero
           ++timing.misses;
           if (timing.first_miss < 0) timing.first_miss = seq;
+          if (opt.actuation_delay_measured) delay_s = 0.0;  // the held command is the one already on
         }
         next_release += period_ns;
         if (!inbox.torque_for_step(torque)) ++timeouts;  // no command fresh enough: hold zero torque
@@ -545,7 +574,9 @@ int main(int argc, char** argv) {
         }
       }
       const int64_t step_t0 = mono_ns();
-      if (ffsim_step(sim, torque) != FFSIM_OK) die(ffsim_last_error(sim));
+      if (ffsim_step_delayed(sim, torque, delay_s) != FFSIM_OK) die(ffsim_last_error(sim));
+      timing.delay_sum_ns += std::llround(delay_s * 1e9);
+      ++timing.delay_steps;
       timing.compute.add(static_cast<double>(mono_ns() - step_t0) / 1000.0);
       if (stop_requested(sfd)) { stopped = true; break; }
       if (!opt.quiet && seq % 40 == 0) {

@@ -192,7 +192,12 @@ void Simulator::reset(const Scenario& scenario, uint64_t seed) {
   sample_sensor();
 }
 
-void Simulator::step(const Joints& torque) {
+void Simulator::step_delayed(const Joints& torque, double delay_s) {
+  if (!(delay_s >= 0.0 && delay_s < config_.control_dt)) {  // also refuses NaN
+    throw std::invalid_argument("step delay " + std::to_string(delay_s) + " s: expected 0 <= delay < control_dt (" +
+                                std::to_string(config_.control_dt) + " s)");
+  }
+  const Joints held = applied_;  // what the plant has been given so far
   for (int j = 0; j < kNumJoints; ++j) {
     double u = torque[j];
     if (!std::isfinite(u)) { u = 0.0; ++nonfinite_torques_; }
@@ -200,9 +205,11 @@ void Simulator::step(const Joints& torque) {
     applied_[j] = std::clamp(u, -lim, lim);
   }
   const double h = substep();
+  const int held_substeps = std::min(substeps_, static_cast<int>(std::llround(delay_s / h)));
   for (int k = 0; k < substeps_; ++k) {
     // ODE clears accumulated torques after each step, so the zero-order hold re-applies them.
-    for (int j = 0; j < kNumJoints; ++j) dJointAddHingeTorque(hinges_[j], applied_[j]);
+    const Joints& u = (k < held_substeps) ? held : applied_;
+    for (int j = 0; j < kNumJoints; ++j) dJointAddHingeTorque(hinges_[j], u[j]);
     dWorldStep(world_, h);
   }
   update_joint_unwrap();

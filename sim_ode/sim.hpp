@@ -81,7 +81,11 @@ class Simulator {
   void reset(const Scenario& scenario, uint64_t seed);
   // Clamps torque to the URDF effort limits, holds it over control_dt, integrates with substeps.
   // Non-finite torque components are replaced by zero (and counted) so a bad command cannot poison ODE.
-  void step(const Joints& torque);
+  void step(const Joints& torque) { step_delayed(torque, 0.0); }
+  // The same, with the command taking effect delay_s into the step (rounded to whole substeps): until then
+  // the torque applied over the previous step stays on, as a plant sees a command that left the computer
+  // delay_s after the state it answers was sampled. 0 <= delay_s < control_dt; delay 0 is step() exactly.
+  void step_delayed(const Joints& torque, double delay_s);
 
   const RobotModel& model() const { return model_; }
   const SimConfig& config() const { return config_; }

@@ -113,7 +113,7 @@ def _load():
         "ffsim_load_scenario_file": (I, [C.c_char_p, C.POINTER(Scenario), C.c_char_p, C.c_size_t]),
         "ffsim_create": (P, [C.c_char_p, C.POINTER(Config), C.c_char_p, C.c_size_t]),
         "ffsim_destroy": (None, [P]), "ffsim_last_error": (C.c_char_p, [P]),
-        "ffsim_reset": (I, [P, C.POINTER(Scenario), C.c_uint64]), "ffsim_step": (I, [P, dp]),
+        "ffsim_reset": (I, [P, C.POINTER(Scenario), C.c_uint64]), "ffsim_step": (I, [P, dp]), "ffsim_step_delayed": (I, [P, dp, D]),
         "ffsim_step_many": (I, [C.POINTER(P), I, dp, I]),
         "ffsim_get_state": (I, [P, dp]), "ffsim_get_measured": (I, [P, dp]),
         "ffsim_get_clearances": (I, [P, C.POINTER(Clearances)]),
@@ -143,7 +143,7 @@ for _name, _cls in {"config": Config, "scenario": Scenario, "clearances": Cleara
                           f"{_lib.ffsim_sizeof(_name.encode())} in the library")
 
 
-ABI_VERSION = 2
+ABI_VERSION = 3
 if _lib.ffsim_abi_version() != ABI_VERSION:
     raise ImportError(f"ffsim binding speaks ABI {ABI_VERSION}, the library {_lib.ffsim_abi_version()}: rebuild (make)")
 
@@ -250,6 +250,14 @@ class Simulator:
         if u.shape != (NUM_JOINTS,):
             raise ValueError(f"torque must have shape (6,), got {u.shape}")
         self._check(_lib.ffsim_step(self._h, _dptr(u)))
+
+    def step_delayed(self, torque, delay_s: float):
+        """step() with the command taking effect delay_s into the step (whole substeps); the previous step's
+        torque stays on until then. 0 <= delay_s < control_dt."""
+        u = np.ascontiguousarray(torque, dtype=float)
+        if u.shape != (NUM_JOINTS,):
+            raise ValueError(f"torque must have shape (6,), got {u.shape}")
+        self._check(_lib.ffsim_step_delayed(self._h, _dptr(u), float(delay_s)))
 
     def state(self) -> State:
         out = np.zeros(STATE_SIZE)

@@ -27,8 +27,8 @@ def content(s):
     return {k: getattr(s, k) for k in s.__slots__ if k != "utime"}
 
 
-def flight(procs, tmp_path, mode, noise, seed):
-    name = f"{mode}-{noise}-{seed}"
+def flight(procs, tmp_path, mode, noise, seed, *node_args, tag=""):
+    name = f"{mode}-{noise}-{seed}{tag}"
     log_path = tmp_path / f"{name}.lcmlog"
     result = tmp_path / f"{name}.json"
     logger = procs.logger(log_path)
@@ -43,7 +43,7 @@ def flight(procs, tmp_path, mode, noise, seed):
     lc.unsubscribe(sub)
     assert started, "the runtime never published its start event"
     log = procs.fly_node(logger, log_path, runtime, "--mode", mode, "--steps", str(STEPS), "--noise", str(noise),
-                         "--seed", str(seed), "--compute-budget-ms", BUDGET_MS, "--result-json", result,
+                         "--seed", str(seed), "--compute-budget-ms", BUDGET_MS, "--result-json", result, *node_args,
                          timeout=300, runtime_timeout=30)
     return log, json.loads(result.read_text())[0]
 
@@ -87,3 +87,21 @@ def test_realtime_episode_without_a_deadline_miss_is_the_lockstep_episode(procs,
     h = rt_log.messages("FFM_HEALTH")[-1]
     assert h.compute_budget_us == 20000.0 and h.state_to_command_max_us >= h.state_to_command_p99_us > 0
     assert rt_end["state_to_command_max_us"] >= rt_end["state_to_command_p50_us"] > 0
+
+
+def test_a_modelled_actuation_delay_is_deterministic_and_costs_what_it_holds(procs, tmp_path):
+    """--actuation-delay-ms: each command acts 12.5 ms into its step, the previous torque on until then. In
+    lockstep that is deterministic (two flights, the same states) and it is not the undelayed flight: from the
+    first step whose command changed the torque, the states differ; the END event says what was modelled."""
+    base_log, base_end = flight(procs, tmp_path, "lockstep", 0, 0)
+    runs = [flight(procs, tmp_path, "lockstep", 0, 0, "--actuation-delay-ms", "12.5", tag=f"-delay{i}") for i in (1, 2)]
+    (a_log, a_end), (b_log, _) = runs
+    base, a, b = states_by_seq(base_log), states_by_seq(a_log), states_by_seq(b_log)
+    assert sorted(a) == sorted(b) == sorted(base) == list(range(STEPS + 1))
+    for k in range(STEPS + 1):
+        assert content(a[k]) == content(b[k]), f"state {k}: the same delayed flight twice differs"
+    assert base_end["actuation_delay_mean_us"] == 0.0 and a_end["actuation_delay_mean_us"] == 12500.0
+    # state 1 follows step 0, whose previous torque was zero: it differs unless the first command was zero too
+    first_change = next(k for k in range(STEPS) if np.any(np.array(base[k + 1].applied_torque) != np.array(base[k].applied_torque)))
+    assert content(a[first_change]) == content(base[first_change])
+    assert content(a[first_change + 1]) != content(base[first_change + 1])

@@ -84,10 +84,13 @@ BAD_VALUES = {                                  # an option: the values of it th
     "--steps": ["0"],
     "--timeout": ["nan"],
     "--rt-priority": ["3", "100", "x"],
+    "--compute-budget-ms": ["0", "25", "x", "nan"],
+    "--actuation-delay-ms": ["25", "-1", "inf", "fast"],
     "--run-dir": ["/tmp/a dir with spaces"],
 }
 BAD_OPTIONS = [([option, value], option) for option, values in BAD_VALUES.items() for value in values] + [
     (["--controller", "pd-ik", "--policy", str(SHIPPED_PT)], "--policy"),   # a policy with a baseline controller
+    (["--mode", "lockstep", "--actuation-delay-ms", "measured"], "--actuation-delay-ms"),   # no latency to measure
 ]
 
 
@@ -382,3 +385,24 @@ def test_a_benchmark_scenario_file_flies(tmp_path):
     # the file's target, not the paper's: the closest approach is judged against it (the paper's target
     # is 1 m and more away from anywhere this controller takes the arm towards the file's)
     assert r["min_distance_m"] < 0.2, r["min_distance_m"]
+
+
+def test_the_timing_options_reach_both_programs(tmp_path):
+    # issue 16: the node's compute budget (and the runtime's deadline with it) and the plant delay model are
+    # the launcher's options too; the node's END record says what it flew with
+    if "--result-json" not in launcher.node_capabilities(str(BIN)):
+        pytest.fail(f"{BIN}/ffsim-node has no --result-json: the node's record is needed here")
+    rd = tmp_path / "rt"
+    p = fly("--mode", "realtime", "--steps", "40", "--compute-budget-ms", "7.5", "--actuation-delay-ms", "measured",
+            "--run-dir", rd)
+    assert p.returncode in (0, 1), p.stderr          # 1 s of flight does not capture: the verdict is not the point
+    node = json.loads((rd / "result.json").read_text())[0]     # the node's own END record
+    assert node["compute_budget_us"] == 7500.0
+    assert node["actuation_delay_mean_us"] > 0.0     # the measured latencies, each > 0
+    argv = json.loads((rd / "verdict.json").read_text())["children"]["runtime"]["argv"]
+    assert argv[argv.index("--compute-budget-ms") + 1] == "7.5"  # the runtime counts misses against the same budget
+    rd = tmp_path / "lock"
+    p = fly("--mode", "lockstep", "--steps", "40", "--actuation-delay-ms", "10", "--run-dir", rd)
+    assert p.returncode in (0, 1), p.stderr
+    node = json.loads((rd / "result.json").read_text())[0]
+    assert node["actuation_delay_mean_us"] == 10000.0 and node["compute_budget_us"] == 0.0

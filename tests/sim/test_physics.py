@@ -231,3 +231,42 @@ def test_episode_result_never_captured_reports_none():
     d = sim.episode_result().as_dict()
     assert d["time_to_capture_s"] is None and d["capture_hold_fraction"] == 0.0
     assert abs(d["min_distance_m"] - np.linalg.norm([0.8, 0, 1.6 - 2.675])) < 1e-12
+
+
+def _after(first, second, delay_s, substep=5e-4):
+    """State vector after one step of `first`, then one of `second` taking effect delay_s into the step."""
+    sim = ffsim.Simulator(max_substep=substep)
+    sim.reset()
+    sim.step(first)
+    sim.step_delayed(second, delay_s)
+    return np.array(sim.state().joint_vel), sim
+
+
+def test_a_delayed_command_holds_the_previous_torque_for_the_delay():
+    # issue 16's plant model: a command that reaches the plant delay_s after its state was sampled
+    u0 = np.array([6.0, 0.0, 0.0, 3.0, 0.0, 0.0])
+    u1 = -u0
+    qd_now, sim = _after(u0, u1, 0.0)
+    ref = ffsim.Simulator(max_substep=5e-4)
+    ref.reset()
+    ref.step(u0)
+    ref.step(u1)
+    assert np.array_equal(ref.state().joint_vel, qd_now), "delay 0 must be ffsim_step, bit for bit"
+    same, _ = _after(u0, u0, 0.0125)
+    ref.reset()
+    ref.step(u0)
+    ref.step(u0)
+    assert np.array_equal(ref.state().joint_vel, same), "holding what is already applied changes nothing"
+    # the longer the old +torque stays on, the faster joints 1 and 4 end up; the applied torque is the new one
+    qd = [_after(u0, u1, d)[0] for d in (0.0, 0.005, 0.0125, 0.02)]
+    for j in (0, 3):
+        assert all(a[j] < b[j] for a, b in zip(qd, qd[1:])), [v[j] for v in qd]
+    assert np.array_equal(sim.state().applied_torque, u1)
+
+
+@pytest.mark.parametrize("delay", [-1e-6, 0.025, 0.03, float("nan"), float("inf")])
+def test_a_delay_outside_the_step_is_refused(delay):
+    sim = ffsim.Simulator()
+    sim.reset()
+    with pytest.raises(ValueError, match="step delay"):
+        sim.step_delayed(np.zeros(6), delay)

@@ -44,7 +44,7 @@ void thresholds_come_from_verdict_conf() {
   CHECK(c.capture_d0 == v.capture_d0_m && c.capture_theta0_deg == v.capture_theta0_deg);
   CHECK(ffsim_sizeof("verdict_config") == sizeof(ffsim_verdict_config));
   CHECK(ffsim_sizeof("episode_result") == sizeof(ffsim_episode_result));
-  CHECK(ffsim_abi_version() == 2);
+  CHECK(ffsim_abi_version() == 3);
   CHECK(std::strcmp(ffsim_verdict_name(FFSIM_VERDICT_DOCKED), "DOCKED") == 0);
   CHECK(std::strcmp(ffsim_verdict_name(FFSIM_VERDICT_NO_CAPTURE), "NO_CAPTURE") == 0);
   CHECK(ffsim_verdict_name(5) == nullptr && ffsim_verdict_name(-1) == nullptr);

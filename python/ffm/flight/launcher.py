@@ -112,6 +112,8 @@ class Plan:
     bin: str = ""
     quiet: bool = False
     rt_priority: int = 0               # SCHED_FIFO priority of the runtime (node one below, logger five below); 0: off
+    compute_budget_ms: float = 5.0     # real time: how long the node waits for the command answering its state
+    actuation_delay: str = "0"         # the node's plant delay model: ms in [0, 25) or "measured" (real time)
     # filled while preparing
     flight_bin: str = ""               # the ffm-flight that flies
     policy_header: str | None = None   # RUN_DIR/policy.h when a policy file was given
@@ -151,6 +153,13 @@ def build_parser() -> argparse.ArgumentParser:
     ap.add_argument("--rt-priority", default="0", metavar="N",
                     help="real time: run ffm-flight at SCHED_FIFO N with memory locked, ffsim-node at N-1 and "
                          "lcm-logger at N-5 (chrt), 6..99; needs root or CAP_SYS_NICE; 0 = off (default)")
+    ap.add_argument("--compute-budget-ms", default="5", metavar="MS",
+                    help="real time: the node waits MS for the command answering each state, then steps with it; "
+                         "later is a counted deadline miss and the previous command is held; 0 < MS < 25 (default 5)")
+    ap.add_argument("--actuation-delay-ms", default="0", metavar="MS|measured",
+                    help="the node models the plant's actuation delay: each command takes effect MS into its step, "
+                         "the previous torque on until then, 0 <= MS < 25; 'measured' (real time only): each step's "
+                         "own measured state->command latency. Shows what latency costs (default 0: off)")
     ap.add_argument("--quiet", action="store_true", help="no progress lines on stderr (the result stays)")
     return ap
 
@@ -222,6 +231,24 @@ def validate(args: argparse.Namespace) -> Plan:
     if not re.fullmatch(r"[0-9]+", args.rt_priority) or not (int(args.rt_priority) == 0 or 6 <= int(args.rt_priority) <= 99):
         raise _bad("--rt-priority", f"{args.rt_priority!r}: expected 0 (off) or an integer 6..99")
     plan.rt_priority = int(args.rt_priority)
+    try:
+        plan.compute_budget_ms = float(args.compute_budget_ms)
+    except ValueError:
+        raise _bad("--compute-budget-ms", f"{args.compute_budget_ms!r}: expected milliseconds") from None
+    if not (math.isfinite(plan.compute_budget_ms) and 0.0 < plan.compute_budget_ms < 25.0):
+        raise _bad("--compute-budget-ms", f"{args.compute_budget_ms!r}: expected 0 < MS < 25 (the control period)")
+    if args.actuation_delay_ms == "measured":
+        if plan.mode != "realtime":
+            raise _bad("--actuation-delay-ms", "'measured' needs --mode realtime (lockstep has no latency to measure)")
+    else:
+        try:
+            delay = float(args.actuation_delay_ms)
+        except ValueError:
+            raise _bad("--actuation-delay-ms", f"{args.actuation_delay_ms!r}: expected milliseconds or 'measured'") from None
+        if not (math.isfinite(delay) and 0.0 <= delay < 25.0):
+            raise _bad("--actuation-delay-ms", f"{args.actuation_delay_ms!r}: expected 0 <= MS < 25 or 'measured'")
+        args.actuation_delay_ms = repr(delay)
+    plan.actuation_delay = args.actuation_delay_ms
     if not re.fullmatch(r"[0-9]+", args.steps) or not 1 <= int(args.steps) <= 1_000_000:
         raise _bad("--steps", f"{args.steps!r}: expected an integer 1..1000000")
     plan.steps = int(args.steps)
@@ -597,6 +624,7 @@ class Flight:
 
         self.start("runtime", [plan.flight_bin, "--controller", plan.controller, "--mode", plan.mode,
                                "--episodes", "1", "--lcm-url", LCM_URL,
+                               *(["--compute-budget-ms", repr(plan.compute_budget_ms)] if plan.mode == "realtime" else []),
                                *(["--rt-priority", str(rt)] if rt else [])])
         self.wait_for("ffm-flight's start event on FFM_RUNTIME_EVENT", lambda: bool(self.start_events))
         _say(plan, f"ffm-flight ready (pid {self.procs['runtime'].pid}): {self.start_events[0]}")
@@ -606,6 +634,10 @@ class Flight:
                 "--lcm-url", LCM_URL]
         if rt:
             node += ["--rt-priority", str(rt - 1)]
+        if plan.mode == "realtime":
+            node += ["--compute-budget-ms", repr(plan.compute_budget_ms)]
+        if plan.actuation_delay not in ("0", "0.0"):
+            node += ["--actuation-delay-ms", plan.actuation_delay]
         if plan.scenario:
             node += ["--scenario", plan.scenario]
         caps = node_capabilities(plan.bin)
