@@ -56,3 +56,13 @@ bench-logtools: $(LCM_STAMP) | $(DEPS_STAMP)
 	$(PY) -m ffm.logtools.bench $(if $(LOG),--log "$(LOG)")
 
 BENCHES += bench-logtools
+
+# The MCAP in a real viewer: Rerun's web viewer (rerun --serve-web on 127.0.0.1) and headless chromium, both in a
+# private network namespace; a screenshot, and what Rerun's MCAP loader decoded, topic by topic
+# (python -m ffm.logtools.viewer_shot --help). Not part of `make test`: rerun-sdk (a 186 MB wheel) is no project
+# dependency; it is installed into its own venv, RERUN_VENV (default /tmp/rerun-venv; the tool's --help says how).
+.PHONY: viewer-shot
+viewer-shot: $(LCM_STAMP) $(REPLAY_DIR)/viewer_shot.mjs | $(DEPS_STAMP)
+	@test -n "$(LOG)" || { echo "usage: make viewer-shot LOG=flight.lcmlog|flight.mcap [OUT=shot.png] [RERUN_VENV=dir]" >&2; exit 2; }
+	$(PY) -m ffm.logtools.viewer_shot "$(LOG)" -o "$(or $(OUT),$(dir $(LOG))rerun.png)" --node-dir $(REPLAY_DIR) \
+	  --report "$(basename $(or $(OUT),$(dir $(LOG))rerun.png)).json" $(if $(RERUN_VENV),--rerun-venv "$(RERUN_VENV)")
