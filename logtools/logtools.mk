@@ -33,10 +33,13 @@ replay-js: $(REPLAY_JS) $(REPLAY_CHECKS)
 ALL += $(REPLAY_JS) $(REPLAY_CHECKS)
 
 .PHONY: inspect test-logtools
+# OUT counts only when given on the command line or in the environment: training.mk has a default OUT of its
+# own (runs/case1-seed0), which `make inspect LOG=...` without OUT took for its output folder.
+logtools_given = $(if $(filter command line environment,$(origin $(1))),$($(1)),$(2))
 # `all` exits 1 for a failed episode: the MCAP and the replay are still written, and the 1 is kept.
 inspect: $(LCM_STAMP) $(REPLAY_JS) | $(DEPS_STAMP)
 	@test -n "$(LOG)" || { echo "usage: make inspect LOG=path/to/flight.lcmlog [OUT=dir]" >&2; exit 2; }
-	@out="$(or $(OUT),$(dir $(LOG))inspect)"; rc=0; \
+	@out="$(call logtools_given,OUT,$(dir $(LOG))inspect)"; rc=0; \
 	  $(PY) -m ffm.logtools all "$(LOG)" -o "$$out" || rc=$$?; [ $$rc -le 1 ] || exit $$rc; \
 	  $(PY) -m ffm.logtools mcap "$(LOG)" -o "$$out/flight.mcap" || exit $$?; \
 	  $(PY) -m ffm.logtools replay "$(LOG)" -o "$$out/replay.html" || exit $$?; \
@@ -62,7 +65,11 @@ BENCHES += bench-logtools
 # (python -m ffm.logtools.viewer_shot --help). Not part of `make test`: rerun-sdk (a 186 MB wheel) is no project
 # dependency; it is installed into its own venv, RERUN_VENV (default /tmp/rerun-venv; the tool's --help says how).
 .PHONY: viewer-shot
+# the values reach the command through the environment, never re-parsed by the shell
+viewer-shot: export FFM_VS_LOG := $(LOG)
+viewer-shot: export FFM_VS_OUT := $(call logtools_given,OUT,$(dir $(LOG))rerun.png)
+viewer-shot: export FFM_VS_VENV := $(or $(RERUN_VENV),/tmp/rerun-venv)
 viewer-shot: $(LCM_STAMP) $(REPLAY_DIR)/viewer_shot.mjs | $(DEPS_STAMP)
-	@test -n "$(LOG)" || { echo "usage: make viewer-shot LOG=flight.lcmlog|flight.mcap [OUT=shot.png] [RERUN_VENV=dir]" >&2; exit 2; }
-	$(PY) -m ffm.logtools.viewer_shot "$(LOG)" -o "$(or $(OUT),$(dir $(LOG))rerun.png)" --node-dir $(REPLAY_DIR) \
-	  --report "$(basename $(or $(OUT),$(dir $(LOG))rerun.png)).json" $(if $(RERUN_VENV),--rerun-venv "$(RERUN_VENV)")
+	@test -n "$$FFM_VS_LOG" || { echo "usage: make viewer-shot LOG=flight.lcmlog|flight.mcap [OUT=shot.png] [RERUN_VENV=dir]" >&2; exit 2; }
+	$(PY) -m ffm.logtools.viewer_shot "$$FFM_VS_LOG" -o "$$FFM_VS_OUT" --report "$${FFM_VS_OUT%.png}.json" \
+	  --rerun-venv "$$FFM_VS_VENV" --node-dir $(REPLAY_DIR)
