@@ -41,6 +41,9 @@ from ffm.training.ddpg import Critic, DDPGConfig, adam, init_final_layer
 
 BETA1, BETA2, EPS = 0.9, 0.999, 1e-8   # torch.optim.Adam's defaults
 ALIGN = 16                              # floats: 64 bytes
+# inductor options of the compiled update: the C++ wrapper calls the ~40 kernels and GEMMs of one update
+# without the Python wrapper's per-call work (docs/training.md "Training speed", session 6)
+COMPILE_OPTIONS = {"cpp_wrapper": True}
 
 
 def layout(module: torch.nn.Module):
@@ -61,8 +64,30 @@ def _views(flat, sl):
 
 
 def _lin(x, W, b):
-    """(K, B, in) @ (K, out, in)^T + b: one batched GEMM for the K learners."""
-    return torch.baddbmm(b.unsqueeze(1), x, W.transpose(1, 2))
+    """(K, B, in) @ (K, out, in)^T + b: one batched GEMM for the K learners. The bias is added after the GEMM,
+    not by baddbmm: compiled, the add fuses into the ReLU/cast loop that reads the product anyway, where
+    baddbmm first copies the broadcast bias into the output (one more pass) and hands oneDNN a sum post-op."""
+    return torch.bmm(x, W.transpose(1, 2)) + b.unsqueeze(1)
+
+
+def _small_out(x, W, b):
+    """A layer with few outputs (the actor's 6), (K, B, in) -> (K, B, out), in fp32 as products and sums over
+    the last axis: a oneDNN call costs 25-40 us of fixed overhead here against a few us of arithmetic, and
+    compiled this is one vectorized reduction loop. Row-wise, so every learner's row is the same whatever K."""
+    prod = (x.float().unsqueeze(2) * W.float().unsqueeze(1)).sum(3)
+    return prod if isinstance(b, float) else prod + b.float().unsqueeze(1)
+
+
+def _small_in(g, W):
+    """(K, B, out) @ (K, out, in) for a small out (the input gradient through a 6-output layer): a sum of
+    out outer products, fp32, one pointwise-and-reduce loop compiled (no oneDNN call)."""
+    return (g.float().unsqueeze(3) * W.float().unsqueeze(1)).sum(2)
+
+
+def _small_wgrad(g, x):
+    """(K, out, B) @ (K, B, in) for a small out (a 6-output layer's weight gradient), fp32 as a reduction over
+    the batch axis: (K, out, in)."""
+    return (g.float().unsqueeze(3) * x.float().unsqueeze(2)).sum(1)
 
 
 def _lin1(x, W, b):
@@ -83,34 +108,41 @@ def _flatten(pieces, sl, n_row):
     return torch.cat(parts, dim=1)
 
 
-def _adam(p, m, v, g, step, lr):
-    """Adam (torch.optim.Adam's math, bias-corrected, eps outside the sqrt) on flat buffers; returns new p, m, v."""
+def adam_scalars(step: float, lr: float):
+    """Adam's step size lr / (1 - beta1^t) and sqrt(1 - beta2^t) for step t, in float64 (Python floats, as
+    torch.optim.Adam computes its bias corrections: in fp32, 1 - 0.999 carries a relative error of 5e-5 by
+    cancellation, and Adam's step inherits it), handed to the update as fp32 0-d tensors: computed inside
+    the compiled graph they were fused into the Adam loop and evaluated (two pow, a sqrt) per vector."""
+    return (torch.tensor(lr / (1.0 - BETA1 ** step), dtype=torch.float32),
+            torch.tensor((1.0 - BETA2 ** step) ** 0.5, dtype=torch.float32))
+
+
+def _adam(p, m, v, g, step_size, bc2_sqrt):
+    """Adam (torch.optim.Adam's math, bias-corrected, eps outside the sqrt) on flat buffers; returns new p, m, v.
+    step_size, bc2_sqrt: adam_scalars() of this step."""
     m_new = m + (1.0 - BETA1) * (g - m)
     v_new = v * BETA2 + (1.0 - BETA2) * g * g
-    # the bias corrections in float64, as torch's Adam kernels compute them: in fp32, 1 - 0.999 carries a
-    # relative error of 5e-5 (cancellation), and Adam's step inherits it
-    step_size = (lr / (1.0 - torch.pow(BETA1, step))).float()
-    bc2_sqrt = torch.sqrt(1.0 - torch.pow(BETA2, step)).float()
     denom = v_new.sqrt() / bc2_sqrt + EPS
     return p - step_size * m_new / denom, m_new, v_new
 
 
-def make_update(sl_a, n_a, sl_c, n_c, obs_dim, gamma, tau, lr_a, lr_c, low_dtype, actor_step=True):
+def make_update(sl_a, n_a, sl_c, n_c, obs_dim, gamma, tau, low_dtype, actor_step=True):
     """The update of K stacked learners as one function (mutates its buffers); compile it once per process.
     low_dtype None: GEMMs on the fp32 masters; torch.bfloat16: on the cached bf16 copies."""
 
-    def update(obs, act, rew, next_obs, done, mean_a, std_a, mean_c, std_c, step_a, step_c,
+    def update(obs, act, rew, next_obs, done, mean_a, std_a, mean_c, std_c, adam_a, adam_c,
                Pa, Pc, Pat, Pct, Ma, Va, Mc, Vc, La, Lc, Lat, Lct):
-        # step_a, step_c: () float64, the Adam steps so far of actor and critic (they differ by the critic
-        # warm-up); rows of Pa..Lct: the K learners
+        # adam_a, adam_c: adam_scalars() of the actor's and the critic's coming step (the steps differ by the
+        # critic warm-up); rows of Pa..Lct: the K learners
         dt = low_dtype if low_dtype is not None else torch.float32
         src = (La, Lc, Lat, Lct) if low_dtype is not None else (Pa, Pc, Pat, Pct)
         A, C, At, Ct = _views(src[0], sl_a), _views(src[1], sl_c), _views(src[2], sl_a), _views(src[3], sl_c)
+        A32, At32 = _views(Pa, sl_a), _views(Pat, sl_a)      # fp32 masters: the actor's small output layer
         bsz = obs.shape[1]
         # --- critic: one TD step towards y = r + gamma (1 - done) Q'(s', mu'(s'))
         z = torch.relu(_lin(((next_obs - mean_a) / std_a).to(dt), *At[0]))
         z = torch.relu(_lin(z, *At[1]))
-        a_next = torch.tanh(_lin(z, *At[2]))
+        a_next = torch.tanh(_small_out(z, *At32[2]))
         h = torch.relu(_lin(torch.cat([((next_obs - mean_c) / std_c).to(dt), a_next.to(dt)], dim=2), *Ct[0]))
         h = torch.relu(_lin(h, *Ct[1]))
         y = rew + gamma * (1.0 - done) * _lin1(h, *Ct[2])
@@ -122,9 +154,11 @@ def make_update(sl_a, n_a, sl_c, n_c, obs_dim, gamma, tau, lr_a, lr_c, low_dtype
         dq = (diff * (2.0 / bsz)).unsqueeze(2)                                      # (K, B, 1) fp32
         d2 = torch.where(h2 > 0, dq * C[2][0].float(), 0.0).to(dt)                  # outer product
         d1 = torch.where(h1 > 0, torch.bmm(d2, C[1][0]), 0.0).to(dt)
-        gc = [torch.bmm(d1.transpose(1, 2), x1), d1.float().sum(1), torch.bmm(d2.transpose(1, 2), h1),
-              d2.float().sum(1), (dq * h2.float()).sum(1, keepdim=True), dq.sum(1)]
-        Pc_new, Mc_new, Vc_new = _adam(Pc, Mc, Vc, _flatten(gc, sl_c, n_c), step_c + 1.0, lr_c)
+        # weight gradients: the first layer's as (x^T d)^T, so no transposed copy of d is made for oneDNN
+        gc = [torch.bmm(x1.transpose(1, 2), d1).transpose(1, 2), d1.float().sum(1),
+              torch.bmm(d2.transpose(1, 2), h1), d2.float().sum(1), (dq * h2.float()).sum(1, keepdim=True),
+              dq.sum(1)]
+        Pc_new, Mc_new, Vc_new = _adam(Pc, Mc, Vc, _flatten(gc, sl_c, n_c), *adam_c)
         Pc.copy_(Pc_new), Mc.copy_(Mc_new), Vc.copy_(Vc_new)
         if not actor_step:     # critic warm-up: the actor and its target are held, the critic's target follows
             Pct_new = Pct + tau * (Pc_new - Pct)
@@ -135,12 +169,13 @@ def make_update(sl_a, n_a, sl_c, n_c, obs_dim, gamma, tau, lr_a, lr_c, low_dtype
         Lc_new = Pc_new.to(dt)
         if low_dtype is not None:
             Lc.copy_(Lc_new)
-        Cn = _views(Lc_new, sl_c)                    # the actor ascends the critic just updated (Table 3)
+        # the actor ascends the critic just updated (Table 3): in bf16 its cached copy, just written
+        Cn = _views(Lc if low_dtype is not None else Lc_new, sl_c)
         # --- actor: ascend Q(s, mu(s)); the critic only passes the action gradient (no critic weight grads)
         x = ((obs - mean_a) / std_a).to(dt)
         z1 = torch.relu(_lin(x, *A[0]))
         z2 = torch.relu(_lin(z1, *A[1]))
-        a = torch.tanh(_lin(z2, *A[2]).float())
+        a = torch.tanh(_small_out(z2, *A32[2]))
         xc = torch.cat([(obs - mean_c) / std_c, a], dim=2).to(dt)
         g1 = torch.relu(_lin(xc, *Cn[0]))
         g2 = torch.relu(_lin(g1, *Cn[1]))
@@ -148,13 +183,14 @@ def make_update(sl_a, n_a, sl_c, n_c, obs_dim, gamma, tau, lr_a, lr_c, low_dtype
         # d(-mean q)/dq = -1/B for every sample: the first backward GEMM is an outer product
         e2 = torch.where(g2 > 0, (-1.0 / bsz) * Cn[2][0].float(), 0.0).to(dt)      # (K, B, 300)
         e1 = torch.where(g1 > 0, torch.bmm(e2, Cn[1][0]), 0.0).to(dt)
-        da = torch.bmm(e1, Cn[0][0][:, :, obs_dim:]).float()                        # only the action columns
-        du3 = (da * (1.0 - a * a)).to(dt)
-        dz2 = torch.where(z2 > 0, torch.bmm(du3, A[2][0]), 0.0).to(dt)
+        # only the action columns; W^T contiguous (2,400 values) so the reduction runs along memory
+        da = _small_out(e1, Cn[0][0][:, :, obs_dim:].transpose(1, 2).contiguous(), 0.0)
+        du3 = da * (1.0 - a * a)                                                     # fp32
+        dz2 = torch.where(z2 > 0, _small_in(du3, A32[2][0]), 0.0).to(dt)
         dz1 = torch.where(z1 > 0, torch.bmm(dz2, A[1][0]), 0.0).to(dt)
-        ga = [torch.bmm(dz1.transpose(1, 2), x), dz1.float().sum(1), torch.bmm(dz2.transpose(1, 2), z1),
-              dz2.float().sum(1), torch.bmm(du3.transpose(1, 2), z2), du3.float().sum(1)]
-        Pa_new, Ma_new, Va_new = _adam(Pa, Ma, Va, _flatten(ga, sl_a, n_a), step_a + 1.0, lr_a)
+        ga = [torch.bmm(x.transpose(1, 2), dz1).transpose(1, 2), dz1.float().sum(1),
+              torch.bmm(dz2.transpose(1, 2), z1), dz2.float().sum(1), _small_wgrad(du3, z2), du3.sum(1)]
+        Pa_new, Ma_new, Va_new = _adam(Pa, Ma, Va, _flatten(ga, sl_a, n_a), *adam_a)
         Pat_new = Pat + tau * (Pa_new - Pat)
         Pct_new = Pct + tau * (Pc_new - Pct)
         Pa.copy_(Pa_new), Ma.copy_(Ma_new), Va.copy_(Va_new), Pat.copy_(Pat_new), Pct.copy_(Pct_new)
@@ -205,11 +241,11 @@ class StackedDDPG:
         self.steps = {"actor": torch.zeros((), dtype=torch.float64), "critic": torch.zeros((), dtype=torch.float64)}
         self.updates = 0
         self.refresh_low()
-        args = (self.sl_a, self.n_a, self.sl_c, self.n_c, obs_dim, cfg.gamma, cfg.tau, cfg.actor_lr, cfg.critic_lr,
-                self.low_dtype)
+        args = (self.sl_a, self.n_a, self.sl_c, self.n_c, obs_dim, cfg.gamma, cfg.tau, self.low_dtype)
         self._fn = {True: make_update(*args, actor_step=True), False: make_update(*args, actor_step=False)}
         if cfg.compile:
-            self._fn = {s: torch.compile(fn, dynamic=False, fullgraph=True) for s, fn in self._fn.items()}
+            self._fn = {s: torch.compile(fn, dynamic=False, fullgraph=True, options=dict(COMPILE_OPTIONS))
+                        for s, fn in self._fn.items()}
 
     @staticmethod
     def _bind(net, row, sl):
@@ -244,8 +280,9 @@ class StackedDDPG:
         in row k. Returns the losses, (K,) tensors."""
         c = self.cfg
         actor = self.updates >= c.critic_warmup_updates
-        closs, aloss = self._fn[actor](*batch, self.mean_a, self.std_a, self.mean_c, self.std_c,
-                                       self.steps["actor"], self.steps["critic"],
+        adam_a = adam_scalars(float(self.steps["actor"]) + 1.0, c.actor_lr)
+        adam_c = adam_scalars(float(self.steps["critic"]) + 1.0, c.critic_lr)
+        closs, aloss = self._fn[actor](*batch, self.mean_a, self.std_a, self.mean_c, self.std_c, adam_a, adam_c,
                                        self.P["actor"], self.P["critic"], self.P["actor_target"],
                                        self.P["critic_target"], self.M["actor"], self.V["actor"], self.M["critic"],
                                        self.V["critic"], self.L["actor"], self.L["critic"], self.L["actor_target"],
