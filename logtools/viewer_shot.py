@@ -1,13 +1,14 @@
 """A `logtools mcap` file opened in a real viewer, Rerun's web viewer, with a screenshot and what it decoded.
 
     python -m ffm.logtools.viewer_shot INPUT -o OUT.png [--rerun-venv DIR] [--report OUT.json]
-                                       [--size WxH] [--time-at FRACTION] [--timeout S]
+                                       [--layout 3d|tables] [--size WxH] [--time-at FRACTION] [--timeout S]
 
 INPUT is a flight log (converted with `logtools mcap` first) or an MCAP file. What it does:
  1. `rerun mcap convert` the MCAP (Rerun's own MCAP loader) and `rerun rrd print` the result: for every topic,
     what Rerun made of it (Transform3D, a protobuf struct, raw bytes), printed as a table;
  2. saves a blueprint (logtools/replay/rerun_blueprint.py, run by the rerun venv's Python): a 3D view of the
-    /tf frames in `world`, the transform tree, the table of /scene/robot;
+    /tf frames in `world`, the transform tree, the table of /scene/robot (--layout tables: FFM_STATE/json,
+    /scene/trail and /tf as tables instead);
  3. in a private network namespace (python -m ffm.flight.launcher --netns-exec; it refuses to run if any
     interface other than lo is up): `rerun --serve-web --bind 127.0.0.1` serves the MCAP and the blueprint,
     Debian's chromium (headless, WebGL by SwiftShader, playwright-core: logtools/replay/viewer_shot.mjs) opens
@@ -230,7 +231,7 @@ def shoot(args) -> dict:
         if problem:
             print(format_table(table), file=sys.stderr)
             raise ShotError(problem)
-        _run([rpy, BLUEPRINT_PY, APP_ID, work / "flight.rbl"], "the blueprint (rerun_blueprint.py)", 300)
+        _run([rpy, BLUEPRINT_PY, APP_ID, work / "flight.rbl", args.layout], "the blueprint (rerun_blueprint.py)", 300)
         _progress("[3/4] rerun --serve-web + headless chromium, in a private network namespace")
         _run([sys.executable, "-m", "ffm.flight.launcher", "--netns-exec", sys.executable, "-m", "ffm.logtools.viewer_shot",
               _INSIDE, work, rerun, node_dir, args.size, str(args.timeout), "" if args.time_at is None else str(args.time_at)],
@@ -262,6 +263,9 @@ def main(argv=None) -> int:
     default_node = Path(os.environ["FFM_REPLAY_JS"]).parent if os.environ.get("FFM_REPLAY_JS") else HERE.parent / "build" / "replay"
     ap.add_argument("--node-dir", default=str(default_node),
                     help="where viewer_shot.mjs and node_modules/playwright-core are (make replay-js); default %(default)s")
+    ap.add_argument("--layout", choices=("3d", "tables"), default="3d",
+                    help="3d: the /tf frames in 3D, the transform tree, /scene/robot's table (default); tables: "
+                         "FFM_STATE/json, /scene/trail and /tf as Rerun loaded them")
     ap.add_argument("--report", help="also write everything measured as JSON here")
     ap.add_argument("--size", default="1400x860", help="browser viewport, WIDTHxHEIGHT (default %(default)s)")
     ap.add_argument("--time-at", type=float, default=None,

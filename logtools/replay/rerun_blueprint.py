@@ -7,19 +7,41 @@ viewer"); `python -m ffm.logtools.viewer_shot` calls it. Only the viewer's confi
   on /tf: the loader logs transforms only, it draws nothing by itself);
 - the transform tree (TransformsView) and the table of `/scene/robot` as Rerun decoded it (a protobuf struct).
 
-  python rerun_blueprint.py APPLICATION_ID OUT.rbl
+and, as LAYOUT `tables`, what the loader made of the other topics, as tables: FFM_STATE/json (its payload, raw
+bytes), /scene/trail (a protobuf struct) and /tf (Transform3D rows).
+
+  python rerun_blueprint.py APPLICATION_ID OUT.rbl [3d|tables]
 The application id is the one Rerun gives the MCAP (its file name without the extension).
 """
 import sys
 
 
 def main(argv):
-    if len(argv) != 2 or argv[0] in ("-h", "--help"):
+    if len(argv) not in (2, 3) or argv[0] in ("-h", "--help") or argv[2:] not in ([], ["3d"], ["tables"]):
         print(__doc__.strip())
         return 0 if argv[:1] in (["-h"], ["--help"]) else 2
     import rerun as rr
     import rerun.blueprint as rrb
-    app_id, out = argv
+    app_id, out = argv[:2]
+    if argv[2:] == ["tables"]:
+        def q(*columns):   # the message column(s) only, not the channel and schema description
+            return rrb.archetypes.DataframeQuery(timeline="message_log_time", select=["message_log_time", *columns])
+        rrb.Blueprint(
+            rrb.Vertical(
+                rrb.DataframeView(name="FFM_STATE/json as loaded (message encoding json)", query=q("/FFM_STATE/json:McapMessage:data"),
+                                  origin="/FFM_STATE/json"),
+                rrb.Horizontal(
+                    rrb.DataframeView(name="/scene/trail as loaded (foxglove.SceneUpdate)", query=q("/scene/trail:foxglove.SceneUpdate:message"),
+                                      origin="/scene/trail"),
+                    rrb.DataframeView(name="/tf as loaded (foxglove.FrameTransforms)", query=q(*(f"/tf:Transform3D:{c}" for c in
+                                                ("parent_frame", "child_frame", "translation", "quaternion"))),
+                                      origin="/tf")),
+                row_shares=[1, 1]),
+            rrb.TimePanel(state="collapsed", timeline="message_log_time"),
+            rrb.BlueprintPanel(state="collapsed"),
+            rrb.SelectionPanel(state="collapsed"),
+            collapse_panels=False).save(app_id, out)
+        return 0
     view3d = rrb.Spatial3DView(
         name="3D: the /tf frames in world", origin="/", contents=["/tf"],
         spatial_information=rrb.SpatialInformation(target_frame="world", show_axes=False),
