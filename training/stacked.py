@@ -183,8 +183,9 @@ def make_update(sl_a, n_a, sl_c, n_c, obs_dim, gamma, tau, low_dtype, actor_step
         # d(-mean q)/dq = -1/B for every sample: the first backward GEMM is an outer product
         e2 = torch.where(g2 > 0, (-1.0 / bsz) * Cn[2][0].float(), 0.0).to(dt)      # (K, B, 300)
         e1 = torch.where(g1 > 0, torch.bmm(e2, Cn[1][0]), 0.0).to(dt)
-        # only the action columns; W^T contiguous (2,400 values) so the reduction runs along memory
-        da = _small_out(e1, Cn[0][0][:, :, obs_dim:].transpose(1, 2).contiguous(), 0.0)
+        # the input gradient over all 49 columns, the action columns kept: one GEMM on the contiguous weight
+        # (as a reduction over the 6 strided columns inductor's loop cost 0.9 ms; the 6-column GEMM needs a copy)
+        da = torch.bmm(e1, Cn[0][0])[:, :, obs_dim:].float()
         du3 = da * (1.0 - a * a)                                                     # fp32
         dz2 = torch.where(z2 > 0, _small_in(du3, A32[2][0]), 0.0).to(dt)
         dz1 = torch.where(z1 > 0, torch.bmm(dz2, A[1][0]), 0.0).to(dt)
