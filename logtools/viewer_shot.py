@@ -14,7 +14,7 @@ INPUT is a flight log (converted with `logtools mcap` first) or an MCAP file. Wh
     Debian's chromium (headless, WebGL by SwiftShader, playwright-core: logtools/replay/viewer_shot.mjs) opens
     the viewer and screenshots it once it has stopped changing; nothing leaves the namespace (the viewer's
     requests for Google fonts and its examples list fail there, and are listed);
- 4. writes OUT.png (atomically) and, with --report, the JSON of all of the above.
+ 4. writes OUT.png (atomically; 256 colours, 2-3 times smaller) and, with --report, the JSON of all of the above.
 
 Rerun is not a project dependency (rerun-sdk is a 186 MB wheel): install it into its own venv,
     python3 -m venv /tmp/rerun-venv && /tmp/rerun-venv/bin/pip install rerun-sdk==0.46.1
@@ -204,6 +204,18 @@ def _stage_mcap(src: Path, work: Path) -> str:
     return "lcmlog"
 
 
+def _small_png(path: Path) -> bytes:
+    """The screenshot as a 256-colour PNG (a UI of flat colours: 2-3 times smaller, no visible change)."""
+    import io
+
+    from PIL import Image
+    with Image.open(path) as im:
+        q = im.convert("RGB").quantize(colors=256, method=Image.Quantize.MEDIANCUT, dither=Image.Dither.NONE)
+    buf = io.BytesIO()
+    q.save(buf, "PNG", optimize=True)
+    return buf.getvalue()
+
+
 def shoot(args) -> dict:
     venv = Path(args.rerun_venv).absolute()
     rerun, rpy = venv / "bin" / "rerun", venv / "bin" / "python"
@@ -241,7 +253,7 @@ def shoot(args) -> dict:
         if not rep.get("settled"):
             raise ShotError(f"the viewer never stopped changing in {args.timeout} s ({rep.get('shots')} screenshots)")
         _progress(f"[4/4] writing {args.output}")
-        atomic_write_bytes(args.output, (work / "shot.png").read_bytes())
+        atomic_write_bytes(args.output, _small_png(work / "shot.png"))
     return {"rerun": version, "input": str(args.input), "input_kind": kind, "tf_messages": n_tf, "decoded": table,
             "loader_warnings": loader_warnings, "server_warnings": server, "browser": rep,
             "screenshot": str(args.output)}

@@ -4,8 +4,8 @@
 // stdout; ffm.logtools.viewer_shot judges it.
 //   node viewer_shot.mjs URL OUT.png [WIDTHxHEIGHT] [TIMEOUT_S] [CLICK_X_FRACTION]
 // The viewer is one canvas with no DOM to wait on: the page is screenshotted every 3 s until two shots in a
-// row are identical (the data is loaded and drawn) or TIMEOUT_S passes. CLICK_X_FRACTION, when given, clicks
-// the time panel's timeline at that fraction of the page width first (to move the time cursor).
+// row are identical (the data is loaded and drawn) or TIMEOUT_S passes. CLICK_X_FRACTION, when given, drags
+// the time panel's ruler at that fraction of the page width first (to move the time cursor).
 import { chromium } from "playwright-core";
 import fs from "node:fs";
 
@@ -29,14 +29,15 @@ try {
   await page.goto(url, { waitUntil: "load" });
   const deadline = Date.now() + Number(timeoutS) * 1000;
   let prev = null;
-  let clicked = clickX === "";
+  // the drag is done twice, each after the view has settled: a viewer still streaming the recording in
+  // follows it to its end and can undo the first one
+  let drags = clickX === "" ? 0 : 2;
   while (Date.now() < deadline) {
     await page.waitForTimeout(3000);
     const png = await page.screenshot();
     report.shots += 1;
     if (prev !== null && png.equals(prev)) {
-      if (clicked) { report.settled = true; break; }
-      // the data is in: move the time cursor once, then wait for the view to settle again
+      if (drags === 0) { report.settled = true; break; }
       // a short drag on the time ruler (the row of time labels at the time panel's top) moves the cursor
       const x = Math.round(width * Number(clickX)), y = height - Number(process.env.FFM_RULER_DY || 108);
       await page.mouse.move(x, y);
@@ -44,7 +45,7 @@ try {
       await page.mouse.move(x + 3, y, { steps: 3 });
       await page.mouse.up();
       await page.mouse.move(width - 5, Math.round(height / 2));   // off the ruler: no hover tooltip in the shot
-      clicked = true;
+      drags -= 1;
       prev = null;
       continue;
     }
