@@ -26,8 +26,8 @@ compiled Adam and the fused casts round differently from torch's kernels; the bo
 
 gemm_dtype = "bf16": GEMM operands are the bf16 copies (cached: written by the update pass that changed the
 fp32 master, never cast at use), products accumulate in fp32 inside oneDNN, the TD target, losses, tanh'
-and all of Adam in fp32. The layers with few outputs (the actor's 6, the critic's 1) are fp32 products and
-sums on the fp32 masters, not GEMMs: a oneDNN call costs 25-40 us of fixed overhead against a few us of
+and all of Adam in fp32. The layers with few outputs (the actor's 6, on its fp32 masters; the critic's 1, on
+its bf16 copy) are fp32 products and sums, not GEMMs: a oneDNN call costs 25-40 us of fixed overhead against a few us of
 arithmetic there (docs/training.md "Training speed", session 6, has the profile).
 """
 from __future__ import annotations
