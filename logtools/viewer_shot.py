@@ -33,6 +33,7 @@ import json
 import os
 import re
 import shutil
+import signal
 import subprocess
 import sys
 import tempfile
@@ -142,6 +143,28 @@ def _only_loopback() -> None:
         raise ShotError(f"not in a private network namespace (interfaces: {', '.join(ifaces)}): refusing to serve")
 
 
+def _stop_group(proc: subprocess.Popen) -> None:
+    """End the server's whole process group (the wrapper and the server it started), by its own id only."""
+    try:
+        os.killpg(proc.pid, signal.SIGTERM)
+    except ProcessLookupError:
+        return
+    deadline = time.monotonic() + 20
+    while time.monotonic() < deadline:
+        proc.poll()                         # reap the wrapper: a zombie still counts as in the group
+        try:
+            os.killpg(proc.pid, 0)
+        except ProcessLookupError:
+            break
+        time.sleep(0.2)
+    else:
+        try:
+            os.killpg(proc.pid, signal.SIGKILL)
+        except ProcessLookupError:
+            pass
+    proc.wait()
+
+
 def inside(work: Path, rerun: Path, node_dir: Path, size: str, timeout: float, time_at: str) -> int:
     """Serve the MCAP on 127.0.0.1, screenshot it with chromium, write work/shot.png and work/inside.json."""
     _only_loopback()
@@ -150,7 +173,8 @@ def inside(work: Path, rerun: Path, node_dir: Path, size: str, timeout: float, t
         srv = subprocess.Popen([str(rerun), "--serve-web", "--bind", "127.0.0.1", "--web-viewer-port", str(WEB_PORT),
                                 "--port", str(GRPC_PORT), "--hide-welcome-screen", "--threads", "1",
                                 str(work / "flight.mcap"), str(work / "flight.rbl")],
-                               stdout=log, stderr=subprocess.STDOUT, env={**os.environ, "NO_COLOR": "1"})
+                               stdout=log, stderr=subprocess.STDOUT, env={**os.environ, "NO_COLOR": "1"},
+                               start_new_session=True)   # bin/rerun is a Python wrapper: its child is the server
     except OSError as e:
         log.close()
         raise ShotError(f"cannot start {rerun}: {e.strerror or e}") from None
@@ -174,12 +198,7 @@ def inside(work: Path, rerun: Path, node_dir: Path, size: str, timeout: float, t
                  "chromium (viewer_shot.mjs)", timeout + 120, cwd=node_dir)
         rep = json.loads(p.stdout.strip().splitlines()[-1])
     finally:
-        srv.terminate()
-        try:
-            srv.wait(timeout=20)
-        except subprocess.TimeoutExpired:
-            srv.kill()
-            srv.wait()
+        _stop_group(srv)
         log.close()
     rep["url"] = url
     (work / "inside.json").write_text(json.dumps(rep))
