@@ -22,11 +22,11 @@ $(REPLAY_JS): $(REPLAY_SRC)/src/replay.js $(REPLAY_NPM)
 	NODE_PATH=$(abspath $(REPLAY_DIR)/node_modules) $(REPLAY_DIR)/node_modules/.bin/esbuild $< --bundle \
 	  --format=iife --minify --target=es2020 --legal-comments=eof --log-level=warning --outfile=$@
 
-# the headless-browser check of tests/logtools/test_replay.py and the @mcap/core read of test_mcap.py: next to
-# node_modules, where their imports resolve
+# the headless-browser check of tests/logtools/test_replay.py, the @mcap/core read of test_mcap.py and the
+# Rerun screenshot of viewer_shot.py: next to node_modules, where their imports resolve
 $(REPLAY_DIR)/%.mjs: $(REPLAY_SRC)/%.mjs $(REPLAY_NPM)
 	cp $< $@
-REPLAY_CHECKS := $(REPLAY_DIR)/check.mjs $(REPLAY_DIR)/mcap_check.mjs
+REPLAY_CHECKS := $(REPLAY_DIR)/check.mjs $(REPLAY_DIR)/mcap_check.mjs $(REPLAY_DIR)/viewer_shot.mjs
 
 .PHONY: replay-js
 replay-js: $(REPLAY_JS) $(REPLAY_CHECKS)

@@ -300,7 +300,7 @@ def main(argv=None) -> int:
     ap.add_argument("--report", help="also write everything measured as JSON here")
     ap.add_argument("--size", default="1400x860", help="browser viewport, WIDTHxHEIGHT (default %(default)s)")
     ap.add_argument("--time-at", type=float, default=None,
-                    help="click the time panel at this fraction of the width (0..1) to move the time cursor; "
+                    help="drag the time ruler at this fraction of the page width (0..1) to move the time cursor; "
                          "default: the end of the recording, where the viewer stops after loading")
     ap.add_argument("--timeout", type=int, default=180, help="seconds for the viewer to come up and settle (default %(default)s)")
     args = ap.parse_args(argv)
