@@ -27,8 +27,8 @@ compiled Adam and the fused casts round differently from torch's kernels; the bo
 gemm_dtype = "bf16": GEMM operands are the bf16 copies (cached: written by the update pass that changed the
 fp32 master, never cast at use), products accumulate in fp32 inside oneDNN, the TD target, losses, tanh'
 and all of Adam in fp32. The layers with few outputs (the actor's 6, on its fp32 masters; the critic's 1, on
-its bf16 copy) are fp32 products and sums, not GEMMs: a oneDNN call costs 25-40 us of fixed overhead against a few us of
-arithmetic there (docs/training.md "Training speed", session 6, has the profile).
+its bf16 copy) are fp32 products and sums, not GEMMs: a oneDNN call took 34-46 us inside the update against 10-14 us of
+oneDNN exec there (docs/training.md "Training speed", session 6, has the profile).
 """
 from __future__ import annotations
 
@@ -74,7 +74,7 @@ def _lin(x, W, b):
 
 def _small_out(x, W, b):
     """A layer with few outputs (the actor's 6), (K, B, in) -> (K, B, out), in fp32 as products and sums over
-    the last axis: a oneDNN call costs 25-40 us of fixed overhead here against a few us of arithmetic, and
+    the last axis: a oneDNN call took 34-46 us inside the update here (10-14 us of oneDNN exec), and
     compiled this is one vectorized reduction loop. Row-wise, so every learner's row is the same whatever K."""
     prod = (x.float().unsqueeze(2) * W.float().unsqueeze(1)).sum(3)
     return prod if isinstance(b, float) else prod + b.float().unsqueeze(1)
