@@ -271,7 +271,9 @@ void json_value(std::string* out, int64_t v) { *out += std::to_string(v); }
 void json_value(std::string* out, int32_t v) { *out += std::to_string(v); }
 void json_value(std::string* out, int8_t v) { *out += std::to_string(static_cast<int>(v)); }
 
-std::string episode_json(const ffm::episode_event_t& e) {
+// actuation_delay_mean_us (--actuation-delay-ms) is a study setting of this node, not a message field: the
+// wire format (and every log flown before it) stays as it is.
+std::string episode_json(const ffm::episode_event_t& e, double actuation_delay_mean_us) {
   std::string out = "  {";
   const char* sep = "";
   // every field of the event, from the list generated from episode_event_t.lcm
@@ -286,7 +288,9 @@ std::string episode_json(const ffm::episode_event_t& e) {
   out += ", \"verdict_name\": \"";
   const char* name = ffsim_verdict_name(e.verdict);
   out += name ? name : "UNKNOWN";
-  out += "\"}";
+  out += "\", \"actuation_delay_mean_us\": ";
+  json_value(&out, actuation_delay_mean_us);
+  out += "}";
   return out;
 }
 
@@ -401,7 +405,6 @@ void fill_timing(const Timing& t, double budget_us, ffm::episode_event_t* ev) {
   ev->step_compute_max_us = t.compute.max_us();
   ev->release_jitter_p99_us = t.jitter.percentile_us(0.99);
   ev->release_jitter_max_us = t.jitter.max_us();
-  ev->actuation_delay_mean_us = t.mean_delay_us();
 }
 
 std::string timing_line(const Timing& t) {
@@ -595,7 +598,7 @@ int main(int argc, char** argv) {
     fill_end(r, c, &ev);
     fill_timing(timing, opt.realtime ? static_cast<double>(budget_ns) / 1000.0 : 0.0, &ev);
     // the verdict file first: a launcher that trusts it never sees a verdict the bus has not been told
-    append_result(opt.result_json, episode_json(ev));
+    append_result(opt.result_json, episode_json(ev, timing.mean_delay_us()));
     lcm.publish("FFM_EPISODE", &ev);  // exactly one END per episode
     total_timeouts += timeouts;
     total_timing.add(timing);

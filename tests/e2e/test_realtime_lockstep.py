@@ -92,7 +92,7 @@ def test_realtime_episode_without_a_deadline_miss_is_the_lockstep_episode(procs,
 def test_a_modelled_actuation_delay_is_deterministic_and_costs_what_it_holds(procs, tmp_path):
     """--actuation-delay-ms: each command acts 12.5 ms into its step, the previous torque on until then. In
     lockstep that is deterministic (two flights, the same states) and it is not the undelayed flight: from the
-    first step whose command changed the torque, the states differ; the END event says what was modelled."""
+    first step whose command changed the torque, the states differ; the node's record says what was modelled."""
     base_log, base_end = flight(procs, tmp_path, "lockstep", 0, 0)
     runs = [flight(procs, tmp_path, "lockstep", 0, 0, "--actuation-delay-ms", "12.5", tag=f"-delay{i}") for i in (1, 2)]
     (a_log, a_end), (b_log, _) = runs
