@@ -24,6 +24,8 @@ import sys
 import time
 from pathlib import Path
 
+from ffm import REPO
+
 ANCHOR_SETTINGS = ["agent.anchor_weight=2.0", "agent.actor_lr=1e-4", "agent.critic_warmup_updates=8000",
                    "agent.exploration_sigma=0.05", "agent.exploration_sigma_final=0.02",
                    "agent.exploration_decay_steps=40000", "run.eval_every_episodes=8",
@@ -45,7 +47,7 @@ def main(argv=None) -> int:
                                  formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--out", required=True, help="run folder (created; reused to resume)")
     ap.add_argument("--substeps", default="2.5e-5,1e-4,2.5e-4,5e-4,1e-3", help="training substeps, s, each in (0, 1e-3]")
-    ap.add_argument("--config", default="training/configs/case1.toml", help="the case config (default case 1)")
+    ap.add_argument("--config", default=str(REPO / "training" / "configs" / "case1.toml"), help="the case config (default case 1)")
     ap.add_argument("--anchor", action="store_true", help="also the anchored DDPG stage (40,000 steps per substep)")
     ap.add_argument("--seed", type=int, default=0, help="training seed (default 0)")
     a = ap.parse_args(argv)

@@ -30,13 +30,13 @@ FIELDS = ("controller", "noise", "delay_ms", "verdict", "strict_success", "paper
           "peak_joint_speed_sq", "actuation_delay_mean_us")
 
 
-def _list(option: str, text: str, parse, ok) -> list:
+def _list(ap: argparse.ArgumentParser, option: str, text: str, parse, ok) -> list:
     try:
         values = [parse(v) for v in text.split(",") if v.strip()]
     except ValueError:
-        raise SystemExit(f"latency_cost: bad {option} {text!r}: expected a comma-separated list") from None
+        ap.error(f"bad {option} {text!r}: expected a comma-separated list")
     if not values or not all(ok(v) for v in values):
-        raise SystemExit(f"latency_cost: bad {option} {text!r}: a value is out of range")
+        ap.error(f"bad {option} {text!r}: a value is out of range")
     return values
 
 
@@ -67,9 +67,11 @@ def main(argv=None) -> int:
     ap.add_argument("--bin", default=str(REPO / "build" / "bin"), help="ffsim-node and ffm-flight (default build/bin)")
     ap.add_argument("--out", default="", help="folder for latency_cost.csv (default: a new temporary folder)")
     a = ap.parse_args(argv)
-    delays = _list("--delays", a.delays, float, lambda d: 0.0 <= d < 25.0)
-    controllers = _list("--controllers", a.controllers, str, lambda c: c in CONTROLLERS)
-    noises = _list("--noise", a.noise, int, lambda n: n in (0, 1))
+    delays = _list(ap, "--delays", a.delays, float, lambda d: 0.0 <= d < 25.0)
+    controllers = _list(ap, "--controllers", a.controllers, str, lambda c: c in CONTROLLERS)
+    noises = _list(ap, "--noise", a.noise, int, lambda n: n in (0, 1))
+    if not all((Path(a.bin) / exe).is_file() for exe in ("ffsim-node", "ffm-flight")):
+        ap.error(f"bad --bin {a.bin!r}: no ffsim-node and ffm-flight there (run `make` first)")
     out = Path(a.out) if a.out else Path(tempfile.mkdtemp(prefix="latency-cost-"))
     out.mkdir(parents=True, exist_ok=True)
     rows, n = [], len(delays) * len(controllers) * len(noises)
