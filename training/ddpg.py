@@ -83,6 +83,13 @@ class DDPGConfig:
     data's actions). It keeps the actor where the critic's action gradient means something: without it
     the first actor updates unlearned the imitation policy (training/RESULTS.md)."""
 
+    pre_tanh_l2: float = 0.0
+    """Not the paper's (0 = paper): adds pre_tanh_l2 * mean over the batch and the joints of the actor's
+    pre-tanh output squared to the actor loss, against the saturation the diagnosis measured (95 % of the
+    replay states' actions at the bound at 2M steps, the tanh passing 2.4 % of the critic's gradient;
+    docs/training.md "Why it plateaus"). OpenAI's HER DDPG penalises the post-tanh action the same way
+    (action_l2 = 1); on the pre-tanh value the penalty still pulls where tanh' is ~0. update = "graph" only."""
+
     update: str = "autograd"
     """How an update is computed (the same algorithm either way): "autograd" (DDPG.update below: nn.Modules,
     autograd, torch's Adam per tensor), "fused" (training/fused.py: flat parameter buffers, the backward by
@@ -112,6 +119,10 @@ class DDPGConfig:
         if self.update != "autograd" and self.anchor_weight > 0:
             raise ValueError(f"update = \"{self.update}\" has no anchor term: use update = \"autograd\" with "
                              "anchor_weight")
+        if self.pre_tanh_l2 < 0 or self.pre_tanh_l2 != self.pre_tanh_l2:
+            raise ValueError("pre_tanh_l2 must be >= 0")
+        if self.pre_tanh_l2 > 0 and self.update != "graph":
+            raise ValueError(f"pre_tanh_l2 > 0 needs update = \"graph\" (it has the term), not {self.update!r}")
         if len(self.hidden_sizes) != 2:
             raise ValueError(f"hidden_sizes needs 2 values, got {self.hidden_sizes}")
         if self.exploration not in ("ou", "gaussian"):

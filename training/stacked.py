@@ -128,9 +128,11 @@ def _adam(p, m, v, g, step_size, bc2_sqrt):
     return p - step_size * m_new / denom, m_new, v_new
 
 
-def make_update(sl_a, n_a, sl_c, n_c, obs_dim, gamma, tau, low_dtype, actor_step=True):
+def make_update(sl_a, n_a, sl_c, n_c, obs_dim, gamma, tau, low_dtype, actor_step=True, pre_tanh_l2=0.0):
     """The update of K stacked learners as one function (mutates its buffers); compile it once per process.
-    low_dtype None: GEMMs on the fp32 masters; torch.bfloat16: on the cached bf16 copies."""
+    low_dtype None: GEMMs on the fp32 masters; torch.bfloat16: on the cached bf16 copies. pre_tanh_l2 > 0 adds
+    pre_tanh_l2 * mean over the batch and the joints of the actor's pre-tanh output squared to the actor's
+    loss (DDPGConfig.pre_tanh_l2); 0 leaves the graph as it was."""
 
     def update(obs, act, rew, next_obs, done, mean_a, std_a, mean_c, std_c, adam_a, adam_c,
                Pa, Pc, Pat, Pct, Ma, Va, Mc, Vc, La, Lc, Lat, Lct):
@@ -177,11 +179,14 @@ def make_update(sl_a, n_a, sl_c, n_c, obs_dim, gamma, tau, low_dtype, actor_step
         x = ((obs - mean_a) / std_a).to(dt)
         z1 = torch.relu(_lin(x, *A[0]))
         z2 = torch.relu(_lin(z1, *A[1]))
-        a = torch.tanh(_small_out(z2, *A32[2]))
+        u3 = _small_out(z2, *A32[2])                                                 # pre-tanh, fp32
+        a = torch.tanh(u3)
         xc = torch.cat([(obs - mean_c) / std_c, a], dim=2).to(dt)
         g1 = torch.relu(_lin(xc, *Cn[0]))
         g2 = torch.relu(_lin(g1, *Cn[1]))
         actor_loss = -_lin1(g2, *Cn[2]).mean(1)
+        if pre_tanh_l2 > 0.0:
+            actor_loss = actor_loss + pre_tanh_l2 * (u3 * u3).mean((1, 2))
         # d(-mean q)/dq = -1/B for every sample: the first backward GEMM is an outer product
         e2 = torch.where(g2 > 0, (-1.0 / bsz) * Cn[2][0].float(), 0.0).to(dt)      # (K, B, 300)
         e1 = torch.where(g1 > 0, torch.bmm(e2, Cn[1][0]), 0.0).to(dt)
@@ -189,6 +194,8 @@ def make_update(sl_a, n_a, sl_c, n_c, obs_dim, gamma, tau, low_dtype, actor_step
         # (as a reduction over the 6 strided columns inductor's loop cost 0.9 ms; the 6-column GEMM needs a copy)
         da = torch.bmm(e1, Cn[0][0])[:, :, obs_dim:].float()
         du3 = da * (1.0 - a * a)                                                     # fp32
+        if pre_tanh_l2 > 0.0:        # d/du of pre_tanh_l2 * mean_{b,j} u^2
+            du3 = du3 + (2.0 * pre_tanh_l2 / (bsz * u3.shape[2])) * u3
         dz2 = torch.where(z2 > 0, _small_in(du3, A32[2][0]), 0.0).to(dt)
         dz1 = torch.where(z1 > 0, torch.bmm(dz2, A[1][0]), 0.0).to(dt)
         ga = [torch.bmm(x.transpose(1, 2), dz1).transpose(1, 2), dz1.float().sum(1),
@@ -245,7 +252,7 @@ class StackedDDPG:
         self.updates = 0
         self.refresh_low()
         args = (self.sl_a, self.n_a, self.sl_c, self.n_c, obs_dim, cfg.gamma, cfg.tau, self.low_dtype)
-        self._fn = {True: make_update(*args, actor_step=True), False: make_update(*args, actor_step=False)}
+        self._fn = {s: make_update(*args, actor_step=s, pre_tanh_l2=cfg.pre_tanh_l2) for s in (True, False)}
         if cfg.compile:
             self._fn = {s: torch.compile(fn, dynamic=False, fullgraph=True, options=dict(COMPILE_OPTIONS))
                         for s, fn in self._fn.items()}

@@ -132,6 +132,32 @@ def test_graph_refuses_what_it_does_not_compute():
         DDPGConfig(update="graph", anchor_weight=1.0).check()
     with pytest.raises(ValueError, match="must be"):
         DDPGConfig(update="graphs").check()
+    with pytest.raises(ValueError, match="pre_tanh_l2 > 0 needs"):
+        DDPGConfig(update="autograd", pre_tanh_l2=0.5).check()
+    with pytest.raises(ValueError, match="pre_tanh_l2 must be"):
+        DDPGConfig(update="graph", pre_tanh_l2=-1.0).check()
+
+
+class PreTanhDDPG(DDPG):
+    """The autograd reference of agent.pre_tanh_l2: -Q(s, mu(s)) + LAM * mean u^2, u the pre-tanh output."""
+    LAM = 0.5
+
+    def actor_loss(self, obs):
+        act = self.actor
+        x = (obs - act.obs_mean) / act.obs_std
+        u = act.l3(torch.relu(act.l2(torch.relu(act.l1(x)))))
+        return -self.critic(obs, torch.tanh(u)).mean() + self.LAM * (u * u).mean()
+
+
+def test_pre_tanh_penalty_in_the_graph_update_equals_its_autograd_form():
+    ref, g = make(PreTanhDDPG), make(GraphDDPG, pre_tanh_l2=PreTanhDDPG.LAM)
+    plain = make(GraphDDPG)
+    for b in batches(50):
+        l1, l2 = ref.update(b), g.update(b)
+        plain.update(b)
+    assert worst(ref, g) <= REL_TOL
+    assert abs(l1["actor_loss"] - l2["actor_loss"]) <= REL_TOL * abs(l1["actor_loss"])
+    assert worst(plain, g) > 1e2 * REL_TOL              # the term is there: without it the actor differs
 
 
 def actor(out):
