@@ -103,14 +103,19 @@ def test_bf16_update_stays_near_fp32():
     """bf16 GEMMs (fp32 master weights): not equal, but each tensor's 20-update change agrees with fp32's
     to within 30 % (measured 2-19 % here: Adam normalizes, so bf16 rounding of small gradients shows as a
     fraction of the step), and stays finite."""
-    f32, bf = make(FusedDDPG, update="fused"), make(FusedDDPG, update="fused", gemm_dtype="bf16")
+    assert_bf16_change_near_fp32(make(FusedDDPG, update="fused"), make(FusedDDPG, update="fused", gemm_dtype="bf16"))
+
+
+def assert_bf16_change_near_fp32(f32, bf, n=20, bound=0.3):
+    """After n updates on the same batches, each tensor's bf16 - fp32 difference is a nonzero fraction below
+    `bound` of its fp32 change, and every bf16 tensor is finite (the fused, graph and compiled graph tests)."""
     p0 = {k: {n: p.clone() for n, p in net.named_parameters()} for k, net in f32.networks().items()}
-    for b in batches(20):
+    for b in batches(n):
         f32.update(b), bf.update(b)
     for k, net in f32.networks().items():
-        for (n, p), (_, q) in zip(net.named_parameters(), bf.networks()[k].named_parameters()):
-            ratio = ((p - q).norm() / (p - p0[k][n]).norm()).item()
-            assert 0.0 < ratio < 0.3, (k, n, ratio)
+        for (name, p), (_, q) in zip(net.named_parameters(), bf.networks()[k].named_parameters()):
+            ratio = ((p - q).norm() / (p - p0[k][name]).norm()).item()
+            assert 0.0 < ratio < bound, (k, name, ratio)
             assert torch.isfinite(q).all()
 
 

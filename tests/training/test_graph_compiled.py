@@ -11,11 +11,10 @@ C++ wrapper, the Adam scalars handed in as tensors) is held here. Tolerances, st
   bf16 2-19 %).
 Each compile takes 20 s to a few minutes here depending on the load (inductor's cache makes reruns fast).
 """
-import torch
 
 from ffm.training.ddpg import DDPG
 from ffm.training.stacked import COMPILE_OPTIONS, GraphDDPG
-from test_fused import batches, make, worst
+from test_fused import assert_bf16_change_near_fp32, batches, make, worst
 
 
 def test_compiled_fp32_graph_update_stays_near_autograd():
@@ -30,12 +29,4 @@ def test_compiled_fp32_graph_update_stays_near_autograd():
 
 def test_compiled_bf16_graph_update_stays_near_fp32():
     assert COMPILE_OPTIONS.get("cpp_wrapper") is True      # what the bench measures is what this holds
-    f32, bf = make(GraphDDPG), make(GraphDDPG, gemm_dtype="bf16", compile=True)
-    p0 = {k: {n: p.clone() for n, p in net.named_parameters()} for k, net in f32.networks().items()}
-    for b in batches(20):
-        f32.update(b), bf.update(b)
-    for k, net in f32.networks().items():
-        for (n, p), (_, q) in zip(net.named_parameters(), bf.networks()[k].named_parameters()):
-            ratio = ((p - q).norm() / (p - p0[k][n]).norm()).item()
-            assert 0.0 < ratio < 0.3, (k, n, ratio)
-            assert torch.isfinite(q).all()
+    assert_bf16_change_near_fp32(make(GraphDDPG), make(GraphDDPG, gemm_dtype="bf16", compile=True))

@@ -22,7 +22,7 @@ from ffm.export import ffm_checkpoint
 from ffm.training import train
 from ffm.training.ddpg import DDPG, DDPGConfig
 from ffm.training.stacked import GraphDDPG, StackedDDPG
-from test_fused import FAST, batches, make, worst
+from test_fused import FAST, assert_bf16_change_near_fp32, batches, make, worst
 
 REL_TOL = 1e-5
 
@@ -116,15 +116,7 @@ def test_state_dicts_cross_between_autograd_and_graph():
 
 
 def test_bf16_graph_update_stays_near_fp32():
-    f32, bf = make(GraphDDPG), make(GraphDDPG, gemm_dtype="bf16")
-    p0 = {k: {n: p.clone() for n, p in net.named_parameters()} for k, net in f32.networks().items()}
-    for b in batches(20):
-        f32.update(b), bf.update(b)
-    for k, net in f32.networks().items():
-        for (n, p), (_, q) in zip(net.named_parameters(), bf.networks()[k].named_parameters()):
-            ratio = ((p - q).norm() / (p - p0[k][n]).norm()).item()
-            assert 0.0 < ratio < 0.3, (k, n, ratio)
-            assert torch.isfinite(q).all()
+    assert_bf16_change_near_fp32(make(GraphDDPG), make(GraphDDPG, gemm_dtype="bf16"))
 
 
 def test_graph_refuses_what_it_does_not_compute():

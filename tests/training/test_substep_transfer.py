@@ -6,34 +6,24 @@ import sys
 
 import pytest
 
-
-def run(module, *args):
-    return subprocess.run([sys.executable, "-m", module, *args], capture_output=True, text=True, timeout=120)
+TRANSFER, LATENCY = "ffm.training.substep_transfer", "ffm.flight.latency_cost"
 
 
-@pytest.mark.parametrize("args, named", [
-    (["--substeps", "2e-3"], "--substeps"),          # coarser than ffsim accepts
-    (["--substeps", "0"], "--substeps"),
-    (["--substeps", "fast"], "--substeps"),
-    (["--config", "training/configs/nope.toml"], "--config"),
+@pytest.mark.parametrize("module, args, named", [
+    (TRANSFER, ["--substeps", "2e-3"], "--substeps"),          # coarser than ffsim accepts
+    (TRANSFER, ["--substeps", "0"], "--substeps"),
+    (TRANSFER, ["--substeps", "fast"], "--substeps"),
+    (TRANSFER, ["--config", "training/configs/nope.toml"], "--config"),
+    (LATENCY, ["--delays", "25"], "--delays"),                 # a whole period is not an actuation delay
+    (LATENCY, ["--delays", "-1"], "--delays"),
+    (LATENCY, ["--delays", "x"], "--delays"),
+    (LATENCY, ["--controllers", "lqr"], "--controllers"),
+    (LATENCY, ["--noise", "2"], "--noise"),
+    (LATENCY, ["--bin", "/nonexistent"], "--bin"),
 ])
-def test_substep_transfer_refuses_a_bad_option_before_any_work(tmp_path, args, named):
-    out = tmp_path / "xfer"
-    p = run("ffm.training.substep_transfer", "--out", str(out), *args)
-    assert p.returncode == 2 and f"bad {named}" in p.stderr, p.stderr
-    assert not out.exists()
-
-
-@pytest.mark.parametrize("args, named", [
-    (["--delays", "25"], "--delays"),                # a whole period is not an actuation delay
-    (["--delays", "-1"], "--delays"),
-    (["--delays", "x"], "--delays"),
-    (["--controllers", "lqr"], "--controllers"),
-    (["--noise", "2"], "--noise"),
-    (["--bin", "/nonexistent"], "--bin"),
-])
-def test_latency_cost_refuses_a_bad_option_before_any_flight(tmp_path, args, named):
-    out = tmp_path / "lc"
-    p = run("ffm.flight.latency_cost", "--out", str(out), *args)
+def test_a_study_tool_refuses_a_bad_option_before_any_work(tmp_path, module, args, named):
+    out = tmp_path / "out"
+    p = subprocess.run([sys.executable, "-m", module, "--out", str(out), *args], capture_output=True, text=True,
+                       timeout=120)
     assert p.returncode == 2 and f"bad {named}" in p.stderr, p.stderr
     assert not out.exists()

@@ -50,10 +50,9 @@ def fly(bin_dir: Path, run_dir: Path, controller: str, noise: int, delay_ms: flo
                            f"{p.stderr.strip().splitlines()[-1] if p.stderr.strip() else ''}")
     record = json.loads((run_dir / "result.json").read_text())[0]
     row = {"controller": controller, "noise": noise, "delay_ms": delay_ms}
-    for k in FIELDS[3:]:
+    for k in FIELDS[4:]:
         row[k] = record.get(k)
-    names = {0: "NO_CAPTURE", 1: "LEFT_REGION", 2: "COLLISION", 3: "CAPTURED", 4: "DOCKED"}
-    row["verdict"] = names.get(int(record["verdict"]), str(record["verdict"]))
+    row["verdict"] = record["verdict_name"]      # the node's own name of its verdict (ffsim_verdict_name)
     return row
 
 
