@@ -1,9 +1,20 @@
-"""K seeds of one case in one process: K x n_envs simulators, K learners in one stacked update (training/stacked.py).
+"""K learners in one process: K x n_envs simulators, K learners in one stacked update (training/stacked.py).
 
     python -m ffm.training.train_stacked --config training/configs/case1.toml --seeds 0 1 2 --out runs/case1
     python -m ffm.training.train_stacked --out runs/case1 --seeds 0 1 2 --resume
+    python -m ffm.training.train_stacked --config training/configs/case1.toml --out runs/case1 \
+        --config training/configs/case2.toml --out runs/case2 --seeds 0        # two cases, one learner each
+    python -m ffm.training.train_stacked --out runs/case1 --out runs/case2 --seeds 0 --resume
+    python -m ffm.training.train_stacked --config training/configs/case1.toml --out runs/case1 --seeds 1 2 \
+        --config training/configs/case2.toml --out runs/case2 --seeds 0                  # seeds per case
 
-Seed s trains into its own run folder OUT-seed<s>, with what train.py writes there (metrics.csv, eval.csv,
+Several cases: give --config and --out once per case, in pairs (the i-th --out belongs to the i-th
+--config); every case trains every --seeds seed, or, with --seeds given once per --out, its own. The cases
+may differ in [env], [reward] and run.eval_noise_on (what each learner's own environment does), not in
+[agent] or the rest of [run] (one stacked update, one loop: the same networks, optimiser, batch, UTD,
+episode length and checkpoint cadence).
+
+Seed s of case OUT trains into its own run folder OUT-seed<s>, with what train.py writes there (metrics.csv, eval.csv,
 curve.png, checkpoint.pt, best.pt, resume.pt, config.json, summary.json) in train.py's formats: a seed's
 folder is a train.py run folder (`train --out OUT-seed<s> --resume` continues that seed alone).
 
@@ -42,6 +53,10 @@ from ffm.training.train import (EVAL_FIELDS, METRIC_FIELDS, ResumeError, atomic_
                                 to_plain, write_csv)
 
 
+PER_LEARNER_RUN_KEYS = ("seed", "eval_noise_on")
+"""[run] keys a stacked learner may have of its own; the rest of [run] and all of [agent] are shared."""
+
+
 class Seed:
     """One seed's run: its environment, buffer, noise, counters and rows; its learner is row k of the stack."""
 
@@ -49,6 +64,7 @@ class Seed:
         run, acfg = cfg.run, cfg.agent
         self.cfg, self.k, self.out, self.stack = cfg, k, out, stack
         self.learner = stack.learners[k]
+        self.label = out.name
         self.env = FFMBatchEnv.from_config(cfg, n=run.n_envs, sim_threads=run.sim_threads)
         self.eval_env = FFMBatchEnv.from_config(cfg, n=1, max_substep=ffsim.default_substep(),
                                                 noise_on=run.eval_noise_on, sim_threads=1) \
@@ -116,9 +132,12 @@ class Seed:
 def parse_args(argv=None):
     p = argparse.ArgumentParser(prog="python -m ffm.training.train_stacked", description=__doc__,
                                 formatter_class=argparse.RawDescriptionHelpFormatter)
-    p.add_argument("--config", help="TOML config (with --resume: the one stored in each seed's resume.pt)")
-    p.add_argument("--out", required=True, help="run folder prefix: seed s trains into OUT-seed<s>")
-    p.add_argument("--seeds", type=int, nargs="+", required=True, help="the seeds (K learners), e.g. 0 1 2")
+    p.add_argument("--config", action="append", default=[],
+                   help="TOML config, once per --out (with --resume: the one stored in each seed's resume.pt)")
+    p.add_argument("--out", action="append", required=True,
+                   help="run folder prefix: seed s trains into OUT-seed<s>; repeat it with --config per case")
+    p.add_argument("--seeds", type=int, nargs="+", action="append", required=True,
+                   help="the seeds, e.g. 0 1 2: once for every case, or once per --out (in the same order)")
     p.add_argument("--resume", action="store_true", help="continue every seed from its resume.pt")
     p.add_argument("--set", action="append", default=[], metavar="SECTION.KEY=VALUE", help="override a config value")
     p.add_argument("--total-steps", type=int, help="shortcut for --set run.total_steps=N (per seed)")
@@ -129,12 +148,24 @@ def parse_args(argv=None):
 
 def main(argv=None):
     args = parse_args(argv)
-    if len(set(args.seeds)) != len(args.seeds) or min(args.seeds) < 0:
-        sys.exit(f"--seeds {' '.join(map(str, args.seeds))}: give distinct seeds >= 0")
+    for seeds in args.seeds:
+        if len(set(seeds)) != len(seeds) or min(seeds) < 0:
+            sys.exit(f"--seeds {' '.join(map(str, seeds))}: give distinct seeds >= 0")
+    if len(args.seeds) not in (1, len(args.out)):
+        sys.exit(f"--seeds given {len(args.seeds)} times for {len(args.out)} --out: once, or once per --out")
     overrides = list(args.set) + ([f"run.total_steps={args.total_steps}"] if args.total_steps is not None else [])
-    outs = [Path(f"{args.out}-seed{s}") for s in args.seeds]
+    if len(set(args.out)) != len(args.out):
+        sys.exit(f"--out {' '.join(args.out)}: give each case its own --out")
+    if not args.resume:
+        if not args.config:
+            sys.exit("--config is required (unless --resume)")
+        if len(args.config) != len(args.out):
+            sys.exit(f"{len(args.config)} --config for {len(args.out)} --out: give them in pairs, one per case")
+    seeds_of = args.seeds * len(args.out) if len(args.seeds) == 1 else args.seeds
+    runs = [(i, s, Path(f"{o}-seed{s}")) for i, o in enumerate(args.out) for s in seeds_of[i]]
+    outs = [out for _, _, out in runs]
     cfgs, resumes = [], []
-    for s, out in zip(args.seeds, outs):
+    for i, s, out in runs:
         try:
             if args.resume:
                 if not (out / "resume.pt").exists():
@@ -142,11 +173,9 @@ def main(argv=None):
                 resumes.append(load_resume(out / "resume.pt"))
                 cfg = config_mod.from_checkpoint_dict(resumes[-1]["config"], overrides)
             else:
-                if not args.config:
-                    sys.exit("--config is required (unless --resume)")
                 if (out / "resume.pt").exists():
                     sys.exit(f"{out} already holds a run (resume.pt): use --resume, or another --out")
-                cfg = config_mod.load(args.config, overrides + [f"run.seed={s}"])
+                cfg = config_mod.load(args.config[i], overrides + [f"run.seed={s}"])
         except ResumeError as e:
             sys.exit(f"--resume: {e}")
         except config_mod.ConfigError as e:
@@ -157,12 +186,14 @@ def main(argv=None):
     c0 = cfgs[0]
     if c0.run.algo != "ddpg" or c0.agent.update != "graph":
         sys.exit("config error: train_stacked runs DDPG with agent.update = \"graph\" (run.algo = \"ddpg\")")
-    for c in cfgs[1:]:
-        a, b = c.to_dict(), c0.to_dict()
-        a["run"].pop("seed"), b["run"].pop("seed")
-        if a != b:
-            sys.exit("config error: the seeds' configs differ in more than run.seed (stacked learners share one "
-                     "config)")
+    shared = lambda c: {"agent": c.to_dict()["agent"],  # noqa: E731
+                        "run": {k: v for k, v in c.to_dict()["run"].items() if k not in PER_LEARNER_RUN_KEYS}}
+    for c, out in zip(cfgs[1:], outs[1:]):
+        if shared(c) != shared(c0):
+            a, b = shared(c), shared(c0)
+            diff = sorted(f"{sec}.{k}" for sec in a for k in set(a[sec]) | set(b[sec]) if a[sec].get(k) != b[sec].get(k))
+            sys.exit(f"config error: {out} differs from {outs[0]} in {', '.join(diff)}: stacked learners share "
+                     "[agent] and [run] (all but run.seed and run.eval_noise_on)")
     if resumes and len({(r["episode"], r["global_step"]) for r in resumes}) != 1:
         sys.exit("--resume: the seeds' resume files are at different episodes: resume each with train.py --resume")
     try:
@@ -229,7 +260,7 @@ def _train(args, cfgs, outs, resumes):
     s0 = seeds[0]
     bar = tqdm(total=run.total_steps * len(seeds), initial=min(s0.global_step, run.total_steps) * len(seeds),
                unit="step", dynamic_ncols=True, disable=args.no_progress, mininterval=1.0,
-               desc=f"ddpg x{len(seeds)} {Path(c0.source).stem}")
+               desc=f"ddpg x{len(seeds)} " + ",".join(sorted({Path(sd.cfg.source).stem for sd in seeds})))
     while s0.global_step < run.total_steps:
         obs = [sd.env.reset([episode_seed(sd.cfg.run.seed, sd.episode + i) for i in range(run.n_envs)]) for sd in seeds]
         for sd in seeds:
@@ -286,7 +317,7 @@ def _train(args, cfgs, outs, resumes):
                                     extra={"eval_min_d": f"{ev['min_d']:.4f}"})
                 if ev_row["captured_and_held"] and sd.first_success is None:
                     sd.first_success = ev_row
-                line.append(f"seed {sd.cfg.run.seed}: eval min d {ev['min_d']:.3f}")
+                line.append(f"{sd.label}: eval min d {ev['min_d']:.3f}")
         if episode // run.checkpoint_every_episodes > prev_episode // run.checkpoint_every_episodes \
                 or s0.global_step >= run.total_steps:
             for sd in seeds:

@@ -216,12 +216,43 @@ def test_stacked_run_equals_single_seed_runs_and_resumes_exactly(tmp_path):
         assert metrics(tmp_path / f"br-seed{s}") == metrics(tmp_path / f"st-seed{s}")
 
 
+def test_stacked_cases_equal_their_runs_alone(tmp_path):
+    """Two cases in one stacked process (case 1 and case 3: reward p_j, sensor noise and the evaluation's noise
+    differ): each learner's actor and metrics and evaluation rows bit for bit those of train.py on its case
+    alone; and each resumes."""
+    from ffm.training import train_stacked
+    sets = ["--set", "agent.update=graph", "--set", "agent.overlap_updates=true", "--set", "run.sim_threads=1",
+            "--set", "env.episode_steps=50", "--set", "run.checkpoint_every_episodes=4",
+            "--set", "run.eval_every_episodes=4", "--total-steps", "400"] + FAST
+    pairs = ["--config", str(CONFIGS / "case1.toml"), "--out", str(tmp_path / "c1"),
+             "--config", str(CONFIGS / "case3.toml"), "--out", str(tmp_path / "c3")]
+    assert train_stacked.main(pairs + sets + ["--seeds", "0"]) == 0
+    for case in ("1", "3"):
+        alone = tmp_path / f"alone{case}"
+        assert train.main(["--config", str(CONFIGS / f"case{case}.toml"), "--out", str(alone), "--seed", "0"]
+                          + sets) == 0
+        w1, w2 = actor(tmp_path / f"c{case}-seed0"), actor(alone)
+        assert all(torch.equal(w1[k], w2[k]) for k in w1), case
+        assert metrics(tmp_path / f"c{case}-seed0") == metrics(alone)
+        ev = lambda d: [{k: v for k, v in r.items() if k != "wall_s"} for r in csv.DictReader(open(d / "eval.csv"))]  # noqa: E731
+        assert ev(tmp_path / f"c{case}-seed0") == ev(alone) and ev(alone)
+    assert metrics(tmp_path / "c1-seed0") != metrics(tmp_path / "c3-seed0")
+    assert train_stacked.main(["--out", str(tmp_path / "c1"), "--seeds", "0", "--out", str(tmp_path / "c3"),
+                               "--seeds", "0", "--resume", "--total-steps", "600", "--no-progress"] + FAST) == 0
+    assert len(metrics(tmp_path / "c3-seed0")) == 12 and not (tmp_path / "c3-seed1").exists()
+
+
 def test_stacked_run_refuses_bad_input(tmp_path, capsys):
     from ffm.training import train_stacked
     cfg = ["--config", str(CONFIGS / "case1.toml"), "--out", str(tmp_path / "x")]
     for argv, msg in ((cfg + ["--seeds", "1", "1", "--set", "agent.update=graph"], "distinct seeds"),
                       (cfg + ["--seeds", "0"], "agent.update = \"graph\""),
-                      (["--out", str(tmp_path / "x"), "--seeds", "0", "--resume"], "resume.pt not found")):
+                      (["--out", str(tmp_path / "x"), "--seeds", "0", "--resume"], "resume.pt not found"),
+                      (cfg + ["--out", str(tmp_path / "y"), "--seeds", "0", "--set", "agent.update=graph"],
+                       "in pairs"),
+                      (cfg + ["--config", str(CONFIGS / "case1_fast.toml"), "--out", str(tmp_path / "y"),
+                              "--seeds", "0", "--set", "agent.update=graph"], "agent.updates_per_step"),
+                      (cfg + ["--seeds", "0", "--seeds", "1"], "once per --out")):
         with pytest.raises(SystemExit) as e:
             train_stacked.main(argv)
         assert msg in str(e.value), (argv, e.value)
