@@ -83,6 +83,12 @@ class DDPGConfig:
     data's actions). It keeps the actor where the critic's action gradient means something: without it
     the first actor updates unlearned the imitation policy (training/RESULTS.md)."""
 
+    her_fraction: float = 0.0
+    """Not the paper's (0 = the paper's replay): the fraction of every sampled batch whose target is relabelled
+    to a pose the end effector reached later in the same episode (hindsight experience replay, "future"
+    strategy; 0.8 is Andrychowicz et al.'s k = 4), with the observation's target fields and the reward's target
+    terms recomputed (training/her.py). Any update and algorithm; the episodes must have a fixed length."""
+
     pre_tanh_l2: float = 0.0
     """Not the paper's (0 = paper): adds pre_tanh_l2 * mean over the batch and the joints of the actor's
     pre-tanh output squared to the actor loss, against the saturation the diagnosis measured (95 % of the
@@ -127,6 +133,8 @@ class DDPGConfig:
             raise ValueError(f"hidden_sizes needs 2 values, got {self.hidden_sizes}")
         if self.exploration not in ("ou", "gaussian"):
             raise ValueError(f"exploration = {self.exploration!r}: must be \"ou\" or \"gaussian\"")
+        if not 0.0 <= self.her_fraction <= 1.0:
+            raise ValueError(f"her_fraction = {self.her_fraction}: must be in [0, 1]")
         if self.batch_size < 1 or self.buffer_size < self.batch_size:
             raise ValueError("need 1 <= batch_size <= buffer_size")
         if not 0 < self.tau <= 1 or not 0 <= self.gamma <= 1:
@@ -204,8 +212,9 @@ class ReplayBuffer:
         self.done = np.zeros(capacity, np.float32)
         self.rng = np.random.default_rng(seed)
 
-    def add(self, obs, act, rew, next_obs, done):
-        """Add a batch of n transitions (arrays with a leading n)."""
+    def add(self, obs, act, rew, next_obs, done, info=None):
+        """Add a batch of n transitions (arrays with a leading n). info (the step's) is for subclasses
+        (training/her.py); this buffer stores none of it."""
         for i in range(len(rew)):
             p = self.pos
             self.obs[p], self.act[p], self.rew[p], self.next_obs[p], self.done[p] = obs[i], act[i], rew[i], next_obs[i], done[i]
@@ -216,6 +225,10 @@ class ReplayBuffer:
         idx = self.rng.integers(0, self.size, batch_size)
         return (torch.from_numpy(self.obs[idx]), torch.from_numpy(self.act[idx]), torch.from_numpy(self.rew[idx]),
                 torch.from_numpy(self.next_obs[idx]), torch.from_numpy(self.done[idx]))
+
+    def normalization_data(self):
+        """The observations the normalization statistics are taken from (all stored ones)."""
+        return self.obs[:self.size]
 
     def state_dict(self):
         n = self.size

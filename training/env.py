@@ -215,7 +215,7 @@ class FFMBatchEnv:
         info = {"d": d, "theta_deg": theta_deg, "self_clearance": self_c, "target_clearance": targ_c,
                 "obstacle_clearance": obst_c, "obstacle_com_distance": obst_com, "qdot_sq": qdot_sq,
                 "torque": torque, "executed_action": a.astype(np.float32), "safe_action": safe,
-                "obs_faults": self.faults.copy(), **{k: v for k, v in terms.items() if k != "reward"}}
+                "obs_faults": self.faults.copy(), "t": self.t, **{k: v for k, v in terms.items() if k != "reward"}}
         return obs, terms["reward"], self.t >= self.cfg.episode_steps, info
 
     def _update_stats(self, terms, d, theta_deg, self_c, targ_c, obst_c, qdot_sq):

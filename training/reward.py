@@ -100,6 +100,15 @@ def pose_error(p_target, q_target, p_ee, q_ee):
     return d, theta
 
 
+def goal_terms(cfg: RewardConfig, d, theta_deg) -> dict:
+    """The terms of Eq. 20-28 that depend on the target (distance, orientation, r_d, r_theta), as amounts added
+    to the reward; reward_terms' first four, and what hindsight relabelling recomputes (training/her.py)."""
+    d, theta_deg = np.asarray(d, float), np.asarray(theta_deg, float)
+    in_d = d < cfg.d0
+    return {"distance": -cfg.K_d * d, "orientation": -cfg.K_theta * theta_deg, "r_d": np.where(in_d, cfg.r1, 0.0),
+            "r_theta": np.where(in_d & (theta_deg < cfg.theta0_deg), cfg.r2, 0.0)}
+
+
 def reward_terms(cfg: RewardConfig, d, theta_deg, self_clearance, target_clearance, obstacle_com_distance,
                  obstacle_clearance, qdot_sq_sum, obs_fault=False) -> dict:
     """Every term of Eq. 28 (as the amount ADDED to the reward, signs included) and their sum "reward".
@@ -116,10 +125,7 @@ def reward_terms(cfg: RewardConfig, d, theta_deg, self_clearance, target_clearan
     obstacle_measure = obstacle_com_distance if cfg.obstacle_distance == "com" else obstacle_clearance
     obstacle_close = np.asarray(obstacle_measure) < cfg.d_Ob
     terms = {
-        "distance": -cfg.K_d * d,
-        "orientation": -cfg.K_theta * theta_deg,
-        "r_d": np.where(in_d, cfg.r1, 0.0),
-        "r_theta": np.where(in_capture, cfg.r2, 0.0),
+        **goal_terms(cfg, d, theta_deg),
         "p_l": np.where(self_close, -cfg.p_l, 0.0),
         "p_Ob": np.where(obstacle_close, -cfg.p_Ob, 0.0),
         "p_j": -cfg.p_j * np.asarray(qdot_sq_sum, float),

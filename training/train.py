@@ -32,8 +32,9 @@ from ffm.fileio import WriteError, atomic_write_bytes
 from ffm import sim as ffsim
 from ffm.training import config as config_mod
 from ffm.training.collect import Learner
-from ffm.training.ddpg import ExplorationNoise, ReplayBuffer
+from ffm.training.ddpg import ExplorationNoise
 from ffm.training.env import FFMBatchEnv, captured_and_held
+from ffm.training.her import make_buffer
 from ffm.training.plots import training_curve
 
 METRIC_FIELDS = ["episode", "global_step", "wall_s", "return", "min_d", "min_theta_deg", "time_in_capture_s",
@@ -258,7 +259,7 @@ def _train(args, cfg, out, resume_path, resume, init):
                            noise_on=run.eval_noise_on, sim_threads=1) if run.eval_every_episodes > 0 else None
     lay = env.lay
     agent = make_agent(cfg, lay.dim)
-    buffer = ReplayBuffer(acfg.buffer_size, lay.dim, 6, seed=run.seed + 1)
+    buffer = make_buffer(cfg, lay, 6, seed=run.seed + 1)
     noise = ExplorationNoise(acfg, run.n_envs, 6, seed=run.seed + 2)
     # agent.overlap_updates: the updates run in a thread beside the next env step (training/collect.py).
     learner = Learner(agent, buffer, acfg.batch_size, overlap=acfg.overlap_updates)
@@ -328,14 +329,14 @@ def _train(args, cfg, out, resume_path, resume, init):
             next_obs, reward, done, info = env.step(action)
             terminal = np.full(run.n_envs, float(done and acfg.timeout_is_terminal), np.float32)
             # The executed action: zero where the runtime's safe action replaced the policy's.
-            buffer.add(obs, info["executed_action"], reward, next_obs, terminal)
+            buffer.add(obs, info["executed_action"], reward, next_obs, terminal, info)
             obs = next_obs
             global_step += run.n_envs
             bar.update(run.n_envs)
             if global_step >= acfg.learning_starts:
                 if not normalized:
                     # Fix the normalization once, from everything collected so far (the warm-up).
-                    data = buffer.obs[:buffer.size]
+                    data = buffer.normalization_data()
                     agent.set_normalization(data.mean(0), np.maximum(data.std(0), acfg.obs_std_floor))
                     learner.refresh()
                     normalized = True

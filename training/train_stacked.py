@@ -44,8 +44,9 @@ from tqdm import tqdm
 from ffm import sim as ffsim
 from ffm.fileio import WriteError
 from ffm.training import config as config_mod
-from ffm.training.ddpg import ExplorationNoise, ReplayBuffer
+from ffm.training.ddpg import ExplorationNoise
 from ffm.training.env import FFMBatchEnv, captured_and_held
+from ffm.training.her import make_buffer
 from ffm.training.plots import training_curve
 from ffm.training.stacked import StackedDDPG
 from ffm.training.train import (EVAL_FIELDS, METRIC_FIELDS, ResumeError, atomic_torch_save, atomic_write_text,
@@ -69,7 +70,7 @@ class Seed:
         self.eval_env = FFMBatchEnv.from_config(cfg, n=1, max_substep=ffsim.default_substep(),
                                                 noise_on=run.eval_noise_on, sim_threads=1) \
             if run.eval_every_episodes > 0 else None
-        self.buffer = ReplayBuffer(acfg.buffer_size, self.env.lay.dim, 6, seed=run.seed + 1)
+        self.buffer = make_buffer(cfg, self.env.lay, 6, seed=run.seed + 1)
         self.noise = ExplorationNoise(acfg, run.n_envs, 6, seed=run.seed + 2)
         self.behaviour = copy.deepcopy(self.learner.actor).requires_grad_(False)
         self.episode, self.global_step, self.wall_before, self.update_debt, self.normalized = 0, 0, 0.0, 0.0, False
@@ -97,7 +98,7 @@ class Seed:
             return self.behaviour(torch.from_numpy(np.asarray(obs, np.float32))).numpy()
 
     def normalize(self):
-        data = self.buffer.obs[:self.buffer.size]
+        data = self.buffer.normalization_data()
         mean, std = data.mean(0), np.maximum(data.std(0), self.cfg.agent.obs_std_floor)
         m, s = torch.as_tensor(mean, dtype=torch.float32), torch.as_tensor(std, dtype=torch.float32)
         for net in self.learner.networks().values():
@@ -272,7 +273,7 @@ def _train(args, cfgs, outs, resumes):
                 action = np.clip(sd.act(obs[k]) + sd.noise.sample(sd.global_step), -1.0, 1.0).astype(np.float32)
                 next_obs, reward, done, info = sd.env.step(action)
                 terminal = np.full(run.n_envs, float(done and acfg.timeout_is_terminal), np.float32)
-                sd.buffer.add(obs[k], info["executed_action"], reward, next_obs, terminal)
+                sd.buffer.add(obs[k], info["executed_action"], reward, next_obs, terminal, info)
                 obs[k] = next_obs
                 sd.global_step += run.n_envs
             bar.update(run.n_envs * len(seeds))
