@@ -49,6 +49,11 @@ class RunConfig:
     eval_noise_on: bool = False
     """Sensor noise in those periodic greedy evaluations (the case's own noise setting if the case
     trains with noise is usually what you want: set it to true for case 3)."""
+    validation_every_episodes: int = 0
+    """Fly the greedy actor over the held-out validation set (sim_ode/scenarios/validation/, never trained
+    on) every this many episodes, in-process at the training substep (eval_noise_on; noise seed of scenario i
+    = i), judged by the simulator's verdict; one row per pass in validation.csv (strict success, capture,
+    collisions, median capture time) and the curve validation.png. 0 disables. train.py only."""
 
 
 @dataclass

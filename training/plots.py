@@ -88,3 +88,21 @@ def episode_figure(trace: dict, path, d0=0.2, theta0_deg=30.0, bounds=(6, 6, 6, 
         fig.suptitle(title)
     fig.tight_layout()
     _save(fig, path)
+
+
+def validation_curve(rows: list[dict], path, title=""):
+    """Strict success and capture (% of the validation set) and collision episodes against env steps."""
+    fig, ax = plt.subplots(figsize=(8, 4.2))
+    x = [int(r["global_step"]) for r in rows]
+    n = max(1, int(rows[0]["n"])) if rows else 1
+    ax.plot(x, [100 * float(r["strict_success"]) for r in rows], "o-", label="strict success (0.05 m, 5 deg, held 1 s)")
+    ax.plot(x, [100 * float(r["capture"]) for r in rows], "s--", label="capture (paper region, held)")
+    ax.plot(x, [100 * int(r["collision_episodes"]) / n for r in rows], "x:", label="collision episodes")
+    ax.set_xlabel("environment steps")
+    ax.set_ylabel(f"% of the {n} validation scenarios")
+    ax.set_ylim(-3, 103)
+    ax.grid(alpha=0.3)
+    ax.legend(loc="upper left", fontsize=8)
+    ax.set_title(title or "greedy actor on the validation set")
+    fig.tight_layout()
+    _save(fig, path)

@@ -35,12 +35,14 @@ from ffm.training.collect import Learner
 from ffm.training.ddpg import ExplorationNoise
 from ffm.training.env import FFMBatchEnv, captured_and_held
 from ffm.training.her import make_buffer
-from ffm.training.plots import training_curve
+from ffm.training.plots import training_curve, validation_curve
 
 METRIC_FIELDS = ["episode", "global_step", "wall_s", "return", "min_d", "min_theta_deg", "time_in_capture_s",
                  "time_to_capture_s", "capture_fraction_after_entry", "collision_steps", "self_collision_steps",
                  "obstacle_collision_steps", "penalty_steps", "min_obstacle_clearance", "peak_qdot_sq",
                  "safe_action_steps", "exploration_sigma", "critic_loss", "actor_loss"]
+VALIDATION_FIELDS = ["episode", "global_step", "wall_s", "n", "strict_success", "capture", "collision_episodes",
+                     "safe_action_episodes", "median_capture_s", "median_strict_capture_s", "median_min_d"]
 EVAL_FIELDS = ["episode", "global_step", "wall_s", "return", "min_d", "min_theta_deg", "time_in_capture_s",
                "time_to_capture_s", "capture_fraction_after_entry", "captured_and_held", "strict_success", "verdict",
                "collision_steps", "min_obstacle_clearance", "peak_qdot_sq", "safe_action_steps"]
@@ -163,6 +165,33 @@ def greedy_episode(agent, env: FFMBatchEnv, seeds) -> list[dict]:
     return [env.episode_summary(i) for i in range(env.n)]
 
 
+def validation_env(cfg, sim_threads) -> FFMBatchEnv:
+    """One simulator per validation scenario (sim_ode/scenarios/validation/), at the training substep."""
+    import dataclasses
+    from ffm.training import scenarios
+    files = scenarios.set_files("validation")
+    if not files:
+        raise ValueError("run.validation_every_episodes: no validation scenarios (sim_ode/scenarios/validation/)")
+    env_cfg = dataclasses.replace(cfg.env, scenario="paper", scenario_file="")    # reset keeps the scenarios set
+    env = FFMBatchEnv(env_cfg, cfg.reward, n=len(files), noise_on=cfg.run.eval_noise_on, sim_threads=sim_threads)
+    env.scenarios = [ffsim.load_scenario_file(str(f)) for f in files]
+    return env
+
+
+def validation_pass(agent, env: FFMBatchEnv) -> dict:
+    """The greedy actor over the validation set: the verdicts summarized (noise seed of scenario i = i)."""
+    res = greedy_episode(agent, env, list(range(env.n)))
+    cap = [r["time_to_capture_s"] for r in res if r["paper_success"]]
+    strict = [r["strict_time_to_capture_s"] for r in res if r["strict_success"]]
+    med = lambda v: round(float(np.median(v)), 3) if v else float("nan")  # noqa: E731
+    return {"n": len(res), "strict_success": sum(r["strict_success"] for r in res) / len(res),
+            "capture": sum(r["paper_success"] for r in res) / len(res),
+            "collision_episodes": sum(r["collision_steps"] > 0 for r in res),
+            "safe_action_episodes": sum(r["safe_action_steps"] > 0 for r in res),
+            "median_capture_s": med(cap), "median_strict_capture_s": med(strict),
+            "median_min_d": round(float(np.median([r["min_d"] for r in res])), 4)}
+
+
 def better(a: dict | None, b: dict) -> bool:
     """Is evaluation b better than a? Captured-and-held first, then time in capture, then min d."""
     if a is None:
@@ -257,6 +286,7 @@ def _train(args, cfg, out, resume_path, resume, init):
     flight_substep = ffsim.default_substep()
     eval_env = FFMBatchEnv.from_config(cfg, n=1, max_substep=flight_substep,
                            noise_on=run.eval_noise_on, sim_threads=1) if run.eval_every_episodes > 0 else None
+    val_env = validation_env(cfg, run.sim_threads) if run.validation_every_episodes > 0 else None
     lay = env.lay
     agent = make_agent(cfg, lay.dim)
     buffer = make_buffer(cfg, lay, 6, seed=run.seed + 1)
@@ -267,6 +297,7 @@ def _train(args, cfg, out, resume_path, resume, init):
     episode, global_step, wall_before, update_debt, normalized = 0, 0, 0.0, 0.0, False
     best_eval, first_success = None, None
     metrics_rows, eval_rows = read_csv(out / "metrics.csv"), read_csv(out / "eval.csv")
+    val_rows = read_csv(out / "validation.csv")
     if resume is not None:
         agent.load_state_dict(resume["agent"])
         buffer.load_state_dict(resume["buffer"])
@@ -280,8 +311,9 @@ def _train(args, cfg, out, resume_path, resume, init):
         # Rows written after the checkpoint belong to the lost interval: drop them (they are replayed).
         metrics_rows = [r for r in metrics_rows if int(r["episode"]) < episode]
         eval_rows = [r for r in eval_rows if int(r["episode"]) <= episode]
+        val_rows = [r for r in val_rows if int(r["episode"]) <= episode]
     else:
-        metrics_rows, eval_rows = [], []
+        metrics_rows, eval_rows, val_rows = [], [], []
         if init is not None:
             for net in (agent.actor, agent.actor_target):
                 net.load_state_dict({**net.state_dict(), **init["actor"]})
@@ -308,13 +340,20 @@ def _train(args, cfg, out, resume_path, resume, init):
             "config": cfg.to_dict()}), resume_path)
         write_csv(out / "metrics.csv", METRIC_FIELDS, metrics_rows)
         write_csv(out / "eval.csv", EVAL_FIELDS, eval_rows)
+        if val_rows:
+            write_csv(out / "validation.csv", VALIDATION_FIELDS, val_rows)
+            validation_curve(val_rows, out / "validation.png",
+                             title=f"{Path(cfg.source).stem}: {run.algo}, seed {run.seed}: greedy actor on the "
+                                   f"validation set")
         if metrics_rows:
             training_curve(metrics_rows, out / "curve.png", d0=cfg.reward.d0, eval_rows=eval_rows,
                            title=f"{Path(cfg.source).stem}: {run.algo}, seed {run.seed}, {global_step} steps")
         summary = {"episodes": episode, "env_steps": global_step, "wall_s": round(wall(), 1),
                    "updates": agent.updates, "best_eval": best_eval, "first_captured_and_held": first_success,
                    "best_min_d_training": min((float(r["min_d"]) for r in metrics_rows), default=None),
-                   "train_substep_s": cfg.env.max_substep, "eval_substep_s": flight_substep}
+                   "train_substep_s": cfg.env.max_substep, "eval_substep_s": flight_substep,
+                   "validation_last": val_rows[-1] if val_rows else None,
+                   "validation_best_strict": max((float(r["strict_success"]) for r in val_rows), default=None)}
         atomic_write_text(out / "summary.json", json.dumps(summary, indent=2))
 
     stop_at = args.stop_after_episodes
@@ -372,6 +411,12 @@ def _train(args, cfg, out, resume_path, resume, init):
                 first_success = ev_row
             postfix["eval_d"] = f"{ev['min_d']:.3f}"
             postfix["held"] = "yes" if ev_row["captured_and_held"] else "no"
+        if val_env is not None and \
+                episode // run.validation_every_episodes > prev_episode // run.validation_every_episodes:
+            v = validation_pass(agent, val_env)
+            val_rows.append({"episode": episode, "global_step": global_step, "wall_s": round(wall(), 2), **v})
+            postfix["val_strict"] = f"{100 * v['strict_success']:.0f}%"
+            postfix["val_capture"] = f"{100 * v['capture']:.0f}%"
         bar.set_postfix(postfix)
         if episode // run.checkpoint_every_episodes > prev_episode // run.checkpoint_every_episodes \
                 or global_step >= run.total_steps:

@@ -185,6 +185,8 @@ def main(argv=None):
             sys.exit(f"{out}: its run.seed is {cfg.run.seed}, not {s}")
         cfgs.append(cfg)
     c0 = cfgs[0]
+    if c0.run.validation_every_episodes:
+        sys.exit("config error: run.validation_every_episodes is train.py's (train_stacked has no validation passes)")
     if c0.run.algo != "ddpg" or c0.agent.update != "graph":
         sys.exit("config error: train_stacked runs DDPG with agent.update = \"graph\" (run.algo = \"ddpg\")")
     shared = lambda c: {"agent": c.to_dict()["agent"],  # noqa: E731

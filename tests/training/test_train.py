@@ -189,3 +189,38 @@ def test_init_actor_of_the_wrong_layout_is_refused(tmp_path, capsys):
     with pytest.raises(SystemExit) as e:
         train.main(["--config", str(CONFIGS / "case1.toml"), "--out", str(tmp_path / "r"), "--init-actor", str(bad)] + FAST)
     assert "--init-actor" in str(e.value) and "not a loadable checkpoint" in str(e.value)
+
+
+def test_validation_pass_flies_the_validation_set(tmp_path):
+    """run.validation_every_episodes: validation.csv gets one row per pass over the 50 held-out scenarios (kept
+    across a resume), and a pass flies exactly those files: a zero-torque actor captures nothing and its
+    median min d is the median start distance of the validation files."""
+    from ffm import sim as ffsim
+    from ffm.training import config as config_mod
+    from ffm.training import scenarios
+    common = ["--config", str(CONFIGS / "random.toml"), "--total-steps", "400", "--set", "env.episode_steps=50",
+              "--set", "run.checkpoint_every_episodes=4", "--set", "run.eval_every_episodes=0",
+              "--set", "run.validation_every_episodes=4", "--set", "run.algo=ddpg"] + FAST
+    out = tmp_path / "v"
+    assert train.main(common + ["--out", str(out), "--stop-after-episodes", "4"]) == 0
+    assert train.main(["--out", str(out), "--resume", "--no-progress"]) == 0
+    rows = list(csv.DictReader(open(out / "validation.csv")))
+    files = scenarios.set_files("validation")
+    assert [int(r["episode"]) for r in rows] == [4, 8] and {int(r["n"]) for r in rows} == {len(files)} == {50}
+    assert (out / "validation.png").stat().st_size > 0
+    cfg = config_mod.load(str(CONFIGS / "random.toml"), ["env.episode_steps=20"])
+    env = train.validation_env(cfg, sim_threads=1)
+
+    class Still:
+        def act(self, obs):
+            return np.zeros((len(obs), 6), np.float32)
+    v = train.validation_pass(Still(), env)
+    assert v["strict_success"] == 0 and v["capture"] == 0 and v["n"] == 50
+    start_d = []
+    for f in files:
+        sim = ffsim.Simulator()
+        sim.reset(ffsim.load_scenario_file(str(f)), seed=0)
+        st = sim.state()
+        start_d.append(np.linalg.norm(np.array(st.target_pos[:]) - np.array(st.ee_pos[:])))
+        sim.close()
+    assert abs(v["median_min_d"] - np.median(start_d)) < 1e-3
