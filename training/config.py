@@ -53,7 +53,8 @@ class RunConfig:
     """Fly the greedy actor over the held-out validation set (sim_ode/scenarios/validation/, never trained
     on) every this many episodes, in-process at the training substep (eval_noise_on; noise seed of scenario i
     = i), judged by the simulator's verdict; one row per pass in validation.csv (strict success, capture,
-    collisions, median capture time) and the curve validation.png. 0 disables. train.py only."""
+    collisions, median capture time) and the curve validation.png; the best pass's actor (strict success,
+    then capture, then fewer collisions) in best_validation.pt. 0 disables. train.py only."""
 
 
 @dataclass

@@ -414,6 +414,11 @@ def _train(args, cfg, out, resume_path, resume, init):
         if val_env is not None and \
                 episode // run.validation_every_episodes > prev_episode // run.validation_every_episodes:
             v = validation_pass(agent, val_env)
+            rank = lambda r: (float(r["strict_success"]), float(r["capture"]), -int(r["collision_episodes"]))  # noqa: E731
+            if not val_rows or rank(v) > max(rank(r) for r in val_rows):    # model selection on the validation set
+                save_checkpoint(out / "best_validation.pt", agent, cfg, lay, episode, global_step,
+                                extra={"validation_strict": f"{v['strict_success']:.4f}",
+                                       "validation_capture": f"{v['capture']:.4f}"})
             val_rows.append({"episode": episode, "global_step": global_step, "wall_s": round(wall(), 2), **v})
             postfix["val_strict"] = f"{100 * v['strict_success']:.0f}%"
             postfix["val_capture"] = f"{100 * v['capture']:.0f}%"

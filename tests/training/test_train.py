@@ -208,6 +208,9 @@ def test_validation_pass_flies_the_validation_set(tmp_path):
     files = scenarios.set_files("validation")
     assert [int(r["episode"]) for r in rows] == [4, 8] and {int(r["n"]) for r in rows} == {len(files)} == {50}
     assert (out / "validation.png").stat().st_size > 0
+    rank = [(float(r["strict_success"]), float(r["capture"]), -int(r["collision_episodes"])) for r in rows]
+    best = int(rows[rank.index(max(rank))]["episode"])          # the first of the best passes
+    assert ffm_checkpoint.load(out / "best_validation.pt")["training_state"]["episode"] == best
     cfg = config_mod.load(str(CONFIGS / "random.toml"), ["env.episode_steps=20"])
     env = train.validation_env(cfg, sim_threads=1)
 
