@@ -204,7 +204,7 @@ RANGES = {
     "min_self_clearance": (0, None, False),
     # [reward] (its check() holds the coefficients >= 0)
     "d0": (0, None, True), "theta0_deg": (0, 180, True), "self_safety_distance": (0, None, False),
-    "target_safety_distance": (0, None, False),
+    "target_safety_distance": (0, None, False), "shaping_gamma": (0, 1, False),
     # [agent] (DDPG and TD3)
     "actor_lr": (0, 1, True), "critic_lr": (0, 1, True), "buffer_size": (1, None, False),
     "batch_size": (1, None, False), "exploration_sigma": (0, None, False),
@@ -247,6 +247,13 @@ def from_dict(raw: dict, source: str = "<dict>") -> Config:
     if len(rs.obstacle_offset) != 3:
         raise ConfigError(f"{source} [random_scenario].obstacle_offset: needs 3 values")
     agent = build_section(agent_class(run.algo), raw.get("agent", {}), f"{source} [agent]")
+    rw = parts["reward"]
+    if (rw.progress_d > 0 or rw.progress_theta > 0) and rw.shaping_gamma != agent.gamma:
+        raise ConfigError(f"{source} [reward].shaping_gamma = {rw.shaping_gamma} differs from [agent].gamma = "
+                          f"{agent.gamma}: the progress shaping leaves the optimal policy unchanged only with equal ones")
+    if (rw.progress_d > 0 or rw.progress_theta > 0) and getattr(agent, "her_fraction", 0) > 0:
+        raise ConfigError(f"{source} [reward].progress_d/progress_theta with [agent].her_fraction: hindsight "
+                          f"relabelling does not recompute the progress term (training/her.py)")
     return Config(run=run, env=env, random_scenario=rs, task=parts["task"], reward=parts["reward"], agent=agent,
                   source=source)
 

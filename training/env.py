@@ -22,7 +22,7 @@ import numpy as np
 from ffm import obs as ffm_obs
 from ffm import sim as ffsim
 from ffm.training.config import Config, EnvConfig, RandomScenarioConfig
-from ffm.training.reward import RewardConfig, pose_error, reward_terms, target_contact_clearance
+from ffm.training.reward import RewardConfig, pose_error, reward_terms, shaping_potential, target_contact_clearance
 
 _LAYOUT = None
 
@@ -166,6 +166,7 @@ class FFMBatchEnv:
         self.t = 0
         self._read()
         d, th = self._pose_error()
+        self.potential = shaping_potential(self.reward_cfg, d, np.degrees(th))   # the progress shaping's Phi(s_0)
         self.stats = {
             "min_d": d.copy(), "min_theta_deg": np.degrees(th), "steps_in_capture": np.zeros(self.n, int),
             "first_capture_step": np.full(self.n, -1), "steps_in_capture_after_entry": np.zeros(self.n, int),
@@ -207,7 +208,8 @@ class FFMBatchEnv:
         self_c, targ_c, obst_c, obst_com = self._safety()
         qdot_sq = np.sum(self.truth[:, ffsim.field_slice("joint_vel")] ** 2, axis=1)
         terms = reward_terms(self.reward_cfg, d, theta_deg, self_c, targ_c, obst_com, obst_c, qdot_sq,
-                             obs_fault=self.faults != 0)
+                             obs_fault=self.faults != 0, prev_potential=self.potential)
+        self.potential = shaping_potential(self.reward_cfg, d, theta_deg)
         self._update_stats(terms, d, theta_deg, self_c, targ_c, obst_c, qdot_sq)
         self.stats["safe_action_steps"] += safe
         if tm is not None:

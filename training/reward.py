@@ -71,11 +71,22 @@ class RewardConfig:
     """Joint-velocity penalty weight on sum(qdot^2) (rad^2/s^2); paper: 0.005 in cases 2 and 3."""
     p_fault: float = 1.0
     """Not in the paper: penalty per step while the observation has a fault bit (the runtime's safe mode)."""
+    progress_d: float = 0.0
+    """Not in the paper (0 = the paper's reward): potential-based shaping (Ng, Harada and Russell 1999) with
+    Phi(s) = -(progress_d d + progress_theta theta_deg): the term shaping_gamma Phi(s') - Phi(s) is added
+    per step. With shaping_gamma equal to the agent's gamma it leaves the optimal policy unchanged and pays
+    progress towards the target on the step it is made (per metre of d), instead of through 1/(1 - gamma)
+    steps of the K_d term."""
+    progress_theta: float = 0.0
+    """The same for the orientation error (per degree)."""
+    shaping_gamma: float = 0.99
+    """The gamma of the shaping term; the config check holds it equal to [agent] gamma when shaping is on."""
 
     def check(self):
         if self.obstacle_distance not in ("com", "capsule"):
             raise ValueError(f"obstacle_distance = {self.obstacle_distance!r}: must be \"com\" or \"capsule\"")
-        for k in ("K_d", "K_theta", "d0", "theta0_deg", "p_l", "p_Ob", "d_Ob", "p_j", "p_fault"):
+        for k in ("K_d", "K_theta", "d0", "theta0_deg", "p_l", "p_Ob", "d_Ob", "p_j", "p_fault", "progress_d",
+                  "progress_theta"):
             if getattr(self, k) < 0:
                 raise ValueError(f"{k} = {getattr(self, k)} must be >= 0")
 
@@ -109,13 +120,23 @@ def goal_terms(cfg: RewardConfig, d, theta_deg) -> dict:
             "r_theta": np.where(in_d & (theta_deg < cfg.theta0_deg), cfg.r2, 0.0)}
 
 
+def shaping_potential(cfg: RewardConfig, d, theta_deg):
+    """Phi(s) of the progress shaping (RewardConfig.progress_d): minus the weighted pose error."""
+    return -(cfg.progress_d * np.asarray(d, float) + cfg.progress_theta * np.asarray(theta_deg, float))
+
+
+def shaping_on(cfg: RewardConfig) -> bool:
+    return cfg.progress_d > 0 or cfg.progress_theta > 0
+
+
 def reward_terms(cfg: RewardConfig, d, theta_deg, self_clearance, target_clearance, obstacle_com_distance,
-                 obstacle_clearance, qdot_sq_sum, obs_fault=False) -> dict:
+                 obstacle_clearance, qdot_sq_sum, obs_fault=False, prev_potential=None) -> dict:
     """Every term of Eq. 28 (as the amount ADDED to the reward, signs included) and their sum "reward".
     Arguments are numpy arrays (or scalars) of equal shape; obstacle_com_distance is the minimum over links
     1-6 of |com_i - p_Ob|, obstacle_clearance the geometric one, target_clearance the contact bodies'
     (target_contact_clearance: base and links 1-4, not the reaching links 5-6), obs_fault whether the
-    observation of this state has a fault bit (the runtime's safe mode)."""
+    observation of this state has a fault bit (the runtime's safe mode), prev_potential Phi of the state the
+    step started from (needed when shaping_on(cfg): the term "progress" = shaping_gamma Phi(s') - Phi(s))."""
     d, theta_deg = np.asarray(d, float), np.asarray(theta_deg, float)
     in_d = d < cfg.d0
     in_capture = in_d & (theta_deg < cfg.theta0_deg)
@@ -131,6 +152,10 @@ def reward_terms(cfg: RewardConfig, d, theta_deg, self_clearance, target_clearan
         "p_j": -cfg.p_j * np.asarray(qdot_sq_sum, float),
         "p_fault": np.where(np.asarray(obs_fault, bool), -cfg.p_fault, 0.0),
     }
+    if shaping_on(cfg):       # only then, so that the paper's reward stays bit for bit the sum above
+        if prev_potential is None:
+            raise ValueError("progress shaping needs the previous state's potential (prev_potential)")
+        terms["progress"] = cfg.shaping_gamma * shaping_potential(cfg, d, theta_deg) - np.asarray(prev_potential)
     terms["reward"] = sum(terms.values())
     terms["in_capture"] = in_capture
     return terms

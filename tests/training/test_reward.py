@@ -122,3 +122,45 @@ def test_reward_in_env_uses_truth_and_obs_uses_sensor_model(case1):
                         float(np.sum(truth.joint_vel ** 2)), obs_fault=info["obs_faults"][0] != 0)["reward"]
     assert reward[0] == pytest.approx(float(want))
     assert ffsim.default_substep() < env_cfg.max_substep
+
+
+def test_progress_shaping_telescopes_and_is_the_only_change():
+    """reward.progress_d/progress_theta: over an episode the discounted shaping terms sum to
+    gamma^T Phi(s_T) - Phi(s_0) (Ng et al.'s identity, why it leaves the optimal policy unchanged), and the
+    shaped reward is the paper's plus that term, step by step, for the same torques."""
+    from conftest import CONFIGS
+    from ffm.training import config as config_mod
+    from ffm.training.env import FFMBatchEnv
+    from ffm.training.reward import shaping_potential
+    T, g = 40, 0.99
+    plain = config_mod.load(str(CONFIGS / "case1.toml"), [f"env.episode_steps={T}"])
+    shaped = config_mod.load(str(CONFIGS / "case1.toml"), [f"env.episode_steps={T}", "reward.progress_d=10",
+                                                            "reward.progress_theta=0.05"])
+    rng = np.random.default_rng(5)
+    actions = np.clip(np.cumsum(rng.normal(0, 0.3, (T, 6)), axis=0), -1, 1)
+    envs = [FFMBatchEnv.from_config(c, n=1, sim_threads=1) for c in (plain, shaped)]
+    for e in envs:
+        e.reset([3])
+    d0, th0 = envs[1]._pose_error()
+    phi0 = shaping_potential(shaped.reward, d0, np.degrees(th0))[0]
+    disc, diffs = 0.0, []
+    for t, a in enumerate(actions):
+        (_, r0, _, i0), (_, r1, _, i1) = (e.step(a[None]) for e in envs)
+        assert "progress" not in i0 and i1["d"][0] == i0["d"][0]     # the paper's reward untouched, same flight
+        diffs.append(abs(r1[0] - r0[0] - i1["progress"][0]))
+        disc += g ** t * i1["progress"][0]
+    phiT = shaping_potential(shaped.reward, i1["d"][0], i1["theta_deg"][0])
+    assert max(diffs) < 1e-12
+    assert disc == pytest.approx(g ** T * phiT - phi0, abs=1e-9)
+    assert abs(disc) > 0.1          # the flight moved the pose: the identity is not 0 = 0
+
+
+def test_progress_shaping_refuses_a_gamma_it_cannot_keep_invariant():
+    from conftest import CONFIGS
+    from ffm.training import config as config_mod
+    with pytest.raises(config_mod.ConfigError, match="shaping_gamma"):
+        config_mod.load(str(CONFIGS / "case1.toml"), ["reward.progress_d=1", "agent.gamma=0.98"])
+    with pytest.raises(config_mod.ConfigError, match="her_fraction"):
+        config_mod.load(str(CONFIGS / "case1.toml"), ["reward.progress_d=1", "agent.her_fraction=0.5"])
+    with pytest.raises(ValueError, match="prev_potential"):
+        reward_terms(RewardConfig(progress_d=1.0), 1.0, 0.0, **FAR)
