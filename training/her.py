@@ -33,7 +33,7 @@ from __future__ import annotations
 import numpy as np
 
 from ffm.training.ddpg import ReplayBuffer
-from ffm.training.reward import RewardConfig, goal_terms
+from ffm.training.reward import RewardConfig, goal_terms, pose_error
 
 
 class HindsightReplayBuffer(ReplayBuffer):
@@ -82,18 +82,14 @@ class HindsightReplayBuffer(ReplayBuffer):
         k = np.floor(self.rng.random(len(idx)) * (k_max + 1)).astype(np.int64)
         j = (idx + n * k) % cap
         g_pos, g_quat = self.next_obs[j, self.ee_pos], self.next_obs[j, self.ee_quat]
-        g_unit = g_quat.astype(np.float64)
-        g_unit /= np.linalg.norm(g_unit, axis=1, keepdims=True)
-        pose_error = []
+        errors = []
         for o in (obs, next_obs):       # in double from the float32 values, as the runtime's builder
             o[:, self.target_pos], o[:, self.target_quat] = g_pos, g_quat
-            d = np.linalg.norm(o[:, self.ee_pos].astype(np.float64) - g_pos, axis=1)
-            q = o[:, self.ee_quat].astype(np.float64)
-            dot = np.abs(np.sum(q * g_unit, axis=1)) / np.linalg.norm(q, axis=1)
-            theta = 2.0 * np.arccos(np.clip(dot, 0.0, 1.0))
+            d, theta = pose_error(g_pos.astype(np.float64), g_quat.astype(np.float64),
+                                  o[:, self.ee_pos].astype(np.float64), o[:, self.ee_quat].astype(np.float64))
             o[:, self.d_at], o[:, self.theta_at] = d, theta
-            pose_error.append((d, theta))
-        d, theta = pose_error[1]        # the reward is the next state's, as the env's
+            errors.append((d, theta))
+        d, theta = errors[1]            # the reward is the next state's, as the env's
         terms = goal_terms(self.reward_cfg, d, np.degrees(theta))
         rew[:] = self.goal_free[idx] + sum(terms.values())
         return j
