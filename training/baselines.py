@@ -195,7 +195,7 @@ class HoldAvoid:
         tc = sim.clearances()
         c = np.array(tc.obstacle_per_link[:])[1:]         # the truth: its own obstacle radius
         if self.assumed_radius is not None:               # the radius the observation does not carry
-            c = c + (c_ref - _COPY_RADIUS - c) + _COPY_RADIUS - self.assumed_radius
+            c = c_ref + _COPY_RADIUS - self.assumed_radius  # c_ref is the copy's, at _COPY_RADIUS
         rows, lows = [], []
         for l in range(6):
             if c[l] < self.c_act and np.linalg.norm(g[l]) > 1e-6:

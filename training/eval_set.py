@@ -1,8 +1,9 @@
 """eval-set: fly every scenario of a held-out set through the C flight loop and tabulate the simulator's verdicts.
 
-    python -m ffm.training.eval_set [--set benchmark|validation] [--controller mlp|pd-ik|resolved-rate]
-                                    [--policy FILE.h|FILE.pt] [--noise 0|1] [--jobs 2] [--out DIR]
-    make eval-set [SET=benchmark] [CONTROLLER=mlp] [POLICY=...] [NOISE=0] [JOBS=2] [OUT=dir]
+    python -m ffm.training.eval_set [--set benchmark|validation] [--controller mlp|pd-ik|resolved-rate|hold-avoid]
+                                    [--policy FILE.h|FILE.pt] [--obstacle-radius M|scenario] [--noise 0|1]
+                                    [--jobs 2] [--out DIR]
+    make eval-set [SET=benchmark] [CONTROLLER=mlp] [POLICY=...] [NOISE=0] [JOBS=2] [OUT=dir] [ARGS=...]
 
 Every scenario file is validated first (training/scenarios.py check_file: the simulator's loader, then the
 distribution's reachability and time rules); a bad one is named and nothing flies (exit 2). A --policy is
@@ -41,8 +42,8 @@ from pathlib import Path
 import numpy as np
 
 from ffm import REPO
+from ffm.flight.launcher import CONTROLLERS
 
-CONTROLLERS = ("mlp", "pd-ik", "resolved-rate")
 COLUMNS = ["index", "scenario", "controller", "noise", "seed", "exit_status", "verdict", "paper_success",
            "strict_success", "collision", "time_to_capture_s", "strict_time_to_capture_s", "strict_longest_hold_s",
            "paper_longest_hold_s", "min_distance_m", "min_orientation_error_deg", "final_distance_m",
@@ -124,7 +125,8 @@ def fly_one(i: int, path: Path, args, out: Path, bin_dir: Path, crc: str | None,
     seed = args.seed + i
     cmd = [sys.executable, "-m", "ffm.flight.launcher", "--quiet", "--mode", "lockstep", "--controller",
            args.controller, "--noise", str(args.noise), "--seed", str(seed), "--scenario", str(path),
-           "--run-dir", str(rd), "--timeout", str(args.timeout), "--bin", str(bin_dir)]
+           "--run-dir", str(rd), "--timeout", str(args.timeout), "--bin", str(bin_dir),
+           *(["--obstacle-radius", args.obstacle_radius] if args.obstacle_radius else [])]
     t0 = time.monotonic()
     p = subprocess.run(cmd, capture_output=True, text=True)
     row = {"index": i, "scenario": str(path), "controller": args.controller, "noise": args.noise, "seed": seed,
@@ -250,7 +252,10 @@ def main(argv=None) -> int:
     ap.add_argument("--set", default="benchmark", help="benchmark (default) | validation")
     ap.add_argument("--scenarios", nargs="+", default=None, metavar="FILE", help="fly these files instead of a set")
     ap.add_argument("--limit", type=int, default=0, help="only the first N scenarios (default all)")
-    ap.add_argument("--controller", default="mlp", help="mlp (default) | pd-ik | resolved-rate")
+    ap.add_argument("--controller", default="mlp", help="mlp (default) | " + " | ".join(CONTROLLERS[1:]))
+    ap.add_argument("--obstacle-radius", default="", metavar="M|scenario",
+                    help="hold-avoid only: the radius it keeps clear of (m), or 'scenario' for each file's own "
+                         "(mission knowledge: the bus carries the centre only); default its 0.2 m")
     ap.add_argument("--policy", default="", help="mlp only: a checkpoint (.pt) or header (.h); default the shipped one")
     ap.add_argument("--noise", default="0", help="0 | 1: the paper's sensor noise")
     ap.add_argument("--seed", type=int, default=0, help="noise seed of scenario i is SEED + i (default 0)")
@@ -263,7 +268,15 @@ def main(argv=None) -> int:
     a = ap.parse_args(argv)
     try:
         if a.controller not in CONTROLLERS:
-            raise _bad("--controller", f"{a.controller!r}: expected mlp, pd-ik or resolved-rate")
+            raise _bad("--controller", f"{a.controller!r}: expected one of {', '.join(CONTROLLERS)}")
+        if a.obstacle_radius and a.controller != "hold-avoid":
+            raise _bad("--obstacle-radius", f"applies to --controller hold-avoid only, not {a.controller!r}")
+        if a.obstacle_radius and a.obstacle_radius != "scenario":
+            from ffm.flight.launcher import LaunchError, obstacle_radius
+            try:
+                obstacle_radius(a.obstacle_radius, None)
+            except LaunchError as e:
+                raise EvalError(str(e)) from None
         if a.noise not in ("0", "1"):
             raise _bad("--noise", f"{a.noise!r}: expected 0 or 1")
         if a.policy and a.controller != "mlp":
@@ -319,6 +332,7 @@ def main(argv=None) -> int:
             w.writerow({k: r.get(k, "") for k in COLUMNS})
     s = summarize(rows)
     s.update({"set": a.set if not a.scenarios else "files", "controller": a.controller, "policy": a.policy or "shipped",
+              "obstacle_radius": a.obstacle_radius or "default",
               "noise": int(a.noise), "out": str(out)})
     from ffm.fileio import atomic_write_json
     atomic_write_json(out / "summary.json", {k: (None if isinstance(v, float) and not math.isfinite(v) else v)

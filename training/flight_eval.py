@@ -24,8 +24,9 @@ from pathlib import Path
 
 from tqdm import tqdm
 
+from ffm.flight.launcher import CONTROLLERS
+
 REPO = Path(__file__).resolve().parent.parent
-CONTROLLERS = ("mlp", "pd-ik", "resolved-rate")
 
 
 class FlightError(RuntimeError):

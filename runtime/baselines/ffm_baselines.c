@@ -3,6 +3,7 @@
 #include <math.h>
 #include <string.h>
 
+#include "ffm_clearance.h"
 #include "ffm_crc32.h"
 #include "ffm_linalg.h"
 #include "ffm_obs.h"
@@ -50,6 +51,7 @@ uint32_t ffm_baseline_check_input(ffm_baseline_input *out, const ffm_baseline_in
     check_quat(out->ee_quat, in->ee_quat, FFM_OBS_FIELD_ee_quat, &faults);
     check_field(out->target_pos, in->target_pos, 3, FFM_OBS_FIELD_target_pos, &faults);
     check_quat(out->target_quat, in->target_quat, FFM_OBS_FIELD_target_quat, &faults);
+    check_field(out->obstacle_pos, in->obstacle_pos, 3, FFM_OBS_FIELD_obstacle_pos, &faults);
     return faults;
 }
 
@@ -211,6 +213,148 @@ static uint32_t resolved_rate(double torque[NJ], const ffm_baseline *c, const ff
     return 0;
 }
 
+/* ---- hold-avoid (training/baselines.py::HoldAvoid, step for step) ---- */
+
+/* The coordinated twist: both errors on one line in pose space, at the pace the slower one's speed limit
+ * allows, and min(kp_lin, kp_ang) near the goal (HoldAvoid._twist, coordinate = 1). */
+static void coordinated_twist(double twist[6], const ffm_hold_avoid_gains *g, const double e[6])
+{
+    const double np = ffm_v3_norm(&e[0]), nr = ffm_v3_norm(&e[3]);
+    double pace = fmin(g->v_max / fmax(np, 1e-12), g->w_max / fmax(nr, 1e-12));
+    int i;
+    pace = fmin(pace, fmin(g->kp_lin, g->kp_ang));
+    for (i = 0; i < 6; i++) twist[i] = pace * e[i];
+}
+
+/* Obstacle clearances of links 1..6 and the smallest self clearance at joint angles q (wrapped into
+ * [-pi, pi): a wound-up wrist is legal), the base at the origin, the obstacle at o_b in the base frame
+ * (HoldAvoid's kinematic copy). */
+static void clearances_in_base_frame(double obstacle[NJ], double *self_min, const ffm_robot_model *m,
+                                     const double q[NJ], const double o_b[3], double radius)
+{
+    static const double origin[3] = {0.0, 0.0, 0.0}, identity[4] = {1.0, 0.0, 0.0, 0.0};
+    double qw[NJ];
+    ffm_fk fk;
+    ffm_clearances c;
+    int j;
+    for (j = 0; j < NJ; j++) qw[j] = wrap_angle(q[j]);
+    ffm_forward_kinematics(&fk, m, origin, identity, qw);
+    ffm_clearance_compute(&c, m, &fk, o_b, radius);
+    for (j = 0; j < NJ; j++) obstacle[j] = c.obstacle[j + 1];
+    *self_min = c.self_min;
+}
+
+/* The clearances and their gradients in the joint angles (m/rad), the base's reaction to each joint's motion
+ * included: finite differences of step eps on the base-frame copy, the obstacle moved by the base's motion
+ * (HoldAvoid's _KinematicCopy.gradients). */
+static void clearance_gradients(double c_ob[NJ], double g_ob[NJ][NJ], double *c_self, double g_self[NJ],
+                                const ffm_robot_model *m, const ffm_fk *fk, const ffm_mat6 *base_twist,
+                                const double q[NJ], const double obstacle_w[3], double radius)
+{
+    const double eps = 1e-4;
+    double rel[3], o_b[3];
+    int i, j, l;
+    for (i = 0; i < 3; i++) rel[i] = obstacle_w[i] - fk->pos[0][i];
+    for (i = 0; i < 3; i++) o_b[i] = fk->rot[0].m[0][i] * rel[0] + fk->rot[0].m[1][i] * rel[1] + fk->rot[0].m[2][i] * rel[2];
+    clearances_in_base_frame(c_ob, c_self, m, q, o_b, radius);
+    for (j = 0; j < NJ; j++) {
+        const double v[3] = {base_twist->m[0][j], base_twist->m[1][j], base_twist->m[2][j]};
+        const double w[3] = {base_twist->m[3][j], base_twist->m[4][j], base_twist->m[5][j]};
+        double wr[3], do_w[3], o1[3], q1[NJ], c1[NJ], s1;
+        ffm_v3_cross(wr, w, rel);
+        for (i = 0; i < 3; i++) do_w[i] = -(v[i] + wr[i]);   /* the obstacle's velocity as the base sees it, W */
+        for (i = 0; i < 3; i++)
+            o1[i] = o_b[i] + eps * (fk->rot[0].m[0][i] * do_w[0] + fk->rot[0].m[1][i] * do_w[1] +
+                                    fk->rot[0].m[2][i] * do_w[2]);
+        for (i = 0; i < NJ; i++) q1[i] = q[i] + (i == j ? eps : 0.0);
+        clearances_in_base_frame(c1, &s1, m, q1, o1, radius);
+        for (l = 0; l < NJ; l++) g_ob[l][j] = (c1[l] - c_ob[l]) / eps;
+        g_self[j] = (s1 - *c_self) / eps;
+    }
+}
+
+static double dot6(const double a[NJ], const double b[NJ])
+{
+    double s = 0.0;
+    int j;
+    for (j = 0; j < NJ; j++) s += a[j] * b[j];
+    return s;
+}
+
+static uint32_t hold_avoid(double torque[NJ], const ffm_baseline *c, const ffm_baseline_input *in)
+{
+    const ffm_hold_avoid_gains *g = &c->ha;
+    const ffm_robot_model *m = c->model;
+    double e[6], twist[6], qd[NJ], u[NJ], scale = 1.0;
+    double c_ob[NJ], g_ob[NJ][NJ], c_self, g_self[NJ];
+    double rows[NJ + 1][NJ], lows[NJ + 1];
+    int n_rows = 0, i, j, it;
+    ffm_fk fk;
+    ffm_free_floating_dyn d;
+    (void)pose_error(e, in->ee_pos, in->ee_quat, in->target_pos, in->target_quat);
+    coordinated_twist(twist, g, e);
+    ffm_forward_kinematics(&fk, m, in->base_pos, in->base_quat, in->joint_pos);
+    if (ffm_free_floating(&d, m, &fk) != 0) return FFM_FAULT_BASELINE_NUMERIC;
+    if (damped_least_squares(qd, &d.jg, twist, g->damping) != 0) return FFM_FAULT_BASELINE_NUMERIC;
+    if (g->brake > 0.0) {
+        /* no faster than the torque bounds can stop before the goal: |qd_j| <= sqrt(2 share a_j |dq_j|), dq the
+         * joint motion left (J_g^+ e), a_j = u_max_j / H*_jj; the whole vector scaled, so the EE keeps its way */
+        double ratio = INFINITY, dq[NJ];
+        if (damped_least_squares(dq, &d.jg, e, g->damping) != 0) return FFM_FAULT_BASELINE_NUMERIC;
+        for (j = 0; j < NJ; j++) {
+            const double share = j < 3 ? g->brake : g->brake_wrist;
+            const double a = m->effort_limit[j] / d.h_free.m[j][j];
+            const double r = sqrt(2.0 * share * a * fabs(dq[j])) / fabs(qd[j]);
+            if (isfinite(r) && r < ratio) ratio = r;   /* qd_j = 0: no limit from joint j */
+        }
+        if (ratio < 1.0)
+            for (j = 0; j < NJ; j++) qd[j] *= ratio;
+    }
+    /* velocity dampers (Faverjon-Tournassoud): dc/dt >= -xi (c - c_safe) / (c_act - c_safe) near a clearance */
+    clearance_gradients(c_ob, g_ob, &c_self, g_self, m, &fk, &d.base_twist, in->joint_pos, in->obstacle_pos,
+                        g->obstacle_radius);
+    for (i = 0; i < NJ; i++)
+        if (c_ob[i] < g->c_act && sqrt(dot6(g_ob[i], g_ob[i])) > 1e-6) {
+            memcpy(rows[n_rows], g_ob[i], sizeof rows[n_rows]);
+            lows[n_rows++] = -g->xi * (c_ob[i] - g->c_safe) / (g->c_act - g->c_safe);
+        }
+    if (c_self < g->self_act && sqrt(dot6(g_self, g_self)) > 1e-6) {
+        memcpy(rows[n_rows], g_self, sizeof rows[n_rows]);
+        lows[n_rows++] = -g->xi * (c_self - g->self_safe) / (g->self_act - g->self_safe);
+    }
+    for (it = 0; it < 10; it++) {   /* cyclic projection onto the violated half-spaces */
+        double worst = 0.0;
+        for (i = 0; i < n_rows; i++) {
+            const double v = lows[i] - dot6(rows[i], qd);
+            if (v > 1e-9) {
+                const double k = v / dot6(rows[i], rows[i]);
+                for (j = 0; j < NJ; j++) qd[j] += rows[i][j] * k;
+                if (v > worst) worst = v;
+            }
+        }
+        if (worst < 1e-6) break;
+    }
+    /* the joint-rate loop through the full H*, the whole vector scaled into the bounds (its direction kept) */
+    for (i = 0; i < NJ; i++) {
+        double s = 0.0;
+        for (j = 0; j < NJ; j++) s += d.h_free.m[i][j] * (qd[j] - in->joint_vel[j]);
+        u[i] = g->k_vel * s;
+        if (fabs(u[i]) / m->effort_limit[i] > scale) scale = fabs(u[i]) / m->effort_limit[i];
+    }
+    for (i = 0; i < NJ; i++) torque[i] = scale > 1.0 ? u[i] / scale : u[i];
+    /* a division that rounded up past the bound by an ulp is still within it after the clamp */
+    for (i = 0; i < NJ; i++) torque[i] = clamp(torque[i], m->effort_limit[i]);
+    return 0;
+}
+
+uint32_t ffm_hold_avoid_set_obstacle_radius(ffm_baseline *c, double radius)
+{
+    if (c == NULL) return FFM_FAULT_NULL_ARG;
+    if (!(isfinite(radius) && radius >= 0.0 && radius <= 10.0)) return FFM_FAULT_INPUT_RANGE;
+    c->ha.obstacle_radius = radius;
+    return 0;
+}
+
 uint32_t ffm_baseline_init(ffm_baseline *c, int kind, const ffm_robot_model *m)
 {
     if (c == NULL) return FFM_FAULT_NULL_ARG;
@@ -224,6 +368,22 @@ uint32_t ffm_baseline_init(ffm_baseline *c, int kind, const ffm_robot_model *m)
     c->rr.w_max = 0.4;
     c->rr.damping = 0.05;
     c->rr.k_vel = 8.0;
+    /* training/baselines.py::HoldAvoid's defaults (the parity test holds the two together) */
+    c->ha.kp_lin = 1.5;
+    c->ha.kp_ang = 1.0;
+    c->ha.v_max = 0.2;
+    c->ha.w_max = 0.4;
+    c->ha.damping = 0.05;
+    c->ha.k_vel = 8.0;
+    c->ha.c_act = 0.25;
+    c->ha.c_safe = 0.03;
+    c->ha.xi = 0.1;
+    c->ha.self_act = 0.04;
+    c->ha.self_safe = 0.01;
+    c->ha.brake = 0.8;
+    c->ha.brake_wrist = 0.4;
+    /* the largest radius of the task distribution (training/configs/random.toml): unknown, assume the worst */
+    c->ha.obstacle_radius = 0.2;
     /* docs/baselines.md: 1.2 rad/s is what 6 and 3 Nm can drive through the heavy links without saturating
      * for long (sim_ode/studies/reachability.py flies the same loop); critical damping, no overshoot by design */
     c->pd.wn = 1.2;
@@ -231,7 +391,8 @@ uint32_t ffm_baseline_init(ffm_baseline *c, int kind, const ffm_robot_model *m)
     c->pd.ik_max_iterations = 200;
     c->pd.ik_tolerance = 1e-10;
     if (m == NULL) return FFM_FAULT_NULL_ARG;
-    if (kind != FFM_CONTROLLER_PD_IK && kind != FFM_CONTROLLER_RESOLVED_RATE) return FFM_FAULT_POLICY_SHAPE;
+    if (kind != FFM_CONTROLLER_PD_IK && kind != FFM_CONTROLLER_RESOLVED_RATE && kind != FFM_CONTROLLER_HOLD_AVOID)
+        return FFM_FAULT_POLICY_SHAPE;
     return 0;
 }
 
@@ -261,6 +422,7 @@ uint32_t ffm_baseline_act(double torque[NJ], ffm_baseline *c, const ffm_baseline
     if (faults != 0) return faults;
     if (c->kind == FFM_CONTROLLER_PD_IK) faults = pd_ik(torque, c, &x);
     else if (c->kind == FFM_CONTROLLER_RESOLVED_RATE) faults = resolved_rate(torque, c, &x);
+    else if (c->kind == FFM_CONTROLLER_HOLD_AVOID) faults = hold_avoid(torque, c, &x);
     else faults = FFM_FAULT_POLICY_SHAPE;
     /* the output check: what leaves is finite and within the bounds, or it does not leave */
     for (j = 0; j < NJ && faults == 0; j++) {
@@ -273,6 +435,9 @@ uint32_t ffm_baseline_act(double torque[NJ], ffm_baseline *c, const ffm_baseline
 }
 
 /* ---- identity ---- */
+
+/* every hold-avoid gain is in its identity (14 below): a field added to the struct and not there stops the build */
+typedef char ffm_hold_avoid_identity_covers_gains[(sizeof(ffm_hold_avoid_gains) == 14 * sizeof(double)) ? 1 : -1];
 
 static uint32_t crc_double(uint32_t crc, double v)
 {
@@ -299,6 +464,12 @@ uint32_t ffm_baseline_identity(const ffm_baseline *c)
         crc = crc_double(crc, c->rr.w_max);
         crc = crc_double(crc, c->rr.damping);
         crc = crc_double(crc, c->rr.k_vel);
+    } else if (c->kind == FFM_CONTROLLER_HOLD_AVOID) {
+        const ffm_hold_avoid_gains *g = &c->ha;
+        const double v[] = {g->kp_lin, g->kp_ang, g->v_max, g->w_max, g->damping, g->k_vel, g->c_act, g->c_safe,
+                            g->xi, g->self_act, g->self_safe, g->brake, g->brake_wrist, g->obstacle_radius};
+        size_t i;
+        for (i = 0; i < sizeof v / sizeof v[0]; i++) crc = crc_double(crc, v[i]);
     } else {
         crc = crc_double(crc, c->pd.wn);
         crc = crc_double(crc, c->pd.zeta);
@@ -314,6 +485,7 @@ const char *ffm_controller_name(int kind)
     case FFM_CONTROLLER_MLP: return "mlp";
     case FFM_CONTROLLER_PD_IK: return "pd-ik";
     case FFM_CONTROLLER_RESOLVED_RATE: return "resolved-rate";
+    case FFM_CONTROLLER_HOLD_AVOID: return "hold-avoid";
     default: return NULL;
     }
 }
@@ -322,7 +494,7 @@ int ffm_controller_from_name(const char *name)
 {
     int k;
     if (name == NULL) return -1;
-    for (k = FFM_CONTROLLER_MLP; k <= FFM_CONTROLLER_RESOLVED_RATE; k++)
+    for (k = FFM_CONTROLLER_MLP; k <= FFM_CONTROLLER_HOLD_AVOID; k++)
         if (strcmp(name, ffm_controller_name(k)) == 0) return k;
     return -1;
 }

@@ -1,4 +1,4 @@
-/* Two classical controllers, flown by ffm-flight in place of the policy (same loop, same supervisor):
+/* Three classical controllers, flown by ffm-flight in place of the policy (same loop, same supervisor):
  *
  *   pd-ik          Inverse kinematics of the measured target once per episode, for a FIXED base at the base
  *                  pose measured then; then a saturated joint-space PD toward that goal. It ignores that
@@ -8,6 +8,12 @@
  *                  -> damped least squares through the generalized Jacobian J_g (Eq. 9) -> joint-rate loop
  *                  scaled by the free-floating joint inertia H* -> clamp. J_g and H* are computed here from
  *                  the measured base pose and joint angles and the URDF's model (ffm_kinematics.h).
+ *   hold-avoid     The C port of training/baselines.py::HoldAvoid: the coordinated twist through J_g, each
+ *                  joint no faster than its torque bound can stop before the goal, projected onto velocity
+ *                  dampers on every link's obstacle clearance and on the smallest self clearance
+ *                  (ffm_clearance.h; their gradients by finite differences with the base's reaction), then a
+ *                  joint-rate loop through the full H*, the whole vector scaled into the bounds. It reads the
+ *                  measured obstacle centre; the radius is a parameter (the bus does not carry it).
  *
  * Usage (a caller-owned struct, no heap, no globals):
  *   ffm_baseline c;
@@ -28,9 +34,9 @@
 /* A linear solve met a matrix singular to working precision: nothing computed from it is flown. */
 #define FFM_FAULT_BASELINE_NUMERIC 0x0400u
 
-enum { FFM_CONTROLLER_MLP = 0, FFM_CONTROLLER_PD_IK = 1, FFM_CONTROLLER_RESOLVED_RATE = 2 };
+enum { FFM_CONTROLLER_MLP = 0, FFM_CONTROLLER_PD_IK = 1, FFM_CONTROLLER_RESOLVED_RATE = 2, FFM_CONTROLLER_HOLD_AVOID = 3 };
 
-/* What a baseline reads of a robot_state_t: 33 doubles, in this order, no padding (the C ABI of the tests
+/* What a baseline reads of a robot_state_t: 36 doubles, in this order, no padding (the C ABI of the tests
  * passes a flat array). Inertial frame, SI units, quaternions (w, x, y, z). */
 typedef struct {
     double base_pos[3];       /* base link frame origin, m */
@@ -41,6 +47,7 @@ typedef struct {
     double ee_quat[4];        /* measured TCP orientation */
     double target_pos[3];     /* measured target (noisy when the sensor noise is on) */
     double target_quat[4];
+    double obstacle_pos[3];   /* measured obstacle centre (hold-avoid reads it; the others do not) */
 } ffm_baseline_input;
 
 typedef struct {              /* training/baselines.py::ResolvedRate, same names, same values */
@@ -52,6 +59,23 @@ typedef struct {              /* training/baselines.py::ResolvedRate, same names
     double k_vel;             /* 1/s: joint-rate loop bandwidth, times diag(H*) */
 } ffm_resolved_rate_gains;
 
+typedef struct {              /* training/baselines.py::HoldAvoid, same names, same values */
+    double kp_lin;            /* 1/s: near the goal the twist is min(kp_lin, kp_ang) times the pose error */
+    double kp_ang;            /* 1/s */
+    double v_max;             /* m/s: EE speed limit (the coordinated twist: the slower of the two sets the pace) */
+    double w_max;             /* rad/s: EE angular speed limit */
+    double damping;           /* damped least squares lambda */
+    double k_vel;             /* 1/s: joint-rate loop bandwidth, through the full H* */
+    double c_act;             /* m: an obstacle damper acts below this clearance */
+    double c_safe;            /* m: the approach speed allowed is zero at this clearance */
+    double xi;                /* m/s: the approach speed allowed at c_act */
+    double self_act;          /* m: the same for the smallest self clearance */
+    double self_safe;         /* m */
+    double brake;             /* share of joints 1-3's torque-limited deceleration the speed limit counts on */
+    double brake_wrist;       /* the same for joints 4-6 */
+    double obstacle_radius;   /* m: the radius the dampers assume (the bus carries the obstacle's centre only) */
+} ffm_hold_avoid_gains;
+
 typedef struct {
     double wn;                /* rad/s: natural frequency of each joint's PD loop */
     double zeta;              /* damping ratio */
@@ -60,9 +84,10 @@ typedef struct {
 } ffm_pd_ik_gains;
 
 typedef struct {
-    int kind;                               /* FFM_CONTROLLER_PD_IK or FFM_CONTROLLER_RESOLVED_RATE */
+    int kind;                               /* FFM_CONTROLLER_PD_IK, _RESOLVED_RATE or _HOLD_AVOID */
     const ffm_robot_model *model;
     ffm_resolved_rate_gains rr;
+    ffm_hold_avoid_gains ha;
     ffm_pd_ik_gains pd;
     /* pd-ik's episode memory: the goal, solved on the first valid state of the episode */
     int have_goal;
@@ -81,6 +106,10 @@ void ffm_baseline_new_episode(ffm_baseline *c);
 /* The torque (Nm, within the URDF's effort limits) for one measured state. On any fault torque is zero. */
 uint32_t ffm_baseline_act(double torque[FFM_NUM_JOINTS], ffm_baseline *c, const ffm_baseline_input *in);
 
+/* hold-avoid's assumed obstacle radius (m, finite, in [0, 10]): a mission parameter, not a measurement.
+ * Returns 0, or FFM_FAULT_NULL_ARG, or FFM_FAULT_INPUT_RANGE (and the radius is unchanged). */
+uint32_t ffm_hold_avoid_set_obstacle_radius(ffm_baseline *c, double radius);
+
 /* pd-ik's loop gains (wn in rad/s, zeta), for studies (runtime/baselines/pd_ik_sweep.py); the next goal solve
  * uses them. Returns 0, or FFM_FAULT_NULL_ARG, or FFM_FAULT_INPUT_RANGE when either is not finite and positive. */
 uint32_t ffm_pd_ik_set_gains(ffm_baseline *c, double wn, double zeta);
@@ -97,7 +126,7 @@ double ffm_ik_solve(double q_out[FFM_NUM_JOINTS], int *iterations, const ffm_rob
 /* A 32-bit identity of the controller (name, gains, the model's URDF CRC): what health's policy_hash
  * carries when a baseline flies. */
 uint32_t ffm_baseline_identity(const ffm_baseline *c);
-const char *ffm_controller_name(int kind);   /* "mlp", "pd-ik", "resolved-rate"; NULL when unknown */
+const char *ffm_controller_name(int kind);   /* "mlp", "pd-ik", "resolved-rate", "hold-avoid"; NULL when unknown */
 int ffm_controller_from_name(const char *name);   /* FFM_CONTROLLER_*, or -1 */
 
 /* For Python (ctypes): the struct's size, so a caller can own one without mirroring it. */

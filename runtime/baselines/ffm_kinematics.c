@@ -134,7 +134,10 @@ int ffm_free_floating(ffm_free_floating_dyn *out, const ffm_robot_model *m, cons
         double col[6];
         for (i = 0; i < 6; i++) col[i] = h.m[i][6 + j];
         ffm_lu6_solve(col, &lu, col);
-        for (i = 0; i < 6; i++) x.m[i][j] = col[i];
+        for (i = 0; i < 6; i++) {
+            x.m[i][j] = col[i];
+            out->base_twist.m[i][j] = -col[i];
+        }
     }
     /* J_g = J_m - J_b X, J_b = [I, -[p_tcp - p0]x; 0, I] (Eq. 3, 4): the base's share of the TCP twist */
     ffm_fixed_base_jacobian(&jm, fk);
@@ -191,5 +194,19 @@ int ffm_kin_free_floating(double jg[36], double h_free[36], double h_fixed[36], 
             h_free[6 * i + j] = d.h_free.m[i][j];
             h_fixed[6 * i + j] = d.h_fixed.m[i][j];
         }
+    return 0;
+}
+
+int ffm_kin_base_twist(double base_twist[36], const ffm_robot_model *m, const double base_pos[3],
+                       const double base_quat[4], const double q[NJ])
+{
+    ffm_fk fk;
+    ffm_free_floating_dyn d;
+    int i, j;
+    if (!base_twist || !m || !base_pos || !base_quat || !q) return -1;
+    ffm_forward_kinematics(&fk, m, base_pos, base_quat, q);
+    if (ffm_free_floating(&d, m, &fk) != 0) return -1;
+    for (i = 0; i < 6; i++)
+        for (j = 0; j < NJ; j++) base_twist[6 * i + j] = d.base_twist.m[i][j];
     return 0;
 }

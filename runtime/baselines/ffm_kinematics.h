@@ -31,6 +31,8 @@ typedef struct {
     ffm_mat6 jg;       /* generalized Jacobian J_g (Eq. 9), 6 x NJ: qd -> TCP twist [v; w] at zero momentum */
     ffm_mat6 h_free;   /* H* = H_mm - H_bm^T H_bb^-1 H_bm, NJ x NJ: the joint inertia with the base free */
     ffm_mat6 h_fixed;  /* H_mm, NJ x NJ: the joint inertia with the base held still */
+    ffm_mat6 base_twist;   /* -H_bb^-1 H_bm, 6 x NJ: the base's [v0; w0] (v0 of the base frame origin, W) per
+                            * unit joint rate at zero momentum: how the base reacts to the arm */
 } ffm_free_floating_dyn;
 
 /* base_quat must be unit (the caller checks and normalizes it); q in rad, any winding. */
@@ -52,5 +54,8 @@ int ffm_kin_tcp_pose(double tcp_pos[3], double tcp_quat[4], const ffm_robot_mode
 /* jg[36], h_free[36], h_fixed[36] (row-major); returns 0, or -1 on NULL or a singular base block. */
 int ffm_kin_free_floating(double jg[36], double h_free[36], double h_fixed[36], const ffm_robot_model *m,
                           const double base_pos[3], const double base_quat[4], const double q[FFM_NUM_JOINTS]);
+/* base_twist[36] (row-major, 6 x NJ: the base's [v0; w0] per unit joint rate); returns 0, or -1 as above. */
+int ffm_kin_base_twist(double base_twist[36], const ffm_robot_model *m, const double base_pos[3],
+                       const double base_quat[4], const double q[FFM_NUM_JOINTS]);
 
 #endif

@@ -24,6 +24,12 @@ typedef struct {
     ffm_mat3 joint_rot[FFM_NUM_JOINTS];          /* parent <- child rotation at q = 0 */
     double joint_axis[FFM_NUM_JOINTS][3];        /* unit axis, child frame */
     double effort_limit[FFM_NUM_JOINTS];         /* Nm: |u_j| <= effort_limit[j] (6, 6, 6, 3, 3, 3) */
+    /* collision geometry, as the simulator's clearances see it (sim_ode/sim.cpp Simulator::clearances) */
+    double capsule_p0[FFM_NUM_BODIES][3];        /* capsule segment start, body frame, m (body 0: unused, 0) */
+    double capsule_p1[FFM_NUM_BODIES][3];        /* capsule segment end, body frame, m */
+    double capsule_radius[FFM_NUM_BODIES];       /* m (body 0: 0) */
+    double base_box_centre[3];                   /* the base's box: centre in the base frame, m */
+    double base_box_half[3];                     /* half extents along the base frame's axes, m */
     double tcp_xyz[3];                           /* tool centre point in the last link's frame, m */
     ffm_mat3 tcp_rot;                            /* last link <- TCP */
     uint32_t urdf_crc32;                         /* CRC-32 (zlib) of the URDF file it was generated from */

@@ -7,6 +7,7 @@ static const flight_controller *const table[] = {
     &flight_controller_mlp,            /* the default: the first entry */
     &flight_controller_pd_ik,
     &flight_controller_resolved_rate,
+    &flight_controller_hold_avoid,
 };
 
 int flight_controller_count(void)

@@ -1,4 +1,4 @@
-/* The one controller interface of the flight loop. Whoever flies (the exported MLP, pd-ik, resolved-rate)
+/* The one controller interface of the flight loop. Whoever flies (the exported MLP, pd-ik, resolved-rate, hold-avoid)
  * is a flight_controller: the loop calls init once, reset when a new stream (episode or restarted
  * simulator) gives its first valid state, and act on every fresh state that passed the core's guard on
  * the whole state (ffm_obs_build: a corrupt message is corrupt even in a field this controller does not
@@ -46,11 +46,15 @@ typedef struct {
     void (*report)(flight_controller_storage *st, const ffm_robot_state_t *msg, int quiet);
     /* the summary's controller line */
     void (*describe)(const flight_controller_storage *st, uint32_t identity, char *out, size_t cap);
+    /* optional (NULL: it does not use one): the obstacle radius in m, a mission parameter (--obstacle-radius;
+     * the bus carries the obstacle's centre only), after init; rewrites *identity; 0 when taken */
+    uint32_t (*set_obstacle_radius)(flight_controller_storage *st, double radius_m, uint32_t *identity);
 } flight_controller;
 
 extern const flight_controller flight_controller_mlp;
 extern const flight_controller flight_controller_pd_ik;
 extern const flight_controller flight_controller_resolved_rate;
+extern const flight_controller flight_controller_hold_avoid;
 
 const flight_controller *flight_controller_find(const char *name);   /* NULL when unknown */
 int flight_controller_count(void);

@@ -1,5 +1,5 @@
-/* The classical baselines' side of the controller interface, shared by controller_pd_ik.c and
- * controller_resolved_rate.c. */
+/* The classical baselines' side of the controller interface, shared by controller_pd_ik.c,
+ * controller_resolved_rate.c and controller_hold_avoid.c. */
 #include "controller_baseline.h"
 
 #include <stdio.h>
@@ -14,7 +14,8 @@ FLIGHT_STATIC_ASSERT(FFM_NUM_JOINTS == FLIGHT_TORQUE_DIM, baseline_torque_dim);
 /* The fields a baseline reads, by name: each one a field of the message with as many components (the
  * generated list), and together all of ffm_baseline_input, so the copy below cannot drift. */
 #define FLIGHT_BASELINE_INPUT_FIELDS(X) \
-    X(base_pos) X(base_quat) X(joint_pos) X(joint_vel) X(ee_pos) X(ee_quat) X(target_pos) X(target_quat)
+    X(base_pos) X(base_quat) X(joint_pos) X(joint_vel) X(ee_pos) X(ee_quat) X(target_pos) X(target_quat) \
+    X(obstacle_pos)
 
 enum {
 #define FLIGHT_X(type, name, n) FLIGHT_BL_RS_N_##name = (n),
@@ -64,4 +65,12 @@ void flight_baseline_describe(const flight_controller_storage *st, uint32_t iden
 {
     const flight_baseline_state *b = (const flight_baseline_state *)(const void *)st->bytes;
     snprintf(out, cap, "%s, crc32 0x%08lx (name, gains, URDF)", ffm_controller_name(b->bl.kind), (unsigned long)identity);
+}
+
+uint32_t flight_baseline_set_obstacle_radius(flight_controller_storage *st, double radius_m, uint32_t *identity)
+{
+    flight_baseline_state *b = (flight_baseline_state *)(void *)st->bytes;
+    uint32_t faults = ffm_hold_avoid_set_obstacle_radius(&b->bl, radius_m);
+    if (faults == 0) *identity = ffm_baseline_identity(&b->bl);
+    return faults;
 }

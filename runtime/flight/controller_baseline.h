@@ -1,4 +1,4 @@
-/* What pd-ik and resolved-rate share: a classical baseline (runtime/baselines/) as a flight controller. */
+/* What pd-ik, resolved-rate and hold-avoid share: a classical baseline (runtime/baselines/) as a flight controller. */
 #ifndef FLIGHT_CONTROLLER_BASELINE_H
 #define FLIGHT_CONTROLLER_BASELINE_H
 
@@ -14,5 +14,6 @@ uint32_t flight_baseline_init(flight_controller_storage *st, int kind, uint32_t 
 void flight_baseline_reset(flight_controller_storage *st);
 uint32_t flight_baseline_act(flight_controller_storage *st, double torque[FLIGHT_TORQUE_DIM], const flight_controller_input *in);
 void flight_baseline_describe(const flight_controller_storage *st, uint32_t identity, char *out, size_t cap);
+uint32_t flight_baseline_set_obstacle_radius(flight_controller_storage *st, double radius_m, uint32_t *identity);
 
 #endif

@@ -29,6 +29,8 @@ static const char usage_head[] =
 static const char usage_tail[] =
     "                            the start event names it; health's policy_hash is then the controller's\n"
     "                            CRC-32 (name, gains, URDF)\n"
+    "  --obstacle-radius M       the obstacle's radius in m, for hold-avoid (the bus carries its centre only;\n"
+    "                            default 0.2, the task distribution's largest); refused for another controller\n"
     "  --mode lockstep|realtime  answer each state (default) or run a 40 Hz rate group on the freshest state\n"
     "  --rate-hz HZ              real-time rate group frequency (default 40); the arrival of a fresh state\n"
     "                            releases the tick (data-driven), a watchdog releases a stale one\n"
@@ -93,7 +95,7 @@ static flight_options parse_options(int argc, char **argv, int *check_only)
     o.realtime = 0; o.controller = flight_controller_at(0); o.rate_hz = 40.0; o.health_hz = 4.0; o.stale_ticks = 2; o.episodes = 0;
     o.url = "udpm://239.255.76.67:7667?ttl=0"; o.quiet = 0;
     o.state_channel = "FFM_STATE"; o.command_channel = "FFM_COMMAND"; o.rt_priority = 0;
-    o.compute_budget_ms = 5.0; o.watchdog_margin_ms = 10.0;
+    o.compute_budget_ms = 5.0; o.watchdog_margin_ms = 10.0; o.obstacle_radius_m = -1.0;
     *check_only = 0;
     for (i = 1; i < argc; i++) {
         const char *a = argv[i];
@@ -123,6 +125,7 @@ static flight_options parse_options(int argc, char **argv, int *check_only)
         else if (!strcmp(a, "--lcm-url")) o.url = v;
         else if (!strcmp(a, "--compute-budget-ms")) o.compute_budget_ms = parse_number(a, v, 0.001, 1000.0);
         else if (!strcmp(a, "--watchdog-margin-ms")) o.watchdog_margin_ms = parse_number(a, v, 0.0, 1000.0);
+        else if (!strcmp(a, "--obstacle-radius")) o.obstacle_radius_m = parse_number(a, v, 0.0, 10.0);
         else if (!strcmp(a, "--rt-priority")) o.rt_priority = (int)parse_number(a, v, 1, 99);
         else if (!strcmp(a, "--state-channel")) o.state_channel = v;
         else if (!strcmp(a, "--command-channel")) o.command_channel = v;
@@ -236,6 +239,18 @@ int main(int argc, char **argv)
             fprintf(stderr, "ffm-flight: controller %s fails its start-up checks (faults 0x%04x): refusing to fly\n",
                     f.opt.controller->name, (unsigned)faults);
         return 3;
+    }
+    if (f.opt.obstacle_radius_m >= 0.0) {
+        if (f.opt.controller->set_obstacle_radius == NULL) {
+            fprintf(stderr, "ffm-flight: --obstacle-radius: controller %s does not use an obstacle radius\n",
+                    f.opt.controller->name);
+            return 2;
+        }
+        if (f.opt.controller->set_obstacle_radius(&f.ctl, f.opt.obstacle_radius_m, &f.controller_hash) != 0) {
+            fprintf(stderr, "ffm-flight: --obstacle-radius %g refused by controller %s\n", f.opt.obstacle_radius_m,
+                    f.opt.controller->name);
+            return 2;
+        }
     }
     if (check_only) {
         printf("ffm-flight: controller %s and the compiled-in policy pass their start-up checks\n", f.opt.controller->name);

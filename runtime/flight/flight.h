@@ -24,6 +24,7 @@ typedef struct {
     int rt_priority;
     double compute_budget_ms;      /* a fresh state's command published later than this after it arrived: a deadline miss */
     double watchdog_margin_ms;     /* real time: no fresh state within period + this -> a stale tick (the watchdog) */
+    double obstacle_radius_m;      /* --obstacle-radius, for a controller that uses it; < 0: not given */
     int quiet;
 } flight_options;
 

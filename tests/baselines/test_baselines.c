@@ -18,6 +18,7 @@
 
 #define NJ FFM_NUM_JOINTS
 #define N_INPUT ((int)(sizeof(ffm_baseline_input) / sizeof(double)))
+#define N_KINDS 3   /* the classical controllers: pd-ik, resolved-rate, hold-avoid */
 
 static const double identity_quat[4] = {1, 0, 0, 0};
 static const double paper_target_pos[3] = {0.8, 0.0, 1.6};
@@ -64,6 +65,8 @@ static ffm_baseline_input random_input(uint64_t *s)
     memcpy(in.ee_quat, fk.tcp_quat, sizeof in.ee_quat);
     for (i = 0; i < 3; i++) in.target_pos[i] = in.ee_pos[i] + uniform(s, -1, 1);
     random_quat(in.target_quat, s);
+    /* near the arm's reach, so hold-avoid's dampers act on some of these states */
+    for (i = 0; i < 3; i++) in.obstacle_pos[i] = in.ee_pos[i] + uniform(s, -0.6, 0.6);
     return in;
 }
 
@@ -77,6 +80,8 @@ static ffm_baseline_input paper_start(void)
     memcpy(in.ee_quat, identity_quat, sizeof in.ee_quat);
     memcpy(in.target_pos, paper_target_pos, sizeof in.target_pos);
     memcpy(in.target_quat, paper_target_quat, sizeof in.target_quat);
+    in.obstacle_pos[0] = 2.0;        /* well clear of the arm: no damper acts */
+    in.obstacle_pos[2] = 1.0;
     return in;
 }
 
@@ -260,11 +265,11 @@ static void assert_zero(const double torque[NJ])
 
 static void test_every_nonfinite_component_faults_with_zero_torque(void **unused)
 {
-    const int kinds[2] = {FFM_CONTROLLER_PD_IK, FFM_CONTROLLER_RESOLVED_RATE};
+    const int kinds[N_KINDS] = {FFM_CONTROLLER_PD_IK, FFM_CONTROLLER_RESOLVED_RATE, FFM_CONTROLLER_HOLD_AVOID};
     const double bad[2] = {NAN, INFINITY};
     int k, i, b;
     (void)unused;
-    for (k = 0; k < 2; k++)
+    for (k = 0; k < N_KINDS; k++)
         for (b = 0; b < 2; b++)
             for (i = 0; i < N_INPUT; i++) {
                 ffm_baseline c;
@@ -282,10 +287,10 @@ static void test_every_nonfinite_component_faults_with_zero_torque(void **unused
 
 static void test_non_unit_quaternions_fault(void **unused)
 {
-    const int kinds[2] = {FFM_CONTROLLER_PD_IK, FFM_CONTROLLER_RESOLVED_RATE};
+    const int kinds[N_KINDS] = {FFM_CONTROLLER_PD_IK, FFM_CONTROLLER_RESOLVED_RATE, FFM_CONTROLLER_HOLD_AVOID};
     int k, which;
     (void)unused;
-    for (k = 0; k < 2; k++)
+    for (k = 0; k < N_KINDS; k++)
         for (which = 0; which < 3; which++) {
             ffm_baseline c;
             ffm_baseline_input in = paper_start();
@@ -339,12 +344,12 @@ static void test_out_of_range_and_null_inputs_fault(void **unused)
 
 static void test_torques_stay_within_the_bounds_on_random_states(void **unused)
 {
-    const int kinds[2] = {FFM_CONTROLLER_PD_IK, FFM_CONTROLLER_RESOLVED_RATE};
+    const int kinds[N_KINDS] = {FFM_CONTROLLER_PD_IK, FFM_CONTROLLER_RESOLVED_RATE, FFM_CONTROLLER_HOLD_AVOID};
     const ffm_robot_model *m = ffm_robot_model_urdf();
     uint64_t s = 23;
     int k, n, j, saturated = 0, inside = 0;
     (void)unused;
-    for (k = 0; k < 2; k++)
+    for (k = 0; k < N_KINDS; k++)
         for (n = 0; n < 500; n++) {
             ffm_baseline c;
             ffm_baseline_input in = random_input(&s);
@@ -377,6 +382,34 @@ static void test_resolved_rate_on_target_at_rest_commands_nothing(void **unused)
     in.joint_vel[1] = 0.1;
     assert_int_equal(ffm_baseline_act(torque, &c, &in), 0);
     assert_true(torque[1] < 0.0);
+}
+
+static void test_hold_avoid_on_target_at_rest_commands_nothing(void **unused)
+{
+    ffm_baseline c;
+    ffm_baseline_input in = paper_start();
+    double torque[NJ], far[NJ];
+    int j, differs = 0;
+    (void)unused;
+    memcpy(in.target_pos, in.ee_pos, sizeof in.target_pos);
+    memcpy(in.target_quat, in.ee_quat, sizeof in.target_quat);
+    assert_int_equal(ffm_baseline_init(&c, FFM_CONTROLLER_HOLD_AVOID, ffm_robot_model_urdf()), 0);
+    assert_int_equal(ffm_baseline_act(torque, &c, &in), 0);
+    for (j = 0; j < NJ; j++) assert_float_equal(torque[j], 0.0, 1e-12);
+    /* the paper's start toward the paper's target, the obstacle far away, then right beside the forearm:
+     * the dampers change the command */
+    in = paper_start();
+    assert_int_equal(ffm_baseline_act(far, &c, &in), 0);
+    in.obstacle_pos[0] = 0.0;       /* 0.15 m beside link 3: with the assumed 0.2 m they overlap, it must back off */
+    in.obstacle_pos[1] = 0.15;
+    in.obstacle_pos[2] = 1.3;
+    assert_int_equal(ffm_baseline_act(torque, &c, &in), 0);
+    for (j = 0; j < NJ; j++) differs |= fabs(torque[j] - far[j]) > 1e-6;
+    assert_true(differs);
+    /* the measured obstacle is checked like every other field */
+    in.obstacle_pos[1] = 11.0;
+    assert_true(ffm_baseline_act(torque, &c, &in) & FFM_FAULT_INPUT_RANGE);
+    assert_zero(torque);
 }
 
 /* ---- inverse kinematics and pd-ik ---- */
@@ -489,6 +522,7 @@ static void test_names_and_identities(void **unused)
     assert_int_equal(ffm_controller_from_name("mlp"), FFM_CONTROLLER_MLP);
     assert_int_equal(ffm_controller_from_name("pd-ik"), FFM_CONTROLLER_PD_IK);
     assert_int_equal(ffm_controller_from_name("resolved-rate"), FFM_CONTROLLER_RESOLVED_RATE);
+    assert_int_equal(ffm_controller_from_name("hold-avoid"), FFM_CONTROLLER_HOLD_AVOID);
     assert_int_equal(ffm_controller_from_name("lqr"), -1);
     assert_int_equal(ffm_controller_from_name(NULL), -1);
     assert_null(ffm_controller_name(9));
@@ -510,6 +544,21 @@ static void test_names_and_identities(void **unused)
         assert_int_equal(ffm_pd_ik_set_gains(NULL, 1.0, 1.0), FFM_FAULT_NULL_ARG);
         assert_true(a.pd.wn == 0.8 && a.pd.zeta == 2.0);
     }
+    {
+        /* hold-avoid: the assumed obstacle radius is in its identity; absurd radii are refused and change nothing */
+        uint32_t before;
+        ffm_baseline_init(&a, FFM_CONTROLLER_HOLD_AVOID, ffm_robot_model_urdf());
+        before = ffm_baseline_identity(&a);
+        assert_int_not_equal(before, ffm_baseline_identity(&b));
+        assert_true(a.ha.obstacle_radius == 0.2);
+        assert_int_equal(ffm_hold_avoid_set_obstacle_radius(&a, NAN), FFM_FAULT_INPUT_RANGE);
+        assert_int_equal(ffm_hold_avoid_set_obstacle_radius(&a, -0.01), FFM_FAULT_INPUT_RANGE);
+        assert_int_equal(ffm_hold_avoid_set_obstacle_radius(&a, 10.5), FFM_FAULT_INPUT_RANGE);
+        assert_int_equal(ffm_hold_avoid_set_obstacle_radius(NULL, 0.1), FFM_FAULT_NULL_ARG);
+        assert_int_equal(ffm_baseline_identity(&a), before);
+        assert_int_equal(ffm_hold_avoid_set_obstacle_radius(&a, 0.12), 0);
+        assert_int_not_equal(ffm_baseline_identity(&a), before);
+    }
 }
 
 int main(void)
@@ -526,6 +575,7 @@ int main(void)
         cmocka_unit_test(test_out_of_range_and_null_inputs_fault),
         cmocka_unit_test(test_torques_stay_within_the_bounds_on_random_states),
         cmocka_unit_test(test_resolved_rate_on_target_at_rest_commands_nothing),
+        cmocka_unit_test(test_hold_avoid_on_target_at_rest_commands_nothing),
         cmocka_unit_test(test_ik_converges_on_reachable_targets),
         cmocka_unit_test(test_ik_from_the_papers_start_finds_the_reachability_solution),
         cmocka_unit_test(test_pd_ik_solves_its_goal_once_per_episode),

@@ -8,6 +8,9 @@ Tolerances, and what was measured when they were set:
   TCP pose, against the reference  1e-12              measured 1e-16 (the same model through another code path)
   TCP pose, against ODE's bodies   1e-4 m             measured 5e-6 m: ODE's joint constraint error, not kinematics
   resolved-rate torque             1e-9 Nm            measured 5e-12 Nm (of 6)
+  clearances, against the simulator 1e-9 m            (the same geometry; the base box's golden-section search)
+  base twist per joint rate        1e-9               against the reference model
+  hold-avoid torque                1e-8 Nm            measured 7e-10 Nm: the dampers' finite differences (step 1e-4) amplify rounding
 """
 import ctypes as C
 import os
@@ -17,13 +20,15 @@ import numpy as np
 import pytest
 
 from ffm import sim as ffsim
-from ffm.training.baselines import TORQUE_BOUNDS, ResolvedRate
+from ffm.training import scenarios
+from ffm.training.baselines import TORQUE_BOUNDS, HoldAvoid, ResolvedRate
 
 REPO = Path(__file__).resolve().parents[2]
 LIB_PATH = Path(os.environ.get("FFM_BASELINES_LIB") or REPO / "build" / "lib" / "libffm_baselines.so")
-# ffm_baseline_input, in its order: 33 doubles, no padding (runtime/baselines/ffm_baselines.h)
-INPUT_FIELDS = ("base_pos", "base_quat", "joint_pos", "joint_vel", "ee_pos", "ee_quat", "target_pos", "target_quat")
-PD_IK, RESOLVED_RATE = 1, 2
+# ffm_baseline_input, in its order: 36 doubles, no padding (runtime/baselines/ffm_baselines.h)
+INPUT_FIELDS = ("base_pos", "base_quat", "joint_pos", "joint_vel", "ee_pos", "ee_quat", "target_pos", "target_quat",
+                "obstacle_pos")
+PD_IK, RESOLVED_RATE, HOLD_AVOID = 1, 2, 3
 
 
 def _load():
@@ -38,6 +43,9 @@ def _load():
         "ffm_baseline_size": (C.c_size_t, []),
         "ffm_baseline_init": (C.c_uint32, [C.c_void_p, C.c_int, C.c_void_p]),
         "ffm_baseline_act": (C.c_uint32, [d, C.c_void_p, d]),
+        "ffm_hold_avoid_set_obstacle_radius": (C.c_uint32, [C.c_void_p, C.c_double]),
+        "ffm_kin_base_twist": (C.c_int, [d, C.c_void_p, d, d, d]),
+        "ffm_clearance_at": (C.c_int, [d, d, C.c_void_p, d, d, d, d, C.c_double]),
         "ffm_ik_solve": (C.c_double, [d, C.POINTER(C.c_int), C.c_void_p, d, d, d, d, d, C.c_int, C.c_double]),
     }
     for name, (res, args) in sig.items():
@@ -55,9 +63,11 @@ def baseline_input(s: ffsim.State) -> np.ndarray:
 
 
 class Controller:
-    def __init__(self, kind):
+    def __init__(self, kind, obstacle_radius=None):
         self.mem = (C.c_double * ((LIB.ffm_baseline_size() + 7) // 8))()   # 8-byte aligned, caller-owned
         assert LIB.ffm_baseline_init(self.mem, kind, MODEL) == 0
+        if obstacle_radius is not None:
+            assert LIB.ffm_hold_avoid_set_obstacle_radius(self.mem, obstacle_radius) == 0
 
     def torque(self, s: ffsim.State) -> np.ndarray:
         u = np.zeros(6)
@@ -171,3 +181,77 @@ def test_pd_ik_goal_puts_the_reference_models_tcp_on_the_target():
     sim.reset()
     u = pd.torque(sim.measured())
     assert np.all(np.isfinite(u)) and np.all(np.abs(u) <= TORQUE_BOUNDS) and np.abs(u).max() > 0
+
+
+@pytest.fixture(scope="module")
+def avoiding():
+    """States of HoldAvoid's own flight around an obstacle (the first validation scenario, which resolved-rate
+    hits: tests/training/test_teacher.py), noise off, with the Python teacher's torque at each and the truth.
+    The teacher is told the true radius through assumed_radius, as the C controller is."""
+    sc = ffsim.load_scenario_file(scenarios.set_files("validation")[0])
+    radius = float(sc.obstacle_radius)
+    teacher = HoldAvoid(assumed_radius=radius)
+    sim = ffsim.Simulator(max_substep=5e-4)
+    sim.reset(sc, seed=0)
+    out = []
+    for k in range(400):
+        m = sim.measured()
+        u = teacher.torque(sim, m)
+        if k % 5 == 0:
+            out.append(dict(measured=m, truth=sim.state(), clearances=sim.clearances(), torque=u, radius=radius,
+                            base_twist=np.stack([sim.reference_base_twist(e) for e in np.eye(6)], axis=1)))
+        sim.step(u)
+    return out
+
+
+def test_clearances_match_the_simulators(avoiding):
+    worst = 0.0
+    for r in avoiding:
+        s = r["truth"]
+        ob, sp = np.zeros(7), np.zeros(15)
+        assert LIB.ffm_clearance_at(ob, sp, MODEL, np.array(s.base_pos), np.array(s.base_quat), np.array(s.joint_pos),
+                                    np.array(s.obstacle_pos), r["radius"]) == 0
+        # the simulator measures on ODE's bodies, whose joints drift by its constraint error (5e-6 m above)
+        np.testing.assert_allclose(ob, r["clearances"].obstacle_per_link[:], atol=1e-4)
+        np.testing.assert_allclose(sp, r["clearances"].self_pairs[:], atol=1e-4)
+        worst = max(worst, np.abs(ob - r["clearances"].obstacle_per_link[:]).max())
+    print(f"worst obstacle clearance difference {worst:.1e} m")
+    # the flight does go near the obstacle, so the dampers below were exercised
+    assert min(np.min(r["clearances"].obstacle_per_link[1:]) for r in avoiding) < 0.25
+
+
+def test_base_twist_matches_the_reference_model(avoiding):
+    for r in avoiding:
+        s = r["measured"]
+        bt = np.zeros(36)
+        assert LIB.ffm_kin_base_twist(bt, MODEL, np.array(s.base_pos), np.array(s.base_quat), np.array(s.joint_pos)) == 0
+        np.testing.assert_allclose(bt.reshape(6, 6), r["base_twist"], rtol=0, atol=1e-9)
+
+
+def test_hold_avoid_torque_matches_training_baselines(avoiding):
+    c = Controller(HOLD_AVOID, obstacle_radius=avoiding[0]["radius"])
+    got = np.array([c.torque(r["measured"]) for r in avoiding])
+    want = np.array([r["torque"] for r in avoiding])
+    err = np.abs(got - want).max()
+    assert err < 1e-8, f"C and Python HoldAvoid differ by {err:.3g} Nm: are ffm_baseline_init's gains still {HoldAvoid()}?"
+    assert np.all(np.abs(got) <= TORQUE_BOUNDS)
+    # not only the clamp: most torques are inside the bounds
+    assert (np.abs(want) < TORQUE_BOUNDS - 1e-9).mean() > 0.3
+
+
+def test_hold_avoid_assumes_the_largest_radius_unless_told():
+    """The bus carries the obstacle's centre, not its size: without a mission parameter the C controller keeps
+    the distribution's largest radius (0.2 m) away, as HoldAvoid(assumed_radius=0.2) does."""
+    sc = ffsim.load_scenario_file(scenarios.set_files("validation")[0])
+    sim = ffsim.Simulator(max_substep=5e-4)
+    sim.reset(sc, seed=0)
+    teacher = HoldAvoid(assumed_radius=0.2)
+    c = Controller(HOLD_AVOID)
+    for _ in range(120):
+        m = sim.measured()
+        u = teacher.torque(sim, m)
+        np.testing.assert_allclose(c.torque(m), u, atol=1e-8)
+        sim.step(u)
+    mem = Controller(HOLD_AVOID).mem
+    for bad in (float("nan"), -0.1, 11.0):
+        assert LIB.ffm_hold_avoid_set_obstacle_radius(mem, bad) != 0

@@ -9,7 +9,7 @@ $(BIN)/tests/test_baselines: $(BLT_DIR)/test_baselines.c $(BL_OBJS) $(BL_CORE_OB
 
 # No allocation on any path, only libc/libm: the same rule as the core's (tests/runtime/tests.mk). sincos is
 # what gcc makes of a sin and a cos of one angle.
-BL_ALLOWED_SYMS := memcpy memset strlen strcmp sqrt acos atan2 sin cos sincos floor fmin fabs fabsf tanhf
+BL_ALLOWED_SYMS := memcpy memset strlen strcmp sqrt acos atan2 sin cos sincos floor fmin fmax fabs fabsf tanhf
 .PHONY: test-baselines test-baselines-noalloc
 test-baselines-noalloc: $(BL_OBJS) $(BL_CORE_OBJS)
 	@def=" $$(nm --defined-only $^ | awk 'NF==3{print $$3}' | tr '\n' ' ') "; \

@@ -23,8 +23,8 @@ from pathlib import Path
 
 from ffm import REPO
 from ffm.fileio import atomic_write_text
+from ffm.flight.launcher import CONTROLLERS
 
-CONTROLLERS = ("mlp", "pd-ik", "resolved-rate")
 FIELDS = ("controller", "noise", "delay_ms", "verdict", "strict_success", "paper_success", "min_distance_m",
           "min_orientation_error_deg", "time_to_capture_s", "strict_longest_hold_s", "final_distance_m",
           "peak_joint_speed_sq", "actuation_delay_mean_us")

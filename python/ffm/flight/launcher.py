@@ -67,11 +67,13 @@ LOGGER_LCM_URL = LCM_URL + "&recv_buf_size=4194304"
 # it without a warning (logtools/flightlog.py LCM_INTERNAL), so the probes do not pollute the log.
 PROBE_CHANNEL = "LCM_SELF_TEST"
 MODES = ("realtime", "lockstep")
-CONTROLLERS = ("mlp", "pd-ik", "resolved-rate")
+# who can fly: ffm-flight's table (runtime/flight/controller.c); every Python tool takes its list from here
+CONTROLLERS = ("mlp", "pd-ik", "resolved-rate", "hold-avoid")
 NOISE_FRAMES = ("ee", "inertial")
 DEFAULT_TIMEOUT_S = 600.0
 STOP_GRACE_S = 5.0                # TERM, then KILL after this
 RUNTIME_EXIT_GRACE_S = 60.0      # after the node's end, the runtime must exit within this (safety net)
+END_GRACE_S = 5.0                 # after the runtime's exit, the END it read must reach the launcher within this
 STAGE_LIMIT_S = 120.0             # safety net for one readiness wait (a loaded machine is slow, not stuck)
 # Paths reach make and the compiler's command line: only characters that need no quoting anywhere.
 SAFE_PATH = re.compile(r"^[A-Za-z0-9._/+=@,:-]+$")
@@ -114,6 +116,7 @@ class Plan:
     rt_priority: int = 0               # SCHED_FIFO priority of the runtime (node one below, logger five below); 0: off
     compute_budget_ms: float = 5.0     # real time: how long the node waits for the command answering its state
     actuation_delay: str = "0"         # the node's plant delay model: ms in [0, 25) or "measured" (real time)
+    obstacle_radius: float | None = None   # hold-avoid's --obstacle-radius (m); None: its default (0.2)
     # filled while preparing
     flight_bin: str = ""               # the ffm-flight that flies
     policy_header: str | None = None   # RUN_DIR/policy.h when a policy file was given
@@ -132,7 +135,11 @@ def build_parser() -> argparse.ArgumentParser:
     ap.add_argument("--noise", default="0", help="0 | 1: the paper's sensor noise (default 0)")
     ap.add_argument("--noise-frame", default="ee", help="ee (on the EE-relative vectors, default) | inertial")
     ap.add_argument("--seed", default="0", help="simulator noise seed, 0 <= N < 2^62 (default 0)")
-    ap.add_argument("--controller", default="mlp", help="mlp (the compiled-in policy, default) | pd-ik | resolved-rate")
+    ap.add_argument("--controller", default="mlp", help="mlp (the compiled-in policy, default) | " + " | ".join(CONTROLLERS[1:]))
+    ap.add_argument("--obstacle-radius", default="", metavar="M|scenario",
+                    help="hold-avoid only: the obstacle radius it keeps clear of, in m, or 'scenario' for the scenario "
+                         "file's (what mission planning knows; the bus carries the centre only). Default: its own "
+                         "0.2 m, the task distribution's largest")
     ap.add_argument("--policy", default="", metavar="FILE.h|FILE.pt",
                     help="mlp only: a checkpoint (.pt), exported into RUN_DIR/policy.h, or an exported header "
                          "(.h). A header is C code compiled into ffm-flight: give only one you vouch for "
@@ -202,6 +209,21 @@ def check_scenario(path: str, bin_dir: Path) -> None:
         raise _bad("--scenario", str(e)) from None
 
 
+def obstacle_radius(text: str, scenario: str | None) -> float:
+    """--obstacle-radius: metres in [0, 10], or 'scenario' (the scenario file's radius; the paper's without one)."""
+    if text == "scenario":
+        from ffm import sim as ffsim
+        sc = ffsim.load_scenario_file(scenario) if scenario else ffsim.default_scenario()
+        return float(sc.obstacle_radius)
+    try:
+        r = float(text)
+    except ValueError:
+        raise _bad("--obstacle-radius", f"{text!r}: expected metres or 'scenario'") from None
+    if not (math.isfinite(r) and 0.0 <= r <= 10.0):
+        raise _bad("--obstacle-radius", f"{text!r}: expected 0 <= M <= 10")
+    return r
+
+
 def validate(args: argparse.Namespace) -> Plan:
     """The options -> a Plan, or LaunchError naming the first bad option. Starts and writes nothing."""
     plan = Plan()
@@ -218,7 +240,7 @@ def validate(args: argparse.Namespace) -> Plan:
         raise _bad("--seed", f"{args.seed!r}: expected an integer 0 <= N < 2^62")
     plan.seed = int(args.seed)
     if args.controller not in CONTROLLERS:
-        raise _bad("--controller", f"{args.controller!r}: expected mlp, pd-ik or resolved-rate")
+        raise _bad("--controller", f"{args.controller!r}: expected {', '.join(CONTROLLERS[:-1])} or {CONTROLLERS[-1]}")
     plan.controller = args.controller
     if args.policy:
         if plan.controller != "mlp":
@@ -228,6 +250,11 @@ def validate(args: argparse.Namespace) -> Plan:
         plan.policy = str(_regular_file("--policy", args.policy))
     if args.scenario:
         plan.scenario = str(_regular_file("--scenario", args.scenario))
+    if args.obstacle_radius:
+        if plan.controller != "hold-avoid":
+            raise _bad("--obstacle-radius", f"applies to --controller hold-avoid only, not {plan.controller!r}")
+        if args.obstacle_radius != "scenario":
+            plan.obstacle_radius = obstacle_radius(args.obstacle_radius, None)
     if not re.fullmatch(r"[0-9]+", args.rt_priority) or not (int(args.rt_priority) == 0 or 6 <= int(args.rt_priority) <= 99):
         raise _bad("--rt-priority", f"{args.rt_priority!r}: expected 0 (off) or an integer 6..99")
     plan.rt_priority = int(args.rt_priority)
@@ -267,6 +294,8 @@ def validate(args: argparse.Namespace) -> Plan:
     plan.bin = str(bin_dir)
     if plan.scenario:
         check_scenario(plan.scenario, bin_dir)
+    if args.obstacle_radius == "scenario":       # the file has passed its checks: its radius is a valid one
+        plan.obstacle_radius = obstacle_radius("scenario", plan.scenario)
     for tool in ("lcm-logger", "unshare", "ip"):
         if shutil.which(tool) is None:
             raise LaunchError(f"{tool} not found on PATH (make deps installs it)")
@@ -625,7 +654,8 @@ class Flight:
         self.start("runtime", [plan.flight_bin, "--controller", plan.controller, "--mode", plan.mode,
                                "--episodes", "1", "--lcm-url", LCM_URL,
                                *(["--compute-budget-ms", repr(plan.compute_budget_ms)] if plan.mode == "realtime" else []),
-                               *(["--rt-priority", str(rt)] if rt else [])])
+                               *(["--rt-priority", str(rt)] if rt else []),
+                               *(["--obstacle-radius", repr(plan.obstacle_radius)] if plan.obstacle_radius is not None else [])])
         self.wait_for("ffm-flight's start event on FFM_RUNTIME_EVENT", lambda: bool(self.start_events))
         _say(plan, f"ffm-flight ready (pid {self.procs['runtime'].pid}): {self.start_events[0]}")
 
@@ -677,8 +707,14 @@ class Flight:
 
         def episode_over():
             if rt_p.poll() is not None and node_p.poll() is None and self.ends == 0:
-                self.pump(0)   # an END already on the wire is in our socket: read it before judging
-                if self.ends == 0:
+                # The runtime exits once it has read the END (--episodes 1); the same datagram reaches our socket
+                # too, but on a loaded machine a moment later (measured: a flight of eval-set beside two trainings
+                # judged failed while the runtime's summary said "episodes ended 1"). Give it a bounded grace.
+                grace_end = time.monotonic() + END_GRACE_S
+                self.pump(0)
+                while self.ends == 0 and node_p.poll() is None and time.monotonic() < grace_end:
+                    self.pump(100)
+                if self.ends == 0 and node_p.poll() is None:
                     raise LaunchError(f"ffm-flight (pid {rt_p.pid}) {_describe_status(rt_p.returncode)} "
                                       f"before the episode ended; see {self.rd / 'runtime.out'}")
             if node_p.poll() is not None and rt_p.poll() is None:
