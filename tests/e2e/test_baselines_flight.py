@@ -1,4 +1,4 @@
-"""The classical baselines flown by ffm-flight itself (--controller pd-ik | resolved-rate): the same LCM loop,
+"""The classical baselines flown by ffm-flight itself (--controller pd-ik | resolved-rate | hold-avoid): the same LCM loop,
 supervisor and logs as the policy, lockstep. docs/baselines.md has what they are and how they fly."""
 import os
 import re
@@ -49,6 +49,15 @@ def test_resolved_rate_flight_enters_the_capture_region_and_holds_it(procs, tmp_
     assert m["self_collisions"] == 0 and m["min_obstacle_clearance_m"] > 0.3, m
 
 
+def test_hold_avoid_flight_docks_strictly_on_the_paper_scenario(procs, tmp_path):
+    """HoldAvoid in C (runtime/baselines/): where resolved-rate reaches and drifts out, it holds the strict region
+    (0.05 m, 5 deg) for the 1 s the strict rule asks (tests/training/test_teacher.py, the same in Python)."""
+    m = check_clean_flight(baseline_flight(procs, tmp_path, "hold-avoid"), "hold-avoid")
+    assert m["self_collisions"] == 0 and m["min_obstacle_clearance_m"] > 0, m
+    assert m["min_distance_m"] <= 0.058 and m["min_orientation_error_deg"] <= 4.85, m
+    assert m["final_distance_m"] <= 0.05, m       # held: still there at the end, not passing through
+
+
 def test_pd_ik_flies_without_faults(procs, tmp_path):
     log = baseline_flight(procs, tmp_path, "pd-ik")
     m = check_clean_flight(log, "pd-ik")
@@ -63,7 +72,7 @@ def test_pd_ik_flies_without_faults(procs, tmp_path):
     assert "IK residual" in out
 
 
-@pytest.mark.parametrize("controller", ["pd-ik", "resolved-rate"])
+@pytest.mark.parametrize("controller", ["pd-ik", "resolved-rate", "hold-avoid"])
 def test_bad_base_attitude_gives_safe_mode_and_a_restart_solves_the_goal_again(procs, tmp_path, controller):
     """The policy never reads the base attitude; the baselines do, so they check it: a non-unit base quaternion
     is SAFE with the quaternion fault bit (0x8), and so is a NaN anywhere in the state. pd-ik solves its goal on

@@ -91,6 +91,10 @@ BAD_VALUES = {                                  # an option: the values of it th
 BAD_OPTIONS = [([option, value], option) for option, values in BAD_VALUES.items() for value in values] + [
     (["--controller", "pd-ik", "--policy", str(SHIPPED_PT)], "--policy"),   # a policy with a baseline controller
     (["--mode", "lockstep", "--actuation-delay-ms", "measured"], "--actuation-delay-ms"),   # no latency to measure
+    (["--obstacle-radius", "0.1"], "--obstacle-radius"),                    # the policy uses no radius
+    (["--controller", "hold-avoid", "--obstacle-radius", "-0.1"], "--obstacle-radius"),
+    (["--controller", "hold-avoid", "--obstacle-radius", "nan"], "--obstacle-radius"),
+    (["--controller", "hold-avoid", "--obstacle-radius", "big"], "--obstacle-radius"),
 ]
 
 
@@ -385,6 +389,20 @@ def test_a_benchmark_scenario_file_flies(tmp_path):
     # the file's target, not the paper's: the closest approach is judged against it (the paper's target
     # is 1 m and more away from anywhere this controller takes the arm towards the file's)
     assert r["min_distance_m"] < 0.2, r["min_distance_m"]
+
+
+def test_hold_avoid_flies_a_benchmark_file_with_the_files_obstacle_radius(tmp_path):
+    """--obstacle-radius scenario hands the file's radius (mission knowledge; the bus has the centre only) to
+    ffm-flight, whose identity (health's policy_hash) then differs from the default radius's."""
+    rd = tmp_path / "run"
+    p = fly("--mode", "lockstep", "--controller", "hold-avoid", "--obstacle-radius", "scenario", "--scenario", BENCH,
+            "--run-dir", rd, "--quiet")
+    assert p.returncode in (0, 1), p.stderr
+    plan = json.loads((rd / "launch.json").read_text())
+    assert plan["obstacle_radius"] == pytest.approx(float(launcher.obstacle_radius("scenario", str(BENCH))))
+    assert 0.08 <= plan["obstacle_radius"] <= 0.2 and plan["obstacle_radius"] != 0.2
+    r = json.loads((rd / "result.json").read_text())[0]
+    assert r["min_distance_m"] < 0.2 and not r["collision"], r
 
 
 def test_the_timing_options_reach_both_programs(tmp_path):
