@@ -304,8 +304,10 @@ static uint32_t hold_avoid(double torque[NJ], const ffm_baseline *c, const ffm_b
         for (j = 0; j < NJ; j++) {
             const double share = j < 3 ? g->brake : g->brake_wrist;
             const double a = m->effort_limit[j] / d.h_free.m[j][j];
-            const double r = sqrt(2.0 * share * a * fabs(dq[j])) / fabs(qd[j]);
-            if (isfinite(r) && r < ratio) ratio = r;   /* qd_j = 0: no limit from joint j */
+            if (fabs(qd[j]) > 0.0) {                   /* qd_j = 0: no limit from joint j (Python: inf, skipped) */
+                const double r = sqrt(2.0 * share * a * fabs(dq[j])) / fabs(qd[j]);
+                if (r < ratio) ratio = r;
+            }
         }
         if (ratio < 1.0)
             for (j = 0; j < NJ; j++) qd[j] *= ratio;
