@@ -11,6 +11,7 @@
 #include <cmocka.h>
 
 #include "ffm_baselines.h"
+#include "ffm_clearance.h"
 #include "ffm_kinematics.h"
 #include "ffm_linalg.h"
 #include "ffm_obs_layout.h"
@@ -412,6 +413,37 @@ static void test_hold_avoid_on_target_at_rest_commands_nothing(void **unused)
     assert_zero(torque);
 }
 
+/* cmocka's assert_float_equal compares in float: in double, with the tolerance stated */
+#define assert_near(a, b, tol) assert_true(fabs((a) - (b)) <= (tol))
+
+/* ---- clearances (ffm_clearance.c; tests/baselines/test_parity.py holds them to the simulator's) ---- */
+
+static void test_clearances_of_the_straight_arm_by_hand(void **unused)
+{
+    /* q = 0: the arm straight up the base's z axis; the URDF's capsules then span z = 0.375-0.625 (link 1,
+     * r 0.06), 0.625-0.825 (2), 0.825-1.575 (3), 1.575-1.775 (4), 1.775-2.525 (5), 2.525-2.725 (6, r 0.05),
+     * on top of the base's 0.75 m cube centred at the origin */
+    static const double origin[3] = {0, 0, 0}, q0[NJ] = {0, 0, 0, 0, 0, 0};
+    const ffm_robot_model *m = ffm_robot_model_urdf();
+    double ob[FFM_NUM_BODIES], sp[FFM_NUM_SELF_PAIRS], self_min = INFINITY;
+    const double beside_link3[3] = {0.27, 0.0, 1.3}, off_the_base[3] = {1.0, 0.0, 0.0}, in_the_base[3] = {0.1, 0.0, 0.0};
+    int i;
+    (void)unused;
+    assert_int_equal(ffm_clearance_at(ob, sp, m, origin, identity_quat, q0, beside_link3, 0.2), 0);
+    assert_near(ob[3], 0.27 - 0.06 - 0.2, 1e-12);            /* sphere to the capsule's axis, less both radii */
+    assert_near(ob[6], sqrt(0.27 * 0.27 + 1.225 * 1.225) - 0.05 - 0.2, 1e-12);   /* to link 6's lower end */
+    for (i = 0; i < FFM_NUM_SELF_PAIRS; i++) self_min = fmin(self_min, sp[i]);
+    assert_near(sp[0], 0.625 - 0.375 - 0.06, 1e-9);          /* pair (0, 2): link 2 above the cube's top */
+    assert_near(self_min, 0.825 - 0.625 - 0.12, 1e-12);      /* pair (1, 3), across link 2 */
+    assert_int_equal(ffm_clearance_at(ob, sp, m, origin, identity_quat, q0, off_the_base, 0.2), 0);
+    assert_near(ob[0], 1.0 - 0.375 - 0.2, 1e-12);
+    assert_int_equal(ffm_clearance_at(ob, sp, m, origin, identity_quat, q0, in_the_base, 0.1), 0);
+    assert_near(ob[0], -0.1, 1e-12);                         /* inside the box: from its surface, 0 */
+    assert_int_equal(ffm_clearance_at(ob, sp, m, origin, identity_quat, q0, beside_link3, 0.3), 0);
+    assert_near(ob[3], 0.27 - 0.06 - 0.3, 1e-12);                   /* overlapping: negative, by the depth */
+    assert_int_equal(ffm_clearance_at(NULL, sp, m, origin, identity_quat, q0, in_the_base, 0.1), -1);
+}
+
 /* ---- inverse kinematics and pd-ik ---- */
 
 static void test_ik_converges_on_reachable_targets(void **unused)
@@ -576,6 +608,7 @@ int main(void)
         cmocka_unit_test(test_torques_stay_within_the_bounds_on_random_states),
         cmocka_unit_test(test_resolved_rate_on_target_at_rest_commands_nothing),
         cmocka_unit_test(test_hold_avoid_on_target_at_rest_commands_nothing),
+        cmocka_unit_test(test_clearances_of_the_straight_arm_by_hand),
         cmocka_unit_test(test_ik_converges_on_reachable_targets),
         cmocka_unit_test(test_ik_from_the_papers_start_finds_the_reachability_solution),
         cmocka_unit_test(test_pd_ik_solves_its_goal_once_per_episode),
