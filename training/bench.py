@@ -65,11 +65,14 @@ class Setting:
     n_envs: int = 4
     sim_threads: int = 2
     batch: int = 128
+    buffer_size: int | None = None
+    """Replay capacity; None: the config's (Table 5's 50,000 in case1.toml)."""
     learns: bool = True
     """A route that learns the task: the candidates for "fastest". The paper-faithful rows are the paper's
     algorithm; a fast row counts once a case-1 run of that route has captured and held the target in a
-    greedy evaluation. A return curve that rises out of the penalties is not enough: both fast routes have
-    one and neither has captured (docs/training.md "Why it plateaus: a diagnosis")."""
+    greedy evaluation. A return curve that rises out of the penalties is not enough: the 50,000-buffer fast
+    routes have one and never captured (docs/training.md "Why it plateaus: a diagnosis"). The UTD 0.125 route
+    with a 10^6 buffer captured and held at 1,952,000 steps (runs/h14-fast-buf1m, docs/training.md, session 8)."""
 
 
 GRAPH = dict(update="graph", gemm_dtype="bf16", compile=True, overlap=True, sim_threads=1)
@@ -82,6 +85,8 @@ SETTINGS = [
     Setting("graph bf16 + compile + overlap", True, **GRAPH),
     Setting("fast: graph bf16 + overlap, 8 envs, UTD 0.25", False, utd=0.25, n_envs=8, learns=False, **GRAPH),
     Setting("fast: graph bf16 + overlap, 8 envs, UTD 0.125", False, utd=0.125, n_envs=8, learns=False, **GRAPH),
+    Setting("fast: graph bf16 + overlap, 8 envs, UTD 0.125, buffer 10^6", False, utd=0.125, n_envs=8,
+            buffer_size=1_000_000, learns=True, **GRAPH),
 ]
 
 
@@ -91,7 +96,8 @@ class Run:
     def __init__(self, cfg, s: Setting, seed=0):
         self.s = s
         acfg = dataclasses.replace(copy.deepcopy(cfg.agent), update=s.update, gemm_dtype=s.gemm_dtype,
-                                   compile=s.compile, updates_per_step=s.utd, batch_size=s.batch)
+                                   compile=s.compile, updates_per_step=s.utd, batch_size=s.batch,
+                                   buffer_size=s.buffer_size or cfg.agent.buffer_size)
         acfg.check()
         torch.manual_seed(seed)
         self.env = FFMBatchEnv.from_config(cfg, n=s.n_envs, sim_threads=s.sim_threads)

@@ -16,5 +16,9 @@ def test_bench_prints_its_summary_line(capsys):
 
 def test_only_routes_shown_to_capture_count_as_fastest():
     assert all(s.learns for s in bench.SETTINGS if s.paper_faithful)     # the paper's algorithm
-    # no fast route has captured and held yet (docs/training.md, the diagnosis): mark one only with that run
-    assert [s.name for s in bench.SETTINGS if s.learns and not s.paper_faithful] == []
+    # a fast route counts only with a case-1 run of it that captured and held in a greedy evaluation: UTD 0.125
+    # with a 10^6 buffer did, at 1,952,000 steps (runs/h14-fast-buf1m, docs/training.md session 8); with
+    # Table 5's 50,000 it never did (2M steps, docs/training.md "The fast route at 2M steps")
+    fast = [s for s in bench.SETTINGS if s.learns and not s.paper_faithful]
+    assert [(s.utd, s.n_envs, s.buffer_size) for s in fast] == [(0.125, 8, 1_000_000)]
+    assert not any(s.learns for s in bench.SETTINGS if not s.paper_faithful and s.buffer_size is None)
