@@ -72,7 +72,9 @@ class Setting:
     algorithm; a fast row counts once a case-1 run of that route has captured and held the target in a
     greedy evaluation. A return curve that rises out of the penalties is not enough: the 50,000-buffer fast
     routes have one and never captured (docs/training.md "Why it plateaus: a diagnosis"). The UTD 0.125 route
-    with a 10^6 buffer captured and held at 1,952,000 steps (runs/h14-fast-buf1m, docs/training.md, session 8)."""
+    with a 10^6 buffer captured and held at 1,952,000 steps (runs/h14-fast-buf1m, docs/training.md, session 8):
+    once in 125 greedy evaluations, entering at 9.0 s, and the same actor through the C loop does not capture
+    (0.13 m at best). It meets the rule; it is the beginning of learning, not a policy."""
 
 
 GRAPH = dict(update="graph", gemm_dtype="bf16", compile=True, overlap=True, sim_threads=1)
