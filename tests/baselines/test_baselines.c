@@ -367,22 +367,29 @@ static void test_torques_stay_within_the_bounds_on_random_states(void **unused)
     assert_true(saturated > 100 && inside > 100);   /* both the clamp and the linear region were exercised */
 }
 
+/* On the target, at rest: nothing to do, so no torque; moving on the target: the rate loop brakes, against
+ * the motion. Leaves in at the target, at rest. */
+static void check_on_target_commands_nothing(ffm_baseline *c, ffm_baseline_input *in)
+{
+    double torque[NJ];
+    int j;
+    memcpy(in->target_pos, in->ee_pos, sizeof in->target_pos);
+    memcpy(in->target_quat, in->ee_quat, sizeof in->target_quat);
+    assert_int_equal(ffm_baseline_act(torque, c, in), 0);
+    for (j = 0; j < NJ; j++) assert_float_equal(torque[j], 0.0, 1e-12);
+    in->joint_vel[1] = 0.1;
+    assert_int_equal(ffm_baseline_act(torque, c, in), 0);
+    assert_true(torque[1] < 0.0);
+    in->joint_vel[1] = 0.0;
+}
+
 static void test_resolved_rate_on_target_at_rest_commands_nothing(void **unused)
 {
     ffm_baseline c;
     ffm_baseline_input in = paper_start();
-    double torque[NJ];
-    int j;
     (void)unused;
-    memcpy(in.target_pos, in.ee_pos, sizeof in.target_pos);
-    memcpy(in.target_quat, in.ee_quat, sizeof in.target_quat);
     assert_int_equal(ffm_baseline_init(&c, FFM_CONTROLLER_RESOLVED_RATE, ffm_robot_model_urdf()), 0);
-    assert_int_equal(ffm_baseline_act(torque, &c, &in), 0);
-    for (j = 0; j < NJ; j++) assert_float_equal(torque[j], 0.0, 1e-12);
-    /* moving, on target: the rate loop brakes, against the motion */
-    in.joint_vel[1] = 0.1;
-    assert_int_equal(ffm_baseline_act(torque, &c, &in), 0);
-    assert_true(torque[1] < 0.0);
+    check_on_target_commands_nothing(&c, &in);
 }
 
 static void test_hold_avoid_on_target_at_rest_commands_nothing(void **unused)
@@ -392,11 +399,8 @@ static void test_hold_avoid_on_target_at_rest_commands_nothing(void **unused)
     double torque[NJ], far[NJ];
     int j, differs = 0;
     (void)unused;
-    memcpy(in.target_pos, in.ee_pos, sizeof in.target_pos);
-    memcpy(in.target_quat, in.ee_quat, sizeof in.target_quat);
     assert_int_equal(ffm_baseline_init(&c, FFM_CONTROLLER_HOLD_AVOID, ffm_robot_model_urdf()), 0);
-    assert_int_equal(ffm_baseline_act(torque, &c, &in), 0);
-    for (j = 0; j < NJ; j++) assert_float_equal(torque[j], 0.0, 1e-12);
+    check_on_target_commands_nothing(&c, &in);
     /* the paper's start toward the paper's target, the obstacle far away, then right beside the forearm:
      * the dampers change the command */
     in = paper_start();
