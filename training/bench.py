@@ -78,6 +78,7 @@ class Setting:
 
 
 GRAPH = dict(update="graph", gemm_dtype="bf16", compile=True, overlap=True, sim_threads=1)
+NATIVE = dict(update="native", gemm_dtype="bf16", overlap=True, sim_threads=1)
 SETTINGS = [
     Setting("baseline: today's loop (autograd, 4 envs, 2 sim threads)", True),
     Setting("fused fp32 (bit-equal to autograd)", True, "fused"),
@@ -85,10 +86,13 @@ SETTINGS = [
     Setting("graph fp32 + compile + overlap", True, "graph", "fp32", True, True, sim_threads=1),
     Setting("graph bf16 + compile (2 sim threads)", True, "graph", "bf16", True),
     Setting("graph bf16 + compile + overlap", True, **GRAPH),
+    Setting("native bf16 + overlap (C++ over oneDNN)", True, **NATIVE),
     Setting("fast: graph bf16 + overlap, 8 envs, UTD 0.25", False, utd=0.25, n_envs=8, learns=False, **GRAPH),
     Setting("fast: graph bf16 + overlap, 8 envs, UTD 0.125", False, utd=0.125, n_envs=8, learns=False, **GRAPH),
     Setting("fast: graph bf16 + overlap, 8 envs, UTD 0.125, buffer 10^6", False, utd=0.125, n_envs=8,
             buffer_size=1_000_000, learns=True, **GRAPH),
+    Setting("fast: native bf16 + overlap, 8 envs, UTD 0.125, buffer 10^6", False, utd=0.125, n_envs=8,
+            buffer_size=1_000_000, learns=False, **NATIVE),
 ]
 
 
@@ -176,6 +180,8 @@ def main(argv=None):
     p.add_argument("--steps", type=int, default=1200, help="timed env steps per setting (default 1200)")
     p.add_argument("--rounds", type=int, default=3, help="chunks per setting, interleaved (default 3)")
     p.add_argument("--no-compile", action="store_true", help="leave out the torch.compile settings")
+    p.add_argument("--only", nargs="+", metavar="TEXT",
+                   help="run only the settings whose name contains one of these (the baseline always runs)")
     a = p.parse_args(argv)
     torch.set_num_threads(1)
     cfg = config_mod.load(a.config)
@@ -186,6 +192,8 @@ def main(argv=None):
     print(f"GEMM peak (2048^3, one thread): fp32 {peak['fp32'] / 1e9:.0f} GFLOPS, bf16 {peak['bf16'] / 1e9:.0f} "
           f"GFLOPS; one update = {flop / 1e6:.1f} MFLOP", flush=True)
     settings = [s for s in SETTINGS if not (a.no_compile and s.compile)]
+    if a.only:
+        settings = [settings[0]] + [s for s in settings[1:] if any(t in s.name for t in a.only)]
     runs = []
     for s in settings:
         t = time.perf_counter()

@@ -102,7 +102,9 @@ class DDPGConfig:
     hand, one fused Adam and one lerp per network; equal to "autograd" in fp32, tests/training/test_fused.py)
     or "graph" (training/stacked.py: the whole update, both Adam steps and both target lerps included, as one
     function, torch.compile'd into one graph with compile = true; near "autograd" in fp32,
-    tests/training/test_stacked.py). DDPG only (not TD3), and not with anchor_weight > 0."""
+    tests/training/test_stacked.py), or "native" (the graph's function computed by libffm_update.so, C++ over
+    oneDNN primitives created once: training/native_update.py, tests/training/test_native_update.py; the
+    fastest, compile is not used). DDPG only (not TD3), and not with anchor_weight > 0."""
     gemm_dtype: str = "fp32"
     """"fp32", or "bf16" (fused only): the update's GEMMs in bfloat16 (AMX on this CPU), fp32 master weights,
     gradients and Adam state. A numeric change, measured in docs/training.md "Training speed"."""
@@ -116,8 +118,8 @@ class DDPGConfig:
     --resume stays exact. run.sim_threads = 1 suits it (the update holds the other core)."""
 
     def check(self):
-        if self.update not in ("autograd", "fused", "graph"):
-            raise ValueError(f"update = {self.update!r}: must be \"autograd\", \"fused\" or \"graph\"")
+        if self.update not in ("autograd", "fused", "graph", "native"):
+            raise ValueError(f"update = {self.update!r}: must be \"autograd\", \"fused\", \"graph\" or \"native\"")
         if self.gemm_dtype not in ("fp32", "bf16"):
             raise ValueError(f"gemm_dtype = {self.gemm_dtype!r}: must be \"fp32\" or \"bf16\"")
         if self.update == "autograd" and (self.gemm_dtype != "fp32" or self.compile):
@@ -127,8 +129,9 @@ class DDPGConfig:
                              "anchor_weight")
         if self.pre_tanh_l2 < 0 or self.pre_tanh_l2 != self.pre_tanh_l2:
             raise ValueError("pre_tanh_l2 must be >= 0")
-        if self.pre_tanh_l2 > 0 and self.update != "graph":
-            raise ValueError(f"pre_tanh_l2 > 0 needs update = \"graph\" (it has the term), not {self.update!r}")
+        if self.pre_tanh_l2 > 0 and self.update not in ("graph", "native"):
+            raise ValueError(f"pre_tanh_l2 > 0 needs update = \"graph\" or \"native\" (they have the term), not "
+                             f"{self.update!r}")
         if len(self.hidden_sizes) != 2:
             raise ValueError(f"hidden_sizes needs 2 values, got {self.hidden_sizes}")
         if self.exploration not in ("ou", "gaussian"):

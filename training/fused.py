@@ -293,7 +293,7 @@ def make_agent(algo: str, obs_dim: int, act_dim: int, cfg: DDPGConfig):
             raise ValueError(f"agent.update = \"{cfg.update}\" is DDPG only (TD3 keeps the autograd update)")
         from ffm.training.td3 import TD3
         return TD3(obs_dim, act_dim, cfg)
-    if cfg.update == "graph":
+    if cfg.update in ("graph", "native"):
         from ffm.training.stacked import GraphDDPG
         return GraphDDPG(obs_dim, act_dim, cfg)
     return FusedDDPG(obs_dim, act_dim, cfg) if cfg.update == "fused" else DDPG(obs_dim, act_dim, cfg)

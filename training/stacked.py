@@ -33,6 +33,7 @@ oneDNN exec there (docs/training.md "Training speed", session 6, has the profile
 from __future__ import annotations
 
 import copy
+import functools
 
 import numpy as np
 import torch
@@ -252,8 +253,14 @@ class StackedDDPG:
         self.updates = 0
         self.refresh_low()
         args = (self.sl_a, self.n_a, self.sl_c, self.n_c, obs_dim, cfg.gamma, cfg.tau, self.low_dtype)
-        self._fn = {s: make_update(*args, actor_step=s, pre_tanh_l2=cfg.pre_tanh_l2) for s in (True, False)}
-        if cfg.compile:
+        if cfg.update == "native":       # the same function, computed by libffm_update.so (training/native_update.py)
+            from ffm.training.native_update import NativeUpdate
+            native = NativeUpdate(self.sl_a, self.n_a, self.sl_c, self.n_c, obs_dim, act_dim, hidden, cfg.gamma,
+                                  cfg.tau, self.low_dtype, cfg.pre_tanh_l2)
+            self._fn = {s: functools.partial(native, s) for s in (True, False)}
+        else:
+            self._fn = {s: make_update(*args, actor_step=s, pre_tanh_l2=cfg.pre_tanh_l2) for s in (True, False)}
+        if cfg.compile and cfg.update != "native":
             self._fn = {s: torch.compile(fn, dynamic=False, fullgraph=True, options=dict(COMPILE_OPTIONS))
                         for s, fn in self._fn.items()}
 

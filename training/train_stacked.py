@@ -187,8 +187,9 @@ def main(argv=None):
     c0 = cfgs[0]
     if c0.run.validation_every_episodes:
         sys.exit("config error: run.validation_every_episodes is train.py's (train_stacked has no validation passes)")
-    if c0.run.algo != "ddpg" or c0.agent.update != "graph":
-        sys.exit("config error: train_stacked runs DDPG with agent.update = \"graph\" (run.algo = \"ddpg\")")
+    if c0.run.algo != "ddpg" or c0.agent.update not in ("graph", "native"):
+        sys.exit("config error: train_stacked runs DDPG with agent.update = \"graph\" or \"native\" (run.algo = "
+                 "\"ddpg\")")
     shared = lambda c: {"agent": c.to_dict()["agent"],  # noqa: E731
                         "run": {k: v for k, v in c.to_dict()["run"].items() if k not in PER_LEARNER_RUN_KEYS}}
     for c, out in zip(cfgs[1:], outs[1:]):

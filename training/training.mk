@@ -3,8 +3,18 @@
 #   make evaluate CKPT=runs/case1-seed0/best.pt [CASE=1] [NOISE=on|off] [SEEDS=5] [ARGS=...]
 #   make sweep [GRID=training/sweeps/cases_seeds.toml] [OUT=runs/sweep-<date>] [ARGS="--num-cpus 2"]  (RAY_ADDRESS: a cluster)
 #   make test-training, make bench-train
-TRAIN_LIBS := $(LIB)/libffsim.so $(LIB)/libffm_obs.so
-TRAIN_ENV  := FFSIM_LIB=$(CURDIR)/$(LIB)/libffsim.so FFM_OBS_LIB=$(CURDIR)/$(LIB)/libffm_obs.so
+# libffm_update.so: agent.update = "native", the DDPG update over oneDNN (training/native/ffm_update.h).
+# -march=native: it is built on the machine that trains (build/ is never shipped), for the AMX/AVX-512 loops;
+# -fno-math-errno: sqrt without its errno branch, so Adam's loop vectorizes (the results are the same IEEE sqrt).
+UPDATE_LIB := $(LIB)/libffm_update.so
+TRAIN_LIBS := $(LIB)/libffsim.so $(LIB)/libffm_obs.so $(UPDATE_LIB)
+TRAIN_ENV  := FFSIM_LIB=$(CURDIR)/$(LIB)/libffsim.so FFM_OBS_LIB=$(CURDIR)/$(LIB)/libffm_obs.so \
+              FFM_UPDATE_LIB=$(CURDIR)/$(UPDATE_LIB)
+ALL += $(UPDATE_LIB)
+
+$(UPDATE_LIB): training/native/ffm_update.cpp training/native/ffm_update.h | $(DEPS_STAMP)
+	@mkdir -p $(dir $@)
+	$(CXX) -std=c++17 $(CXXFLAGS) -O3 -march=native -fno-math-errno $(WARN) -fPIC -shared $(LDFLAGS) $< -ldnnl -lgomp -o $@
 CASE ?= 1
 OUT  ?= runs/case$(CASE)-seed0
 

@@ -1,0 +1,155 @@
+"""agent.update = "native" (training/native/ffm_update.cpp through training/native_update.py) against the autograd
+DDPG and the graph update, its resume, and its guards.
+
+Tolerances, stated:
+- native fp32 against DDPG.update (autograd), 50 updates: 1e-5 of each tensor's largest magnitude, the bound the
+  graph update meets (measured 3.9e-6). Not 0: oneDNN's fp32 GEMMs and this Adam loop round differently from
+  torch's kernels in the last bits, and Adam carries them on. A real difference is far larger (a different tau:
+  test_native_update_is_not_trivially_equal).
+- native bf16 against native fp32, 20 updates: each tensor's difference a nonzero fraction below 0.3 of its
+  change (measured at most 0.17; the graph's bf16 update 0.21), the bound of the graph and fused bf16 tests.
+"""
+import csv
+
+import numpy as np
+import pytest
+import torch
+
+from conftest import CONFIGS
+from ffm.training import native_update, train
+from ffm.training.ddpg import DDPG, DDPGConfig
+from ffm.training.stacked import GraphDDPG, StackedDDPG, layout
+from test_fused import FAST, actor, assert_bf16_change_near_fp32, batches, make, worst
+
+REL_TOL = 1e-5
+
+
+def native(**kw):
+    return make(GraphDDPG, update="native", **kw)
+
+
+def test_native_fp32_update_equals_the_autograd_update_to_the_stated_tolerance():
+    ref, n = make(DDPG), native()
+    assert worst(ref, n) == 0.0                         # same construction, same initial weights
+    for b in batches(50):
+        l1, l2 = ref.update(b), n.update(b)
+    assert worst(ref, n) <= REL_TOL
+    assert abs(l1["critic_loss"] - l2["critic_loss"]) <= REL_TOL * abs(l1["critic_loss"])
+    assert abs(l1["actor_loss"] - l2["actor_loss"]) <= REL_TOL * abs(l1["actor_loss"])
+    s1, s2 = ref.state_dict(), n.state_dict()
+    for opt in ("actor_opt", "critic_opt"):
+        for i, st in s1[opt]["state"].items():
+            assert torch.allclose(st["exp_avg"], s2[opt]["state"][i]["exp_avg"], rtol=1e-3, atol=1e-9)
+            assert float(st["step"]) == float(s2[opt]["state"][i]["step"]) == 50
+
+
+def test_native_update_is_not_trivially_equal():
+    ref, n = make(DDPG), native(tau=0.006)
+    b = batches(1)[0]
+    ref.update(b), n.update(b)
+    assert worst(ref, n) > 1e2 * REL_TOL
+
+
+def test_native_update_with_the_pre_tanh_penalty_equals_the_graph_update():
+    g, n = make(GraphDDPG, update="graph", pre_tanh_l2=0.5), native(pre_tanh_l2=0.5)
+    for b in batches(10):
+        lg, ln = g.update(b), n.update(b)
+    assert worst(g, n) <= REL_TOL
+    assert abs(lg["actor_loss"] - ln["actor_loss"]) <= REL_TOL * abs(lg["actor_loss"])
+    assert worst(native(), native(pre_tanh_l2=0.5)) == 0.0    # same start; the term is what differs below
+    a, p = native(), native(pre_tanh_l2=0.5)
+    for b in batches(3):
+        a.update(b), p.update(b)
+    assert worst(a, p) > 1e2 * REL_TOL
+
+
+def test_critic_warmup_holds_the_actor_in_the_native_update():
+    ref, n = make(DDPG, critic_warmup_updates=3), native(critic_warmup_updates=3)
+    a0 = {k: v.clone() for k, v in n.actor.state_dict().items()}
+    for b in batches(6):
+        ref.update(b)
+        l2 = n.update(b)
+        if n.updates <= 3:
+            assert all(torch.equal(a0[k], v) for k, v in n.actor.state_dict().items())
+            assert np.isnan(l2["actor_loss"])
+    assert worst(ref, n) <= 1e-4     # the graph test's bound after a warm-up (the first actor Adam step)
+
+
+def test_bf16_native_update_stays_near_fp32():
+    assert_bf16_change_near_fp32(native(), native(gemm_dtype="bf16"))
+
+
+@pytest.mark.parametrize("dtype", ["fp32", "bf16"])
+def test_stacked_native_learners_equal_each_learner_alone(dtype):
+    cfg = DDPGConfig(update="native", gemm_dtype=dtype)
+    stack = StackedDDPG(43, 6, cfg, 2, seeds=[3, 4])
+    alone = [StackedDDPG(43, 6, cfg, 1, seeds=[s]) for s in (3, 4)]
+    for st in [stack] + alone:
+        st.sync_normalization()
+    for b0, b1 in zip(batches(5, seed=7), batches(5, seed=8)):
+        stack.update(tuple(torch.stack([x, y]) for x, y in zip(b0, b1)))
+        alone[0].update(tuple(x.unsqueeze(0) for x in b0)), alone[1].update(tuple(x.unsqueeze(0) for x in b1))
+    for i in range(2):
+        for name in stack.P:
+            assert torch.equal(stack.P[name][i], alone[i].P[name][0]), (i, name)
+
+
+def test_native_update_flushes_denormals_inside_and_restores_the_callers_mode():
+    """Adam's v of a parameter whose gradient is 0 decays by beta2 per step; a denormal v is read as 0 inside
+    the native update (DAZ), where torch's Adam keeps it. The padding of the flat rows has gradient 0 always."""
+    n = native()
+    st = n.stack
+    o, k, _ = layout(n.critic)[0][-1]
+    pad = o + k                                                    # padding after the critic's last tensor
+    st.V["critic"][0, pad] = 1e-39                                 # denormal in fp32
+    n.update(batches(1)[0])
+    assert st.V["critic"][0, pad].item() == 0.0
+    x = np.float32(1e-38) / np.float32(10.0)                       # the caller's mode: denormals still exist
+    assert x != 0.0
+
+
+def test_native_update_refuses_bad_buffers():
+    n = native()
+    obs, act, rew, nobs, done = batches(1)[0]
+    with pytest.raises(ValueError, match="obs must be a contiguous CPU torch.float32"):
+        n.update((obs.double(), act, rew, nobs, done))
+    with pytest.raises(ValueError, match="act must be"):
+        n.update((obs, act[:, :5].contiguous(), rew, nobs, done))
+    with pytest.raises(ValueError, match="next_obs must be"):
+        n.update((obs, act, rew, nobs.t().contiguous().t(), done))     # not contiguous
+    st = n.stack
+    fn = st._fn[True]
+    with pytest.raises(RuntimeError, match="batch out of 1..65536"):
+        fn.func.handle(0)
+
+
+def test_library_rejects_a_bad_shape_with_a_reason():
+    lib = native_update.load()
+    shape = native_update.Shape(abi_version=native_update.ABI_VERSION, obs_dim=43, act_dim=6, hidden1=400,
+                                hidden2=300, batch=128, bf16=0, actor_row=10, critic_row=10, gamma=0.99, tau=0.005)
+    err = native_update.ctypes.create_string_buffer(256)
+    assert not lib.ffm_update_create(native_update.ctypes.byref(shape), err, len(err))
+    assert b"actor offsets overlap or exceed actor_row" in err.value
+    shape.abi_version = 99
+    assert not lib.ffm_update_create(native_update.ctypes.byref(shape), err, len(err))
+    assert b"abi_version 99" in err.value
+
+
+@pytest.mark.parametrize("route", ["native-fp32", "native-bf16-overlap"])
+def test_native_route_resumes_exactly(tmp_path, route):
+    """The paper-faithful route with the native update (bf16 copies cached across updates, updates in a thread
+    beside the simulators): 8 episodes in one go == a stop after 6 (2 lost), resume, the rest."""
+    sets = ["--set", "agent.update=native"]
+    if route == "native-bf16-overlap":
+        sets += ["--set", "agent.gemm_dtype=bf16", "--set", "agent.overlap_updates=true", "--set", "run.sim_threads=1"]
+    common = ["--config", str(CONFIGS / "case1.toml"), "--total-steps", "400", "--set", "env.episode_steps=50",
+              "--set", "run.checkpoint_every_episodes=4", "--set", "run.eval_every_episodes=0"] + sets + FAST
+    straight, broken = tmp_path / "straight", tmp_path / "broken"
+    assert train.main(common + ["--out", str(straight)]) == 0
+    assert train.main(common + ["--out", str(broken), "--stop-after-episodes", "6"]) == 0
+    assert train.main(["--out", str(broken), "--resume", "--no-progress"]) == 0
+    w1, w2 = actor(straight), actor(broken)
+    assert all(torch.equal(w1[k], w2[k]) for k in w1)
+    r1 = [{k: v for k, v in r.items() if k != "wall_s"} for r in csv.DictReader(open(straight / "metrics.csv"))]
+    r2 = [{k: v for k, v in r.items() if k != "wall_s"} for r in csv.DictReader(open(broken / "metrics.csv"))]
+    assert r1 == r2 and len(r1) == 8
