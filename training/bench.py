@@ -121,6 +121,22 @@ class Run:
             self.n_updates += 1
             return out
         self.agent.update = timed
+        prepare = getattr(self.agent, "prepare_updates", None)
+
+        def timed_prepare(batches):          # the native route's n updates in one call: timed as n updates
+            run = prepare(batches)
+            if run is None:
+                return None
+
+            def timed_run():
+                t = time.perf_counter()
+                out = run()
+                self.update_s += time.perf_counter() - t
+                self.n_updates += len(batches)
+                return out
+            return timed_run
+        if prepare is not None:
+            self.agent.prepare_updates = timed_prepare
         self.obs, self.debt, self.batch = self.env.reset(list(range(s.n_envs))), 0.0, acfg.batch_size
         self.t = {"env": 0.0, "update": 0.0, "total": 0.0}
         self.steps = 0

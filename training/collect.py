@@ -46,11 +46,15 @@ class Learner:
         if n <= 0:
             return
         batches = [self.buffer.sample(self.batch_size) for _ in range(n)]
-        if self.pool is None:
-            self.last_losses = self._updates(batches)
-        else:
+        if self.pool is not None:
             self.settle()
-            self.pending = self.pool.submit(self._updates, batches)
+        # agent.update = "native": the n updates laid out here and run in one library call (prepare_updates)
+        prepared = self.agent.prepare_updates(batches) if hasattr(self.agent, "prepare_updates") else None
+        work = prepared if prepared is not None else (lambda: self._updates(batches))
+        if self.pool is None:
+            self.last_losses = work()
+        else:
+            self.pending = self.pool.submit(work)
 
     def settle(self):
         """Wait for the updates in flight; the behaviour actor becomes the learner's actor."""

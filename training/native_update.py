@@ -61,6 +61,7 @@ def load(path=None):
     vp, c_size, c_long, c_int = ctypes.c_void_p, ctypes.c_size_t, ctypes.c_long, ctypes.c_int
     sig = {"ffm_update_create": (vp, [ctypes.POINTER(Shape), ctypes.c_char_p, c_size]),
            "ffm_update_destroy": (None, [vp]), "ffm_update_step": (c_int, [vp, ctypes.POINTER(IO)]),
+           "ffm_update_steps": (c_int, [vp, ctypes.POINTER(IO), c_int]),
            "ffm_update_error": (ctypes.c_char_p, [vp]), "ffm_update_gemm_impl": (ctypes.c_char_p, [vp]),
            "ffm_update_abi_version": (c_int, []), "ffm_update_shape_size": (c_size, []),
            "ffm_update_io_size": (c_size, []), "ffm_update_shape_offset": (c_long, [c_int]),
@@ -94,7 +95,8 @@ def _base(t: torch.Tensor, dtype: torch.dtype, k: int, per_row: int, name: str) 
 
 class NativeUpdate:
     """make_update's function, computed by libffm_update.so. One library object per batch size (made on first
-    use), the K learners' rows stepped one after the other (every row's update is the single learner's)."""
+    use), the K learners' rows stepped one after the other (every row's update is the single learner's).
+    __call__ is one update; prepare() lays out n of them for one library call."""
 
     def __init__(self, sl_a, n_a, sl_c, n_c, obs_dim, act_dim, hidden, gamma, tau, low_dtype, pre_tanh_l2=0.0,
                  lib_path=None):
@@ -110,7 +112,6 @@ class NativeUpdate:
         self.shape.actor_offsets[:] = [o for o, _, _ in sl_a]
         self.shape.critic_offsets[:] = [o for o, _, _ in sl_c]
         self._handles: dict[int, int] = {}
-        self.io = IO()
 
     def handle(self, batch: int) -> int:
         h = self._handles.get(batch)
@@ -131,34 +132,57 @@ class NativeUpdate:
             self.lib.ffm_update_destroy(h)
 
     def __call__(self, actor_step, obs, act, rew, next_obs, done, mean_a, std_a, mean_c, std_c, adam_a, adam_c,
-                 Pa, Pc, Pat, Pct, Ma, Va, Mc, Vc, La, Lc, Lat, Lct):
-        k, bsz = obs.shape[0], obs.shape[1]
+                 *buffers):
+        """One update of every row: make_update's signature (actor_step first); returns (critic_loss, actor_loss),
+        (K,) tensors."""
+        return self.prepare([actor_step], [adam_a], [adam_c], [(obs, act, rew, next_obs, done)],
+                            (mean_a, std_a, mean_c, std_c), buffers)()
+
+    def prepare(self, actor_steps, adams_a, adams_c, batches, normalization, buffers):
+        """n updates of every row, checked and laid out now (the caller's thread), run later by the returned
+        function in one library call (in the learner thread: it needs the GIL once, to return the last
+        update's losses as (K,) tensors). batches[i]: update i's (obs, act, rew, next_obs, done), K rows each;
+        adams_a[i], adams_c[i]: adam_scalars() of update i; normalization: (mean_a, std_a, mean_c, std_c);
+        buffers: (Pa, Pc, Pat, Pct, Ma, Va, Mc, Vc, La, Lc, Lat, Lct). The tensors must stay as they are
+        until the function has run (the caller holds them: the buffers are the agent's, the batches are kept
+        alive by the returned function)."""
+        n = len(batches)
+        if not (n == len(actor_steps) == len(adams_a) == len(adams_c)) or n == 0:
+            raise ValueError("native update: one actor_step flag and one pair of Adam scalars per batch, at least one")
+        k, bsz = batches[0][0].shape[0], batches[0][0].shape[1]
         h = self.handle(bsz)
-        sh, io = self.shape, self.io
+        sh = self.shape
         o, a, na, nc = sh.obs_dim, sh.act_dim, sh.actor_row, sh.critic_row
-        f32 = torch.float32
-        io.actor_step_size, io.actor_bc2_sqrt = float(adam_a[0]), float(adam_a[1])
-        io.critic_step_size, io.critic_bc2_sqrt = float(adam_c[0]), float(adam_c[1])
-        io.actor_step = int(bool(actor_step))
-        # (field, address of row 0, bytes per row) of every buffer, each checked
-        spec = [("obs", obs, f32, bsz * o), ("act", act, f32, bsz * a), ("rew", rew, f32, bsz),
-                ("next_obs", next_obs, f32, bsz * o), ("done", done, f32, bsz), ("mean_a", mean_a, f32, o),
-                ("std_a", std_a, f32, o), ("mean_c", mean_c, f32, o), ("std_c", std_c, f32, o),
-                ("actor", Pa, f32, na), ("critic", Pc, f32, nc), ("actor_target", Pat, f32, na),
-                ("critic_target", Pct, f32, nc), ("actor_m", Ma, f32, na), ("actor_v", Va, f32, na),
-                ("critic_m", Mc, f32, nc), ("critic_v", Vc, f32, nc)]
+        f32, low = torch.float32, torch.bfloat16
+        mean_a, std_a, mean_c, std_c = normalization
+        Pa, Pc, Pat, Pct, Ma, Va, Mc, Vc, La, Lc, Lat, Lct = buffers
+        fixed = [("mean_a", mean_a, f32, o), ("std_a", std_a, f32, o), ("mean_c", mean_c, f32, o),
+                 ("std_c", std_c, f32, o), ("actor", Pa, f32, na), ("critic", Pc, f32, nc),
+                 ("actor_target", Pat, f32, na), ("critic_target", Pct, f32, nc), ("actor_m", Ma, f32, na),
+                 ("actor_v", Va, f32, na), ("critic_m", Mc, f32, nc), ("critic_v", Vc, f32, nc)]
         if self.bf16:
-            low = torch.bfloat16
-            spec += [("actor_low", La, low, na), ("critic_low", Lc, low, nc), ("actor_target_low", Lat, low, na),
-                     ("critic_target_low", Lct, low, nc)]
-        else:
-            io.actor_low = io.critic_low = io.actor_target_low = io.critic_target_low = None
-        fields = [(name, *_base(t, dtype, k, n, name)) for name, t, dtype, n in spec]
-        closs, aloss = torch.empty(k), torch.empty(k)
-        for i in range(k):
-            for name, base, row_bytes in fields:
-                setattr(io, name, base + i * row_bytes)
-            if self.lib.ffm_update_step(h, ctypes.byref(io)) != 0:
-                raise RuntimeError(self.lib.ffm_update_error(h).decode(errors="replace"))
-            closs[i], aloss[i] = io.critic_loss, io.actor_loss
-        return closs, aloss
+            fixed += [("actor_low", La, low, na), ("critic_low", Lc, low, nc), ("actor_target_low", Lat, low, na),
+                      ("critic_target_low", Lct, low, nc)]
+        fixed = [(name, *_base(t, dtype, k, m, name)) for name, t, dtype, m in fixed]
+        ios = (IO * (n * k))()
+        for i, (batch, flag, sa, sc) in enumerate(zip(batches, actor_steps, adams_a, adams_c)):
+            obs, act, rew, next_obs, done = batch
+            if obs.shape[:2] != (k, bsz):
+                raise ValueError(f"native update: batch {i} has shape {tuple(obs.shape)}, batch 0 {(k, bsz)}")
+            rows = [(name, *_base(t, f32, k, m, name)) for name, t, m in
+                    (("obs", obs, bsz * o), ("act", act, bsz * a), ("rew", rew, bsz), ("next_obs", next_obs, bsz * o),
+                     ("done", done, bsz))] + fixed
+            scalars = (float(sa[0]), float(sa[1]), float(sc[0]), float(sc[1]), int(bool(flag)))
+            for r in range(k):
+                io = ios[i * k + r]
+                for name, base, row_bytes in rows:
+                    setattr(io, name, base + r * row_bytes)
+                io.actor_step_size, io.actor_bc2_sqrt, io.critic_step_size, io.critic_bc2_sqrt, io.actor_step = scalars
+        lib = self.lib
+
+        def run(_keep=batches):
+            if lib.ffm_update_steps(h, ios, n * k) != 0:
+                raise RuntimeError(lib.ffm_update_error(h).decode(errors="replace"))
+            last = ios[(n - 1) * k:]
+            return (torch.tensor([io.critic_loss for io in last]), torch.tensor([io.actor_loss for io in last]))
+        return run

@@ -310,6 +310,35 @@ class StackedDDPG:
         self.updates += 1
         return {"critic_loss": closs, "actor_loss": aloss}
 
+    def prepare_updates(self, batches):
+        """agent.update = "native" only (else None): len(batches) updates laid out now, in this thread, and run
+        by the returned function in one library call (training/collect.py runs it in the learner thread).
+        The update counters advance now; nothing may read or write the learners until the function has run.
+        The same updates as calling update() on each batch in turn."""
+        if self.cfg.update != "native":
+            return None
+        c = self.cfg
+        flags, adams_a, adams_c = [], [], []
+        for _ in batches:
+            actor = self.updates >= c.critic_warmup_updates
+            flags.append(actor)
+            adams_a.append(adam_scalars(float(self.steps["actor"]) + 1.0, c.actor_lr))
+            adams_c.append(adam_scalars(float(self.steps["critic"]) + 1.0, c.critic_lr))
+            self.steps["critic"] += 1.0
+            if actor:
+                self.steps["actor"] += 1.0
+            self.updates += 1
+        native = self._fn[True].func
+        P, M, V, L = self.P, self.M, self.V, self.L
+        run = native.prepare(flags, adams_a, adams_c, batches, (self.mean_a, self.std_a, self.mean_c, self.std_c),
+                             (P["actor"], P["critic"], P["actor_target"], P["critic_target"], M["actor"], V["actor"],
+                              M["critic"], V["critic"], L["actor"], L["critic"], L["actor_target"], L["critic_target"]))
+
+        def finish():
+            closs, aloss = run()
+            return {"critic_loss": closs, "actor_loss": aloss}
+        return finish
+
     # --- learner k in torch.optim.Adam's state format (resume files of any update cross)
     def opt_state_dict(self, i: int, name: str) -> dict:
         lr = self.learners[i]
@@ -439,6 +468,17 @@ class GraphDDPG:
     def update(self, batch) -> dict:
         out = self.stack.update(tuple(t.unsqueeze(0) for t in batch))
         return {"critic_loss": out["critic_loss"].item(), "actor_loss": out["actor_loss"].item()}
+
+    def prepare_updates(self, batches):
+        """StackedDDPG.prepare_updates on (B, ...) batches; the function returns update()'s dict of floats."""
+        run = self.stack.prepare_updates([tuple(t.unsqueeze(0) for t in b) for b in batches])
+        if run is None:
+            return None
+
+        def finish():
+            out = run()
+            return {"critic_loss": out["critic_loss"].item(), "actor_loss": out["actor_loss"].item()}
+        return finish
 
     def state_dict(self) -> dict:
         return self.stack.learner_state_dict(0)

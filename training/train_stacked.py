@@ -253,11 +253,15 @@ def _train(args, cfgs, outs, resumes):
             return
         per = [[sd.buffer.sample(acfg.batch_size) for _ in range(n)] for sd in seeds]
         batches = [tuple(torch.stack([per[k][i][j] for k in range(len(seeds))]) for j in range(5)) for i in range(n)]
-        if pool is None:
-            losses[0] = updates(batches)
-        else:
+        if pool is not None:
             settle()
-            pending[0] = pool.submit(updates, batches)
+        # agent.update = "native": the n updates of all K learners in one library call (StackedDDPG.prepare_updates)
+        prepared = stack.prepare_updates(batches)
+        work = prepared if prepared is not None else (lambda: updates(batches))
+        if pool is None:
+            losses[0] = work()
+        else:
+            pending[0] = pool.submit(work)
 
     t_start = time.perf_counter()
     wall = lambda sd: sd.wall_before + time.perf_counter() - t_start  # noqa: E731

@@ -153,3 +153,23 @@ def test_native_route_resumes_exactly(tmp_path, route):
     r1 = [{k: v for k, v in r.items() if k != "wall_s"} for r in csv.DictReader(open(straight / "metrics.csv"))]
     r2 = [{k: v for k, v in r.items() if k != "wall_s"} for r in csv.DictReader(open(broken / "metrics.csv"))]
     assert r1 == r2 and len(r1) == 8
+
+
+@pytest.mark.parametrize("warmup", [0, 2])
+def test_prepared_updates_equal_one_update_at_a_time(warmup):
+    """collect.Learner's path for the native route: n updates laid out at once and run in one library call are
+    the n update() calls, bit for bit (the critic warm-up boundary inside the n included)."""
+    one, many = native(gemm_dtype="bf16", critic_warmup_updates=warmup), native(gemm_dtype="bf16",
+                                                                               critic_warmup_updates=warmup)
+    bs = batches(5)
+    for b in bs:
+        last = one.update(b)
+    out = many.prepare_updates(bs)()
+    assert worst(one, many) == 0.0
+    assert out == last and many.updates == one.updates == 5
+    s1, s2 = one.state_dict(), many.state_dict()
+    for opt in ("actor_opt", "critic_opt"):
+        for i, st in s1[opt]["state"].items():
+            assert torch.equal(st["exp_avg_sq"], s2[opt]["state"][i]["exp_avg_sq"])
+            assert float(st["step"]) == float(s2[opt]["state"][i]["step"])
+    assert make(GraphDDPG, update="graph").prepare_updates(bs) is None     # the graph route: one at a time

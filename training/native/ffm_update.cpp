@@ -211,9 +211,34 @@ template <class L> void put_action(L *out, int width, int O, const float *a, int
 }
 
 // tanh(z W^T + b) of the actor's few-output layer, on its fp32 master (stacked._small_out); pre: the value before
-// tanh (may be NULL)
+// tanh (may be NULL). NA outputs at once: each 16-wide chunk of z is converted once and feeds NA independent
+// accumulator chains (one dot product at a time is bound by the FMA latency of its one chain: 4x slower here).
+template <int NA, class L>
+void small_out_fixed(float *out, float *pre, const L *z, const float *W, const float *bias, int B, int H) {
+    for (int b = 0; b < B; b++) {
+        const L *zb = z + static_cast<size_t>(b) * H;
+        float acc[NA][16] = {};
+        int j = 0;
+        for (; j + 16 <= H; j += 16) {
+            float zc[16];
+            for (int k = 0; k < 16; k++) zc[k] = to_f(zb[j + k]);
+            for (int i = 0; i < NA; i++)
+                for (int k = 0; k < 16; k++) acc[i][k] += zc[k] * W[static_cast<size_t>(i) * H + j + k];
+        }
+        for (int i = 0; i < NA; i++) {
+            float v = 0.f;
+            for (int k = 0; k < 16; k++) v += acc[i][k];
+            for (int jj = j; jj < H; jj++) v += to_f(zb[jj]) * W[static_cast<size_t>(i) * H + jj];
+            v += bias[i];
+            if (pre) pre[b * NA + i] = v;
+            out[b * NA + i] = std::tanh(v);
+        }
+    }
+}
+
 template <class L> void small_out(float *out, float *pre, const L *z, const float *W, const float *bias, int B, int H,
                                   int A) {
+    if (A == 6) return small_out_fixed<6>(out, pre, z, W, bias, B, H);    // the arm's 6 joints
     for (int b = 0; b < B; b++)
         for (int i = 0; i < A; i++) {
             float v = dot(z + static_cast<size_t>(b) * H, W + static_cast<size_t>(i) * H, H) + bias[i];
@@ -519,6 +544,15 @@ int ffm_update_step(ffm_update *u, ffm_update_io *io) {
     }
     _mm_setcsr(mxcsr);
     return rc;
+}
+
+int ffm_update_steps(ffm_update *u, ffm_update_io *io, int n) {
+    if (!u || !io || n < 0) return -1;
+    for (int i = 0; i < n; i++) {
+        const int rc = ffm_update_step(u, &io[i]);
+        if (rc != 0) return rc;
+    }
+    return 0;
 }
 
 }  // extern "C"

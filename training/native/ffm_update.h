@@ -61,6 +61,9 @@ ffm_update *ffm_update_create(const ffm_update_shape *shape, char *err, size_t e
 void ffm_update_destroy(ffm_update *u);
 /* 0 on success; non-zero (and ffm_update_error says why) on a NULL buffer or a oneDNN failure. */
 int ffm_update_step(ffm_update *u, ffm_update_io *io);
+/* io[0..n) in order, as n calls of ffm_update_step (one call from Python for the n updates owed after an
+ * environment step: the learner thread needs the GIL once, not n times); stops at the first failure. */
+int ffm_update_steps(ffm_update *u, ffm_update_io *io, int n);
 const char *ffm_update_error(const ffm_update *u);
 /* The oneDNN implementation name of the largest forward GEMM (e.g. "brg:avx512_core_amx_bf16"). */
 const char *ffm_update_gemm_impl(const ffm_update *u);
