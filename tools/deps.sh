@@ -9,7 +9,7 @@ APT_PACKAGES=(
   libode-dev libeigen3-dev libtinyxml2-dev liburdfdom-tools
   liblcm-dev liblcm-bin libglib2.0-dev
   libcmocka-dev
-  libdnnl-dev
+  libdnnl-dev      # oneDNN: training's native DDPG update (training/native/ffm_update.cpp, agent.update = "native")
   python3 python3-venv python3-dev
   iproute2 util-linux procps
   gcc-arm-none-eabi libnewlib-arm-none-eabi gcc-arm-linux-gnueabihf libc6-dev-armhf-cross qemu-user
