@@ -192,11 +192,13 @@ def metrics(out):
     return [{k: v for k, v in r.items() if k != "wall_s"} for r in csv.DictReader(open(out / "metrics.csv"))]
 
 
-def test_stacked_run_equals_single_seed_runs_and_resumes_exactly(tmp_path):
+@pytest.mark.parametrize("update", ["graph", "native"])
+def test_stacked_run_equals_single_seed_runs_and_resumes_exactly(tmp_path, update):
     """train_stacked --seeds 0 1 (overlap, fp32): each seed's actor and metrics rows bit for bit those of
-    train.py --seed s alone; a stop after 6 episodes and --resume give the same again."""
+    train.py --seed s alone; a stop after 6 episodes and --resume give the same again. native: the K learners'
+    owed updates go to the library in one call (StackedDDPG.prepare_updates), train.py's one learner's too."""
     from ffm.training import train_stacked
-    sets = ["--set", "agent.update=graph", "--set", "agent.overlap_updates=true", "--set", "run.sim_threads=1",
+    sets = ["--set", f"agent.update={update}", "--set", "agent.overlap_updates=true", "--set", "run.sim_threads=1",
             "--set", "env.episode_steps=50", "--set", "run.checkpoint_every_episodes=4",
             "--set", "run.eval_every_episodes=8"] + FAST
     cfg = ["--config", str(CONFIGS / "case1.toml"), "--total-steps", "400"]
