@@ -95,6 +95,10 @@ class Joint:
     origin_rot: np.ndarray
     axis: np.ndarray
     effort: float
+    velocity: float
+    """the URDF's joint-rate limit, rad/s: a bound of the problem (the simulator does not enforce it, the flight
+    runtime refuses states past twice it; without it the minimum-time optimum ran joint 6 at 26 rad/s, where
+    the coarse RK4 is wrong: docs/time_optimal.md)"""
 
 
 def parse_urdf(path: Path = URDF):
@@ -138,7 +142,8 @@ def parse_urdf(path: Path = URDF):
             tcp = (xyz, rot)
             continue
         axis = np.array([float(v) for v in j.find("axis").get("xyz").split()])
-        chain.append(Joint(xyz, rot, axis / np.linalg.norm(axis), float(j.find("limit").get("effort"))))
+        lim = j.find("limit")
+        chain.append(Joint(xyz, rot, axis / np.linalg.norm(axis), float(lim.get("effort")), float(lim.get("velocity"))))
         bodies.append(body(name))
     if len(chain) != 6 or tcp is None:
         raise TimeOptimalError(f"urdf: expected 6 revolute joints and a fixed tcp joint, got {len(chain)}")
@@ -190,6 +195,7 @@ class ArmModel:
         import casadi as ca
         self.bodies, self.joints, (tcp_xyz, tcp_rot) = parse_urdf(urdf)
         self.effort = np.array([j.effort for j in self.joints])
+        self.velocity = np.array([j.velocity for j in self.joints])
         q, qd = ca.SX.sym("q", 6), ca.SX.sym("qd", 6)
         # forward kinematics in the base frame
         R, p = ca.DM.eye(3), ca.DM.zeros(3)
@@ -413,6 +419,8 @@ def _solve(model: ArmModel, pb: Problem, n1: int, n2: int, h1: float, h2: float,
     opti.subject_to(X[:, 1:] == F.map(N)(X[:, :-1], U, hs))
     lim = model.effort
     opti.subject_to(opti.bounded(np.tile(-lim[:, None], (1, N)), U, np.tile(lim[:, None], (1, N))))
+    vlim = np.tile(model.velocity[:, None], (1, N + 1))
+    opti.subject_to(opti.bounded(-vlim, X[6:12, :], vlim))       # the URDF's joint rates, at every node
     opti.subject_to(X[6:12, N] == 0)
     ee_p, ee_q, _, c0, c1 = model.world.map(N + 1)(X, ca.repmat(ca.DM(pb.com0), 1, N + 1))
     pt, qt = ca.DM(pb.target_pos), ca.DM(pb.target_quat)
@@ -681,7 +689,7 @@ def verify(pb: Problem, torques: np.ndarray, steps: int = EPISODE_STEPS) -> dict
 
 def method_name(guess: str, obstacle: str, homotopy: bool, hessian: str) -> str:
     """The CSV's method column: what produced the row (--resume keeps only rows of the same method)."""
-    return f"{guess} guess; {obstacle} obstacle{'; homotopy' if homotopy else ''}; {hessian} Hessian"
+    return f"{guess} guess; {obstacle} obstacle{'; homotopy' if homotopy else ''}; {hessian} Hessian; joint-rate bound"
 
 
 def run_one(model: ArmModel, path: Path, kin=None, quiet: bool = True, guess: str = "flown",

@@ -27,6 +27,10 @@ def model():
 def test_the_model_is_the_simulators_urdf(model):
     s = ffsim.Simulator()
     assert np.array_equal(model.effort, s.effort_limits())
+    # the joint-rate bound: the URDF's velocity attribute, inside what the flight runtime accepts
+    from ffm.obs import ObsLayout
+    vel = next(f for f in ObsLayout().fields if f[0] == "joint_vel")
+    assert model.velocity.shape == (6,) and np.all(model.velocity > 0) and np.all(model.velocity <= vel[6])
     rng = np.random.default_rng(3)
     for _ in range(3):
         q = rng.uniform(-1.2, 1.2, 6)
