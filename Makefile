@@ -112,7 +112,7 @@ bench: $(BENCHES)
 # The C and C++ parts built with ASan + UBSan (into build-san/), running their tests: the runtime core,
 # the flight supervisor, the simulator's physics tests and the end-to-end flight tests. Any report fails it.
 test-san:
-	$(MAKE) SAN=1 test-runtime-core test-runtime-parity test-flight test-sim test-e2e
+	$(MAKE) SAN=1 test-runtime-core test-runtime-parity test-flight test-sim test-e2e test-native-san
 	@echo "make test-san: no sanitizer report"
 
 clean:

@@ -20,7 +20,7 @@ OUT  ?= runs/case$(CASE)-seed0
 
 GRID ?= training/sweeps/cases_seeds.toml
 
-.PHONY: train evaluate sweep test-training bench-train
+.PHONY: train evaluate sweep test-training bench-train test-native-san
 TESTS   += test-training
 BENCHES += bench-train
 
@@ -39,6 +39,11 @@ sweep: $(TRAIN_LIBS) $(BIN)/ffm-flight $(BIN)/ffsim-node | $(DEPS_STAMP)
 
 test-training: $(TRAIN_LIBS) $(BIN)/ffsim-node $(BIN)/ffm-flight | $(DEPS_STAMP)   # the flight tests fly the C loop
 	$(TRAIN_ENV) $(PY) -m pytest -q $(PYTEST_PAR) tests/training
+
+# The native update's tests against its library built with ASan + UBSan (make test-san runs it with SAN=1: every
+# library here is then the sanitized build under build-san/).
+test-native-san: $(TRAIN_LIBS) | $(DEPS_STAMP)
+	$(SAN_PY_ENV) $(TRAIN_ENV) $(PY) -m pytest -q -p no:cacheprovider tests/training/test_native_update.py
 
 bench-train: $(TRAIN_LIBS) | $(DEPS_STAMP)
 	$(TRAIN_ENV) $(PY) -m ffm.training.bench
