@@ -279,6 +279,21 @@ template <class L> void column_sum(float *out, const L *d, int B, int n) {
     for (int b = 0; b < B; b++) axpy(out, 1.f, d + static_cast<size_t>(b) * n, n);
 }
 
+// The backward through a network's two hidden layers, given d2 (B x h2, the gradient at layer 2's output, its
+// ReLU already applied): d1 = (h1 > 0) (d2 W2) into d1 (tmp: B x h1 fp32 scratch), and the weight and bias
+// gradients of layers 1 and 2 into grad at the layout's offsets off[0..3]. x: the network's input (B x in).
+template <class L>
+void backward_hidden(ffm_update *u, Gemm &wgrad1, float *grad, const int32_t *off, L *d1, float *tmp, const L *d2,
+                     const L *h1, const L *x, const L *W2) {
+    const int B = u->s.batch, H1 = u->s.hidden1, H2 = u->s.hidden2;
+    u->back2.run(u->strm, d2, W2, tmp);
+    relu_back(d1, tmp, h1, static_cast<size_t>(B) * H1);
+    wgrad1.run(u->strm, d1, x, grad + off[0]);
+    column_sum(grad + off[1], d1, B, H1);
+    u->wgrad2.run(u->strm, d2, h1, grad + off[2]);
+    column_sum(grad + off[3], d2, B, H2);
+}
+
 template <class L> int step_impl(ffm_update *u, ffm_update_io *io) {
     const ffm_update_shape &s = u->s;
     const int B = s.batch, O = s.obs_dim, A = s.act_dim, IC = s.obs_dim + s.act_dim, H1 = s.hidden1, H2 = s.hidden2;
@@ -323,13 +338,8 @@ template <class L> int step_impl(ffm_update *u, ffm_update_io *io) {
         const size_t r = static_cast<size_t>(b) * H2;
         masked_scale_row(t.d2 + r, t.h2 + r, t.dq[b], Pc + oc[4], H2);
     }
-    u->back2.run(st, t.d2, Pc + oc[2], t.tmp_h1);
-    relu_back(t.d1, t.tmp_h1, t.h1, bh1);
     float *gc = t.grad_critic;
-    u->wgrad1_critic.run(st, t.d1, t.x_critic, gc + oc[0]);
-    column_sum(gc + oc[1], t.d1, B, H1);
-    u->wgrad2.run(st, t.d2, t.h1, gc + oc[2]);
-    column_sum(gc + oc[3], t.d2, B, H2);
+    backward_hidden(u, u->wgrad1_critic, gc, oc, t.d1, t.tmp_h1, t.d2, t.h1, t.x_critic, Pc + oc[2]);
     for (int j = 0; j < H2; j++) gc[oc[4] + j] = 0.f;
     float db = 0.f;
     for (int b = 0; b < B; b++) {
@@ -387,13 +397,8 @@ template <class L> int step_impl(ffm_update *u, ffm_update_io *io) {
         const size_t r = static_cast<size_t>(b) * H2;
         relu_back(t.dz2 + r, t.row, t.z2 + r, static_cast<size_t>(H2));
     }
-    u->back2.run(st, t.dz2, Pa + oa[2], t.tmp_h1);
-    relu_back(t.dz1, t.tmp_h1, t.z1, bh1);
     float *ga = t.grad_actor;
-    u->wgrad1_actor.run(st, t.dz1, t.x_actor, ga + oa[0]);
-    column_sum(ga + oa[1], t.dz1, B, H1);
-    u->wgrad2.run(st, t.dz2, t.z1, ga + oa[2]);
-    column_sum(ga + oa[3], t.dz2, B, H2);
+    backward_hidden(u, u->wgrad1_actor, ga, oa, t.dz1, t.tmp_h1, t.dz2, t.z1, t.x_actor, Pa + oa[2]);
     for (int k = 0; k < A; k++) {
         float *row = ga + oa[4] + static_cast<size_t>(k) * H2;
         for (int j = 0; j < H2; j++) row[j] = 0.f;
