@@ -28,19 +28,8 @@ def native(**kw):
     return make(GraphDDPG, update="native", **kw)
 
 
-def test_native_fp32_update_equals_the_autograd_update_to_the_stated_tolerance():
-    ref, n = make(DDPG), native()
-    assert worst(ref, n) == 0.0                         # same construction, same initial weights
-    for b in batches(50):
-        l1, l2 = ref.update(b), n.update(b)
-    assert worst(ref, n) <= REL_TOL
-    assert abs(l1["critic_loss"] - l2["critic_loss"]) <= REL_TOL * abs(l1["critic_loss"])
-    assert abs(l1["actor_loss"] - l2["actor_loss"]) <= REL_TOL * abs(l1["actor_loss"])
-    s1, s2 = ref.state_dict(), n.state_dict()
-    for opt in ("actor_opt", "critic_opt"):
-        for i, st in s1[opt]["state"].items():
-            assert torch.allclose(st["exp_avg"], s2[opt]["state"][i]["exp_avg"], rtol=1e-3, atol=1e-9)
-            assert float(st["step"]) == float(s2[opt]["state"][i]["step"]) == 50
+# native fp32 against autograd (50 updates, REL_TOL): test_stacked.py's
+# test_graph_update_equals_the_autograd_update_to_the_stated_tolerance[native]
 
 
 def test_native_update_is_not_trivially_equal():

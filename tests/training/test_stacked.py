@@ -27,8 +27,11 @@ from test_fused import FAST, assert_bf16_change_near_fp32, batches, make, worst
 REL_TOL = 1e-5
 
 
-def test_graph_update_equals_the_autograd_update_to_the_stated_tolerance():
-    ref, g = make(DDPG), make(GraphDDPG)
+@pytest.mark.parametrize("update", ["graph", "native"])
+def test_graph_update_equals_the_autograd_update_to_the_stated_tolerance(update):
+    """native: the same function computed by libffm_update.so (tests/training/test_native_update.py), held to the
+    same bound (measured 3.9e-6)."""
+    ref, g = make(DDPG), make(GraphDDPG, update=update)
     assert worst(ref, g) == 0.0                        # same construction, same initial weights
     for b in batches(50):
         l1, l2 = ref.update(b), g.update(b)
