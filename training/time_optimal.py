@@ -10,7 +10,8 @@ The problem (docs/time_optimal.md): from the scenario's start (free-floating bas
 find joint torques |tau_i| <= the URDF's effort limits, held for each 25 ms control period, that bring the
 EE into the strict region (d <= strict_d_m, theta <= strict_theta_deg, sim_ode/verdict.conf) as early as
 possible, keep it there until the arm is at rest (then zero torque holds it: at zero momentum a resting
-arm stays at rest), with every link's capsule clear of the obstacle sphere at every control step.
+arm stays at rest), with every link's capsule clear of the obstacle sphere at every control step, and the
+simulator's 15 self pairs (base box and link capsules) clear of each other at every node.
 
 The model is the URDF (sim_ode/robot/ffm_arm.urdf, parsed here, the simulator's one robot description) in
 CasADi: the free-floating joint inertia H*(q) = H_mm - H_bm^T H_bb^-1 H_bm (zero momentum), the joint
@@ -23,6 +24,8 @@ Method: direct multiple shooting (RK4 inside each interval, torque constant per 
 exact Hessian (--hessian limited-memory: L-BFGS). Initial guess: the hold-avoid teacher's collision-free
 flight (flown_guess; --guess straight: a joint-space move to the IK goal). Obstacle: squared distances of
 points sampled along each capsule, the bound widened so that it is never optimistic (_smooth_obstacle_rows).
+Self-collision: a separating plane per pair and node, variables of the NLP (_self_rows: exact for the convex
+shapes, smooth, and SELF_MARGIN = 0.02 m kept at the nodes).
 Stage 1: free time, 16 intervals to the entry and 4 for the hold to rest, minimise the entry time; solved
 without the obstacle first, then with it, warm-started (the homotopy; --no-homotopy). Stage 2: intervals of
 whole 25 ms control steps (_grid), at least the stage-1 time, warm-started from stage 1, a feasibility solve
@@ -87,6 +90,7 @@ class Body:
     com_rot: np.ndarray
     inertia: np.ndarray      # about the COM, in the inertial frame's axes
     capsule: tuple | None    # (p0, p1, radius) in the body frame
+    box: tuple | None = None # (centre, half extents) in the body frame, axes aligned (the base's)
 
 
 @dataclass
@@ -123,14 +127,20 @@ def parse_urdf(path: Path = URDF):
             i_local = np.array([[a["ixx"], a["ixy"], a["ixz"]], [a["ixy"], a["iyy"], a["iyz"]],
                                 [a["ixz"], a["iyz"], a["izz"]]])
             inertia = rot @ i_local @ rot.T
-        cap = None
+        cap, box = None, None
         col = el.find("collision")
         if col is not None and col.find("geometry/cylinder") is not None:
             cyl = col.find("geometry/cylinder")
             c, crot = _origin(col)
             half = crot @ np.array([0, 0, float(cyl.get("length")) / 2])
             cap = (c - half, c + half, float(cyl.get("radius")))
-        return Body(name, m, com, rot, inertia, cap)
+        if col is not None and col.find("geometry/box") is not None:
+            c, crot = _origin(col)
+            if not np.allclose(crot, np.eye(3)):
+                raise TimeOptimalError(f"urdf: link {name!r}: a rotated collision box is not supported")
+            size = np.array([float(v) for v in col.find("geometry/box").get("size").split()])
+            box = (c, size / 2)
+        return Body(name, m, com, rot, inertia, cap, box)
 
     bodies, chain, name = [body(base[0])], [], base[0]
     tcp = None
@@ -270,6 +280,17 @@ class ArmModel:
         self.world = ca.Function("world", [x, com0], [ee_p, _mat_quat(ee_R), pb, ca.horzcat(*[c[0] for c in caps]),
                                                       ca.horzcat(*[c[1] for c in caps])])
         self.com_base = ca.Function("com_base", [q], [com_b])
+        # self-collision geometry in the base frame (distances do not depend on the base's pose): the
+        # simulator's pairs (sim.cpp self_pair_list: bodies a, b >= a + 2; 0 is the base's box)
+        if self.bodies[0].box is None or any(b.capsule is None for b in self.bodies[1:]):
+            raise TimeOptimalError("urdf: expected a box on the base and a capsule on every link")
+        cb, hb = self.bodies[0].box
+        self.box_vertices = np.array([cb + hb * np.array(sg) for sg in
+                                      np.array(np.meshgrid([-1, 1], [-1, 1], [-1, 1])).reshape(3, -1).T]).T
+        self.caps_base = ca.Function("caps_base", [q], [
+            ca.horzcat(*[frames[i][1] + frames[i][0] @ ca.DM(self.bodies[i].capsule[0]) for i in range(1, 7)]),
+            ca.horzcat(*[frames[i][1] + frames[i][0] @ ca.DM(self.bodies[i].capsule[1]) for i in range(1, 7)])])
+        self.self_pairs = [(a, b) for a in range(7) for b in range(a + 2, 7)]
 
     def rk4(self, h: float | object, n_sub: int = 1):
         """x_next = F(x, u, h): n_sub RK4 steps of length h/n_sub, u held."""
@@ -368,6 +389,63 @@ def _smooth_obstacle_rows(p0, p1, c, fractions, required: float, length: float):
     return [ca.sumsqr(p0 + float(t) * (p1 - p0) - c) - (required ** 2 + half ** 2) for t in fractions]
 
 
+SELF_MARGIN = 0.02   # m: the self clearance the optimiser keeps at its nodes (between them the replay judges)
+
+
+def _closest_pair(model: "ArmModel", q, a: int, b: int, n: int = 41):
+    """Numerically (sampled), the nearest points of body a's and body b's collision shapes in the base frame
+    at the joint angles q: (point on a, point on b). Only the separating planes' initial guess uses it."""
+    P0, P1 = (np.array(v) for v in model.caps_base(q))
+    t = np.linspace(0.0, 1.0, n)[:, None]
+    pb = P0[:, b - 1] + t * (P1[:, b - 1] - P0[:, b - 1])
+    if a == 0:
+        lo, hi = model.box_vertices.min(axis=1), model.box_vertices.max(axis=1)
+        pa = np.clip(pb, lo, hi)
+        i = int(np.argmin(np.sum((pa - pb) ** 2, axis=1)))
+        return pa[i], pb[i]
+    pa = P0[:, a - 1] + t * (P1[:, a - 1] - P0[:, a - 1])
+    d = np.sum((pa[:, None, :] - pb[None, :, :]) ** 2, axis=2)
+    i, j = np.unravel_index(int(np.argmin(d)), d.shape)
+    return pa[i], pb[j]
+
+
+def _self_rows(opti, model: "ArmModel", Q, Q_guess: np.ndarray, margin: float = SELF_MARGIN) -> list:
+    """Self-collision rows at the nodes Q (6, n): for every pair (a, b) of the simulator's and every node,
+    a separating plane (n, beta), variables of the NLP, with |n| <= 1, body a's shape on the side n.x -
+    beta >= r_a + margin/2 and body b's on beta - n.x >= r_b + margin/2. For convex shapes (a capsule is a
+    segment widened by r; the box is its 8 vertices' hull) such a plane exists exactly when the clearance is
+    >= margin (the separating hyperplane theorem), and the rows are smooth and bilinear, unlike the
+    clearance itself. Q_guess: the guess's joint angles, for the planes' initial values."""
+    import casadi as ca
+    n_nodes, n_pairs = Q.shape[1], len(model.self_pairs)
+    P0, P1 = model.caps_base.map(n_nodes)(Q)
+    Nv, Bv = opti.variable(3, n_pairs * n_nodes), opti.variable(1, n_pairs * n_nodes)
+    n_init, b_init = np.zeros((3, n_pairs * n_nodes)), np.zeros(n_pairs * n_nodes)
+    r = model.capsule_radii
+    rows = []
+    for k in range(n_nodes):
+        for j, (a, b) in enumerate(model.self_pairs):
+            col = k * n_pairs + j
+            nv, beta = Nv[:, col], Bv[col]
+            pa, pb = _closest_pair(model, Q_guess[:, k], a, b)
+            g = pa - pb
+            if np.linalg.norm(g) < 1e-6:       # the guess collides here: any plane, IPOPT moves it
+                g = np.array([0.0, 0.0, 1.0])
+            n_init[:, col] = g / np.linalg.norm(g)
+            b_init[col] = n_init[:, col] @ (pa + pb) / 2
+            if a == 0:
+                rows += [ca.dot(nv, ca.DM(v)) - beta - margin / 2 for v in model.box_vertices.T]
+            else:
+                rows += [ca.dot(nv, P0[:, k * 6 + a - 1]) - beta - (r[a - 1] + margin / 2),
+                         ca.dot(nv, P1[:, k * 6 + a - 1]) - beta - (r[a - 1] + margin / 2)]
+            rows += [beta - ca.dot(nv, P0[:, k * 6 + b - 1]) - (r[b - 1] + margin / 2),
+                     beta - ca.dot(nv, P1[:, k * 6 + b - 1]) - (r[b - 1] + margin / 2),
+                     1 - ca.dot(nv, nv)]
+    opti.set_initial(Nv, n_init)
+    opti.set_initial(Bv, b_init)
+    return rows
+
+
 @dataclass
 class Solution:
     ok: bool
@@ -441,8 +519,8 @@ def _solve(model: ArmModel, pb: Problem, n1: int, n2: int, h1: float, h2: float,
             else:
                 L = model.capsule_lengths[i]
                 rows += _smooth_obstacle_rows(p0, p1, oc, capsule_samples(L), req, L)
-    if rows:
-        opti.subject_to(ca.vertcat(*rows) >= 0)
+    rows += _self_rows(opti, model, X[:6, 1:], np.asarray(guess[0])[:6, 1:])
+    opti.subject_to(ca.vertcat(*rows) >= 0)
     if free_time:
         opti.minimize(n1 * H1 + 0.1 * n2 * H2 + 1e-4 * ca.sumsqr(U / lim[:, None]) / N)
     else:
@@ -689,7 +767,7 @@ def verify(pb: Problem, torques: np.ndarray, steps: int = EPISODE_STEPS) -> dict
 
 def method_name(guess: str, obstacle: str, homotopy: bool, hessian: str) -> str:
     """The CSV's method column: what produced the row (--resume keeps only rows of the same method)."""
-    return f"{guess} guess; {obstacle} obstacle{'; homotopy' if homotopy else ''}; {hessian} Hessian; joint-rate bound"
+    return f"{guess} guess; {obstacle} obstacle{'; homotopy' if homotopy else ''}; {hessian} Hessian; joint-rate bound; self-collision planes"
 
 
 def run_one(model: ArmModel, path: Path, kin=None, quiet: bool = True, guess: str = "flown",

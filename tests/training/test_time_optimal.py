@@ -163,6 +163,48 @@ def test_the_smooth_obstacle_constraint_is_never_optimistic_and_at_most_s2_over_
     assert worst_extra <= (T.SAMPLE_SPACING / 2) ** 2 / (2 * 0.14) + 1e-12 and worst_extra < 0.014
 
 
+def _planes_feasible(model, q, margin):
+    """Whether separating planes satisfying _self_rows exist at the one configuration q (IPOPT on the rows
+    alone: with q fixed they are linear in the planes but for |n| <= 1, a convex problem)."""
+    import casadi as ca
+    opti = ca.Opti()
+    rows = T._self_rows(opti, model, ca.DM(q).reshape((6, 1)), np.asarray(q, float).reshape(6, 1), margin)
+    opti.subject_to(ca.vertcat(*rows) >= 0)
+    opti.minimize(0)
+    opti.solver("ipopt", {"ipopt.print_level": 0, "print_time": False, "ipopt.sb": "yes", "ipopt.max_iter": 500})
+    try:
+        opti.solve()
+        return True
+    except RuntimeError:
+        return False
+
+
+def test_the_self_collision_planes_exist_exactly_when_every_pair_clears_the_margin(model):
+    """The self-collision rows (separating planes, one per pair and node): on the simulator's own geometry
+    and pairs (Simulator.clearances().self_pairs, the verdict's), a configuration whose every pair clears
+    the margin by 5 mm admits planes, and one with a pair closer than the margin less 5 mm admits none."""
+    kin = S.Kinematics()
+    rng = np.random.default_rng(3)
+    clear, close = [], []
+    while len(clear) < 4 or len(close) < 4:
+        q = rng.uniform(-math.pi, math.pi, 6)
+        pairs = np.array(kin.reset(q).clearances().self_pairs[:])
+        assert len(pairs) == len(model.self_pairs) == 15
+        if pairs.min() > T.SELF_MARGIN + 0.005 and len(clear) < 4:
+            clear.append(q)
+        elif pairs.min() < T.SELF_MARGIN - 0.005 and len(close) < 4:
+            close.append(q)
+    assert all(_planes_feasible(model, q, T.SELF_MARGIN) for q in clear)
+    assert not any(_planes_feasible(model, q, T.SELF_MARGIN) for q in close)
+    # the closest points it starts the planes from are the simulator's pair distances (sampled: 41 points)
+    q = clear[0]
+    pairs = np.array(kin.reset(q).clearances().self_pairs[:])
+    r = [0.0] + list(model.capsule_radii)
+    for j, (a, b) in enumerate(model.self_pairs):
+        pa, pb = T._closest_pair(model, q, a, b, n=401)
+        assert abs(np.linalg.norm(pa - pb) - r[a] - r[b] - pairs[j]) < 1e-3
+
+
 def test_the_flown_guess_starts_at_the_start_and_clears_the_obstacle_at_every_node(model):
     """The initial guess from the hold-and-avoid teacher's flight: it is the scenario's start at node 0,
     the flown states at the nodes, torques within the bounds, and every node satisfies the smooth obstacle
