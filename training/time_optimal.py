@@ -390,59 +390,108 @@ def _smooth_obstacle_rows(p0, p1, c, fractions, required: float, length: float):
 
 
 SELF_MARGIN = 0.02   # m: the self clearance the optimiser keeps at its nodes (between them the replay judges)
+PLANE_MODES = ("free", "fixed")
 
 
-def _closest_pair(model: "ArmModel", q, a: int, b: int, n: int = 41):
-    """Numerically (sampled), the nearest points of body a's and body b's collision shapes in the base frame
-    at the joint angles q: (point on a, point on b). Only the separating planes' initial guess uses it."""
+def _segments_closest(p0, p1, q0, q1):
+    """The nearest points of the segments p0p1 and q0q1 (Ericson, Real-Time Collision Detection 5.1.9)."""
+    d1, d2, r = p1 - p0, q1 - q0, p0 - q0
+    a, e, f = d1 @ d1, d2 @ d2, d2 @ r
+    c, b = d1 @ r, d1 @ d2
+    den = a * e - b * b
+    s = float(np.clip((b * f - c * e) / den, 0.0, 1.0)) if den > 1e-15 else 0.0
+    t = (b * s + f) / e
+    if t < 0.0:
+        t, s = 0.0, float(np.clip(-c / a, 0.0, 1.0))
+    elif t > 1.0:
+        t, s = 1.0, float(np.clip((b - c) / a, 0.0, 1.0))
+    return p0 + s * d1, q0 + t * d2
+
+
+def _closest_pair(model: "ArmModel", q):
+    """The nearest points of body a's and body b's collision shapes in the base frame at the joint angles q,
+    for every pair of model.self_pairs: [(point on a, point on b)]. Exact (the segment-box distance is
+    convex along the segment: golden-section search to 1e-12), because a plane through inexact nearest
+    points need not separate two long capsules (0.75 m links: 41 samples left a 0.039 m clearance 0.02 m on
+    the wrong side). The separating planes start from these."""
     P0, P1 = (np.array(v) for v in model.caps_base(q))
-    t = np.linspace(0.0, 1.0, n)[:, None]
-    pb = P0[:, b - 1] + t * (P1[:, b - 1] - P0[:, b - 1])
-    if a == 0:
-        lo, hi = model.box_vertices.min(axis=1), model.box_vertices.max(axis=1)
-        pa = np.clip(pb, lo, hi)
-        i = int(np.argmin(np.sum((pa - pb) ** 2, axis=1)))
-        return pa[i], pb[i]
-    pa = P0[:, a - 1] + t * (P1[:, a - 1] - P0[:, a - 1])
-    d = np.sum((pa[:, None, :] - pb[None, :, :]) ** 2, axis=2)
-    i, j = np.unravel_index(int(np.argmin(d)), d.shape)
-    return pa[i], pb[j]
+    lo, hi = model.box_vertices.min(axis=1), model.box_vertices.max(axis=1)
+    out = []
+    for a, b in model.self_pairs:
+        b0, b1 = P0[:, b - 1], P1[:, b - 1]
+        if a > 0:
+            out.append(_segments_closest(P0[:, a - 1], P1[:, a - 1], b0, b1))
+            continue
+
+        def gap(t):
+            p = b0 + t * (b1 - b0)
+            return float(np.sum((np.clip(p, lo, hi) - p) ** 2))
+        x, y = 0.0, 1.0
+        g = (math.sqrt(5) - 1) / 2
+        while y - x > 1e-12:
+            m1, m2 = y - g * (y - x), x + g * (y - x)
+            if gap(m1) <= gap(m2):
+                y = m2
+            else:
+                x = m1
+        p = b0 + (x + y) / 2 * (b1 - b0)
+        out.append((np.clip(p, lo, hi), p))
+    return out
 
 
-def _self_rows(opti, model: "ArmModel", Q, Q_guess: np.ndarray, margin: float = SELF_MARGIN) -> list:
+def _self_rows(opti, model: "ArmModel", Q, Q_guess: np.ndarray, margin: float = SELF_MARGIN,
+               planes: str = "free") -> list:
     """Self-collision rows at the nodes Q (6, n): for every pair (a, b) of the simulator's and every node,
-    a separating plane (n, beta), variables of the NLP, with |n| <= 1, body a's shape on the side n.x -
-    beta >= r_a + margin/2 and body b's on beta - n.x >= r_b + margin/2. For convex shapes (a capsule is a
-    segment widened by r; the box is its 8 vertices' hull) such a plane exists exactly when the clearance is
-    >= margin (the separating hyperplane theorem), and the rows are smooth and bilinear, unlike the
-    clearance itself. Q_guess: the guess's joint angles, for the planes' initial values."""
+    a separating plane (n, beta) with |n| <= 1, body a's shape on the side n.x - beta >= r_a + margin/2 and
+    body b's on beta - n.x >= r_b + margin/2. For convex shapes (a capsule is a segment widened by r; the box
+    is its 8 vertices' hull) such a plane exists exactly when the clearance is >= margin (the separating
+    hyperplane theorem), and the rows are smooth and bilinear, unlike the clearance itself.
+    planes "free": the planes are variables of the NLP (exact), starting from the guess's closest points
+    (Q_guess: the guess's joint angles). "fixed": the planes are those starting values, constants (a
+    sufficient condition: each body stays on its side of the guess's plane), for a solve that refines a
+    solution near the guess."""
     import casadi as ca
+    if planes not in PLANE_MODES:
+        raise TimeOptimalError(f"planes: {planes!r}: expected one of {PLANE_MODES}")
     n_nodes, n_pairs = Q.shape[1], len(model.self_pairs)
     P0, P1 = model.caps_base.map(n_nodes)(Q)
-    Nv, Bv = opti.variable(3, n_pairs * n_nodes), opti.variable(1, n_pairs * n_nodes)
     n_init, b_init = np.zeros((3, n_pairs * n_nodes)), np.zeros(n_pairs * n_nodes)
-    r = model.capsule_radii
+    r = [0.0] + list(model.capsule_radii)          # body 0, the box, has no radius
+    for k in range(n_nodes):
+        nearest = _closest_pair(model, Q_guess[:, k])
+        for j, (a, b) in enumerate(model.self_pairs):
+            col = k * n_pairs + j
+            pa, pb = nearest[j]
+            g = pa - pb
+            if np.linalg.norm(g) < 1e-6:       # the guess collides here: any plane, IPOPT moves it
+                g = np.array([0.0, 0.0, 1.0])
+            n_init[:, col] = g / np.linalg.norm(g)
+            # between the two surfaces, the same slack on either side; the box does not move in the base
+            # frame, so its side is made to hold exactly (a fixed plane then has no constant row)
+            b_init[col] = (n_init[:, col] @ (pa + pb) - r[a] + r[b]) / 2
+            if a == 0:
+                b_init[col] = min(b_init[col], float(np.min(n_init[:, col] @ model.box_vertices)) - margin / 2)
+    if planes == "free":
+        Nv, Bv = opti.variable(3, n_pairs * n_nodes), opti.variable(1, n_pairs * n_nodes)
+        opti.set_initial(Nv, n_init)
+        opti.set_initial(Bv, b_init)
+    else:
+        Nv, Bv = ca.DM(n_init), ca.DM(b_init).T
     rows = []
     for k in range(n_nodes):
         for j, (a, b) in enumerate(model.self_pairs):
             col = k * n_pairs + j
             nv, beta = Nv[:, col], Bv[col]
-            pa, pb = _closest_pair(model, Q_guess[:, k], a, b)
-            g = pa - pb
-            if np.linalg.norm(g) < 1e-6:       # the guess collides here: any plane, IPOPT moves it
-                g = np.array([0.0, 0.0, 1.0])
-            n_init[:, col] = g / np.linalg.norm(g)
-            b_init[col] = n_init[:, col] @ (pa + pb) / 2
             if a == 0:
-                rows += [ca.dot(nv, ca.DM(v)) - beta - margin / 2 for v in model.box_vertices.T]
+                if planes == "free":
+                    rows += [ca.dot(nv, ca.DM(v)) - beta - margin / 2 for v in model.box_vertices.T]
             else:
-                rows += [ca.dot(nv, P0[:, k * 6 + a - 1]) - beta - (r[a - 1] + margin / 2),
-                         ca.dot(nv, P1[:, k * 6 + a - 1]) - beta - (r[a - 1] + margin / 2)]
-            rows += [beta - ca.dot(nv, P0[:, k * 6 + b - 1]) - (r[b - 1] + margin / 2),
-                     beta - ca.dot(nv, P1[:, k * 6 + b - 1]) - (r[b - 1] + margin / 2),
-                     1 - ca.dot(nv, nv)]
-    opti.set_initial(Nv, n_init)
-    opti.set_initial(Bv, b_init)
+                rows += [ca.dot(nv, P0[:, k * 6 + a - 1]) - beta - (r[a] + margin / 2),
+                         ca.dot(nv, P1[:, k * 6 + a - 1]) - beta - (r[a] + margin / 2)]
+            rows += [beta - ca.dot(nv, P0[:, k * 6 + b - 1]) - (r[b] + margin / 2),
+                     beta - ca.dot(nv, P1[:, k * 6 + b - 1]) - (r[b] + margin / 2)]
+            if planes == "free":
+                rows.append(1 - ca.dot(nv, nv))
     return rows
 
 
@@ -466,7 +515,8 @@ HESSIANS = ("exact", "limited-memory")
 
 def _solve(model: ArmModel, pb: Problem, n1: int, n2: int, h1: float, h2: float, guess, margin_d: float,
            margin_theta_deg: float, free_time: bool, n_sub: int = 2, ob_margin: float = 0.01, max_iter: int = 150,
-           quiet: bool = True, obstacle: str = "smooth", hessian: str = "limited-memory") -> Solution:
+           quiet: bool = True, obstacle: str = "smooth", hessian: str = "limited-memory",
+           self_planes: str = "free", self_margin: float = SELF_MARGIN) -> Solution:
     """One multiple-shooting NLP: n1 intervals to the entry, n2 of hold to rest, torque constant in each.
     free_time: the interval lengths are variables (h1, h2 their guesses), the objective the entry time;
     else they are fixed at h1, h2 (multiples of the control period) and the objective a small torque norm.
@@ -519,7 +569,7 @@ def _solve(model: ArmModel, pb: Problem, n1: int, n2: int, h1: float, h2: float,
             else:
                 L = model.capsule_lengths[i]
                 rows += _smooth_obstacle_rows(p0, p1, oc, capsule_samples(L), req, L)
-    rows += _self_rows(opti, model, X[:6, 1:], np.asarray(guess[0])[:6, 1:])
+    rows += _self_rows(opti, model, X[:6, 1:], np.asarray(guess[0])[:6, 1:], self_margin, self_planes)
     opti.subject_to(ca.vertcat(*rows) >= 0)
     if free_time:
         opti.minimize(n1 * H1 + 0.1 * n2 * H2 + 1e-4 * ca.sumsqr(U / lim[:, None]) / N)
@@ -717,8 +767,12 @@ def _stage2(model, pb, s1, n1, n2, margin_d, margin_theta_deg, quiet, max_iter, 
         t_new = np.concatenate([np.arange(m1n + 1) * h1, m1n * h1 + np.arange(1, m2n + 1) * h2])
         t_old_scaled = t_old * (m1n * h1 / s1.entry_s) if t_new[m1n] != s1.entry_s else t_old
         Xn, Un = _resample(s1.states, s1.torques, t_old_scaled, t_new)
+        # the self rows on fixed planes through the closest points of stage 1's trajectory, at half its margin: a
+        # refinement near stage 1 (the free planes at the full margin did not converge here: 000's inf_pr stuck at
+        # 0.3-0.5 for 40 iterations)
         s2 = _solve(model, pb, m1n, m2n, h1, h2, (Xn, Un), free_time=False,
-                    n_sub=max(2, int(math.ceil(max(m1k, m2k) / 2))), obstacle=obstacle, **common)
+                    n_sub=max(2, int(math.ceil(max(m1k, m2k) / 2))), obstacle=obstacle,
+                    self_planes="fixed", self_margin=SELF_MARGIN / 2, **common)
         s2.steps = (m1n, m1k, m2n, m2k)
         if log:
             log(f"stage 2 +{extra}: {s2.status}, {s2.iterations} it, {s2.cpu_s:.1f} CPU s, {m1n}x{m1k}+{m2n}x{m2k} steps")

@@ -196,13 +196,24 @@ def test_the_self_collision_planes_exist_exactly_when_every_pair_clears_the_marg
             close.append(q)
     assert all(_planes_feasible(model, q, T.SELF_MARGIN) for q in clear)
     assert not any(_planes_feasible(model, q, T.SELF_MARGIN) for q in close)
-    # the closest points it starts the planes from are the simulator's pair distances (sampled: 41 points)
-    q = clear[0]
-    pairs = np.array(kin.reset(q).clearances().self_pairs[:])
+    # the fixed planes (stage 2's: through the guess's closest points), a sufficient condition: they hold at
+    # a clear pose and some row fails at a close one
+    import casadi as ca
+
+    def fixed_rows_min(q, margin):
+        rows = T._self_rows(ca.Opti(), model, ca.DM(q).reshape((6, 1)), np.asarray(q).reshape(6, 1), margin, "fixed")
+        return min(float(r) for r in rows)
+    assert all(fixed_rows_min(q, T.SELF_MARGIN / 2) >= 0 for q in clear)
+    assert all(fixed_rows_min(q, T.SELF_MARGIN) < 0 for q in close)
+    with pytest.raises(T.TimeOptimalError, match="planes"):
+        T._self_rows(ca.Opti(), model, ca.DM(clear[0]).reshape((6, 1)), clear[0].reshape(6, 1), 0.02, "loose")
+    # the nearest points it starts the planes from give the simulator's pair distances
     r = [0.0] + list(model.capsule_radii)
-    for j, (a, b) in enumerate(model.self_pairs):
-        pa, pb = T._closest_pair(model, q, a, b, n=401)
-        assert abs(np.linalg.norm(pa - pb) - r[a] - r[b] - pairs[j]) < 1e-3
+    for q in clear + close:
+        pairs = np.array(kin.reset(q).clearances().self_pairs[:])
+        for j, ((a, b), (pa, pb)) in enumerate(zip(model.self_pairs, T._closest_pair(model, q))):
+            if pairs[j] > -r[a] - r[b] + 1e-6:       # not the segments crossing (the box: a point inside it)
+                assert abs(np.linalg.norm(pa - pb) - r[a] - r[b] - pairs[j]) < 1e-9
 
 
 def test_the_flown_guess_starts_at_the_start_and_clears_the_obstacle_at_every_node(model):
