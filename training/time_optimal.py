@@ -31,8 +31,8 @@ without the obstacle first, then with it, warm-started (the homotopy; --no-homot
 whole 25 ms control steps (_grid), at least the stage-1 time, warm-started from stage 1, a feasibility solve
 (one step more if it fails, up to 2); its torques repeated per step (zoh) are exactly a 25 ms zero-order
 hold. Margins: the optimiser aims inside d <= 0.04 m, theta <= 4 deg and keeps 0.01 m of obstacle clearance;
-the reported time is never the optimiser's: it is the simulator's. Status (docs/time_optimal.md): on 000 the
-obstacle-free stage converges (88 exact iterations, entry 4.45 s); no scenario verified yet.
+the reported time is never the optimiser's: it is the simulator's. Status (docs/time_optimal.md): 000 verified
+at 4.925 s (session 10); the rest of the 20 in progress.
 
 Verification: the stage-2 torques replayed by ffm.sim.Simulator at the flight's default substep (zero-order
 hold, 25 ms), zero torque after them, 400 steps (the 10 s episode); the verdict is
@@ -679,8 +679,11 @@ def flown_guess(pb: Problem, n1: int, n2: int, d_in: float = 0.05, theta_in: flo
 GUESSES = ("flown", "straight")
 # RK4 substeps per stage-1 interval. 2 (0.14 s steps on 000) let the optimum spin joint 6 to 26 rad/s where
 # RK4 is wrong: the same torques under 5 substeps leave defects of 1.0 rad/s (qd6), 0.45 (qd5), 0.26 rad (q6)
-# and stage 2 could not repair them (inf_pr 18 -> 0.18 in 36 iterations). Part of the cache key.
-STAGE1_SUBSTEPS = 2
+# and stage 2 could not repair them (inf_pr 18 -> 0.18 in 36 iterations). The joint-rate bound removed that
+# one; with the self-collision rows (session 10) the optimum at 2 substeps again relied on the integrator:
+# its torques replayed at 32 substeps per interval end 0.71 rad (chained) from its nodes, 0.68 at 4, and stage
+# 2 stalled at inf_pr 0.3 for 40 iterations. So 4. Part of the cache key.
+STAGE1_SUBSTEPS = 4
 
 
 def obstacle_slack(model: ArmModel, pb: Problem, X: np.ndarray, ob_margin: float = 0.01) -> float:
