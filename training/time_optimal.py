@@ -201,11 +201,17 @@ def _mat_quat(R):
 class ArmModel:
     """The URDF's free-floating arm in CasADi. State x = [q (6), qd (6), base quaternion (4, w first)]."""
 
-    def __init__(self, urdf: Path = URDF):
+    def __init__(self, urdf: Path = URDF, rate_scale: float = 1.0):
+        """rate_scale: the joint-rate bound of the problem is the URDF's limit times this (0 < s <= 1). At 1
+        the minimum on 000 spins the wrist at its 10 rad/s as a momentum wheel (docs/time_optimal.md); a
+        smaller one is the reference for controllers that move smoothly."""
         import casadi as ca
+        if not (0.0 < rate_scale <= 1.0):
+            raise TimeOptimalError(f"rate_scale: must be in (0, 1], got {rate_scale}")
         self.bodies, self.joints, (tcp_xyz, tcp_rot) = parse_urdf(urdf)
         self.effort = np.array([j.effort for j in self.joints])
-        self.velocity = np.array([j.velocity for j in self.joints])
+        self.rate_scale = float(rate_scale)
+        self.velocity = np.array([j.velocity for j in self.joints]) * self.rate_scale
         q, qd = ca.SX.sym("q", 6), ca.SX.sym("qd", 6)
         # forward kinematics in the base frame
         R, p = ca.DM.eye(3), ca.DM.zeros(3)
@@ -822,9 +828,10 @@ def verify(pb: Problem, torques: np.ndarray, steps: int = EPISODE_STEPS) -> dict
     return s.episode_result().as_dict()
 
 
-def method_name(guess: str, obstacle: str, homotopy: bool, hessian: str) -> str:
+def method_name(guess: str, obstacle: str, homotopy: bool, hessian: str, rate_scale: float = 1.0) -> str:
     """The CSV's method column: what produced the row (--resume keeps only rows of the same method)."""
-    return f"{guess} guess; {obstacle} obstacle{'; homotopy' if homotopy else ''}; {hessian} Hessian; joint-rate bound; self-collision planes"
+    rate = "joint-rate bound" + ("" if rate_scale == 1.0 else f" x {rate_scale:g}")
+    return f"{guess} guess; {obstacle} obstacle{'; homotopy' if homotopy else ''}; {hessian} Hessian; {rate}; self-collision planes"
 
 
 def run_one(model: ArmModel, path: Path, kin=None, quiet: bool = True, guess: str = "flown",
@@ -835,7 +842,7 @@ def run_one(model: ArmModel, path: Path, kin=None, quiet: bool = True, guess: st
     cache = None
     if cache_dir is not None:
         import hashlib
-        key = hashlib.sha256((Path(path).read_text() + method_name(guess, obstacle, homotopy, hessian)
+        key = hashlib.sha256((Path(path).read_text() + method_name(guess, obstacle, homotopy, hessian, model.rate_scale)
                               + f"{max_iter} {STAGE1_SUBSTEPS}").encode()).hexdigest()[:16]
         cache = Path(cache_dir) / f"{pb.name}-stage1-{key}.npz"
     s1, s2 = optimise(model, pb, quiet=quiet, guess=guess, homotopy=homotopy, obstacle=obstacle,
@@ -843,7 +850,7 @@ def run_one(model: ArmModel, path: Path, kin=None, quiet: bool = True, guess: st
     row = {"scenario": pb.name, "time_estimate_s": round(pb.time_estimate_s, 3),
            "optimised_entry_s": round(s1.entry_s, 4) if s1.ok else "", "stage2_steps": "",
            "ipopt_iterations": f"{s1.iterations}+{s2.iterations if s2 is not None else 0}",
-           "method": method_name(guess, obstacle, homotopy, hessian)}
+           "method": method_name(guess, obstacle, homotopy, hessian, model.rate_scale)}
     if s2 is None or not s2.ok:
         row.update({"status": f"no solution ({'stage 1' if s2 is None else 'stage 2'}: "
                               f"{(s1 if s2 is None else s2).status})", "time_to_capture_s": ""})
@@ -933,6 +940,8 @@ def main(argv=None) -> int:
     ap.add_argument("--hessian", default="exact", help="IPOPT's Hessian: exact (CasADi's, default) | "
                     "limited-memory (L-BFGS)")
     ap.add_argument("--max-iter", type=int, default=150, help="IPOPT iteration limit per solve (default 150)")
+    ap.add_argument("--joint-rate-scale", type=float, default=1.0, help="the joint-rate bound is the URDF's limit "
+                    "times this, in (0, 1] (default 1; the method column says so): a reference for smooth controllers")
     ap.add_argument("--resume", action="store_true", help="keep the rows --out already has for the selected "
                     "scenarios (same method column) and optimise only the others: how a stopped run goes on")
     ap.add_argument("--cache", type=Path, default=REPO / "runs" / "time-optimal-cache",
@@ -956,6 +965,8 @@ def main(argv=None) -> int:
             raise TimeOptimalError(f"--hessian: {a.hessian!r}: expected one of {HESSIANS}")
         if a.max_iter < 1:
             raise TimeOptimalError(f"--max-iter: must be >= 1, got {a.max_iter}")
+        if not (0.0 < a.joint_rate_scale <= 1.0):
+            raise TimeOptimalError(f"--joint-rate-scale: must be in (0, 1], got {a.joint_rate_scale}")
         files = list(a.scenarios) if a.scenarios else select(a.set, a.every, a.limit)
         from ffm.training import scenarios
         kin = scenarios.Kinematics()
@@ -965,7 +976,7 @@ def main(argv=None) -> int:
             import casadi  # noqa: F401
         except ImportError:
             raise TimeOptimalError("casadi: not installed (make deps installs it)") from None
-        method = method_name(a.guess, a.obstacle, not a.no_homotopy, a.hessian)
+        method = method_name(a.guess, a.obstacle, not a.no_homotopy, a.hessian, a.joint_rate_scale)
         done = {}
         if a.resume and a.out.exists():
             done = {r["scenario"]: r for r in read_csv(a.out) if r.get("method") == method}
@@ -973,7 +984,7 @@ def main(argv=None) -> int:
         print(f"error: {e}", file=sys.stderr)
         return 2
     from tqdm import tqdm
-    model = ArmModel()
+    model = ArmModel(rate_scale=a.joint_rate_scale)
     rows = []
     bar = tqdm(files, desc="time-optimal", unit="scenario", file=sys.stderr, disable=a.no_progress)
     for f in bar:

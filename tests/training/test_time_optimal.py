@@ -92,6 +92,17 @@ def _cli(*args):
                           capture_output=True, text=True, timeout=300)
 
 
+def test_a_scaled_joint_rate_bound_is_the_urdfs_times_the_scale_and_named_in_the_method(model):
+    slow = T.ArmModel(rate_scale=0.1)
+    assert np.allclose(slow.velocity, 0.1 * model.velocity) and model.rate_scale == 1.0
+    full = T.method_name("flown", "smooth", True, "exact")
+    assert T.method_name("flown", "smooth", True, "exact", 1.0) == full and "x 0.1" not in full
+    assert "joint-rate bound x 0.1;" in T.method_name("flown", "smooth", True, "exact", 0.1)
+    for bad in (0.0, -1.0, 1.01, float("nan")):
+        with pytest.raises(T.TimeOptimalError, match="rate_scale"):
+            T.ArmModel(rate_scale=bad)
+
+
 def test_help():
     p = _cli("--help")
     assert p.returncode == 0 and "time-optimal" in p.stdout.lower() and "--every" in p.stdout
@@ -100,7 +111,10 @@ def test_help():
 @pytest.mark.parametrize("args, field", [(["--every", "0"], "--every"), (["--limit", "-1"], "--limit"),
                                          (["--set", "training"], "--set"), (["--guess", "x"], "--guess"),
                                          (["--obstacle", "x"], "--obstacle"), (["--max-iter", "0"], "--max-iter"),
-                                         (["--hessian", "bfgs"], "--hessian")])
+                                         (["--hessian", "bfgs"], "--hessian"),
+                                         (["--joint-rate-scale", "0"], "--joint-rate-scale"),
+                                         (["--joint-rate-scale", "1.5"], "--joint-rate-scale"),
+                                         (["--joint-rate-scale", "nan"], "--joint-rate-scale")])
 def test_bad_options_are_named(tmp_path, args, field):
     out = tmp_path / "t.csv"
     p = _cli(*args, "--out", out)
