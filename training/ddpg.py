@@ -116,6 +116,11 @@ class DDPGConfig:
     learner and the simulators each get a core. Deterministic: the batches of step t are drawn before the
     transitions of step t are added (a one-step lag in what the batch can contain, the only change), so
     --resume stays exact. run.sim_threads = 1 suits it (the update holds the other core)."""
+    update_threads: int = 1
+    """update = "native" only: 1, or 2 to split the K stacked learners' rows over two threads (each with its own
+    library object). Each row's updates run in the same order on one thread either way, so the result is bit
+    for bit that of one thread (tests/training/test_native_update.py); it pays where the GEMMs are the cost
+    and K >= 2 (fp32 on a CPU without bf16 GEMMs: 1.34x for K = 4 on a 2-core Zen 3, docs/training.md)."""
 
     def check(self):
         if self.update not in ("autograd", "fused", "graph", "native"):
@@ -127,6 +132,10 @@ class DDPGConfig:
         if self.update != "autograd" and self.anchor_weight > 0:
             raise ValueError(f"update = \"{self.update}\" has no anchor term: use update = \"autograd\" with "
                              "anchor_weight")
+        if self.update_threads not in (1, 2):
+            raise ValueError(f"update_threads = {self.update_threads!r}: must be 1 or 2")
+        if self.update_threads == 2 and self.update != "native":
+            raise ValueError(f"update_threads = 2 needs update = \"native\", not {self.update!r}")
         if self.pre_tanh_l2 < 0 or self.pre_tanh_l2 != self.pre_tanh_l2:
             raise ValueError("pre_tanh_l2 must be >= 0")
         if self.pre_tanh_l2 > 0 and self.update not in ("graph", "native"):

@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import ctypes
 import os
+import threading
 from pathlib import Path
 
 import torch
@@ -93,35 +94,63 @@ def _base(t: torch.Tensor, dtype: torch.dtype, k: int, per_row: int, name: str) 
     return t.data_ptr(), per_row * t.element_size()
 
 
+def bf16_supported(lib_path=None) -> bool:
+    """Whether this CPU gives oneDNN bf16 matmul primitives (AVX-512 BF16 or AMX; an AVX2 CPU has none): the
+    library is asked to create a small bf16 update, the answer cached per library."""
+    lib = load(lib_path)
+    key = ("bf16", id(lib))
+    if key not in _lib_cache:
+        # a one-layer-wide shape (obs 1, act 1, hidden 1): the rows hold each tensor back to back
+        shape = Shape(abi_version=ABI_VERSION, obs_dim=1, act_dim=1, hidden1=1, hidden2=1, batch=1, bf16=1,
+                      actor_row=8, critic_row=8, gamma=0.9, tau=0.1, pre_tanh_l2=0.0)
+        shape.actor_offsets[:] = [0, 1, 2, 3, 4, 5]
+        shape.critic_offsets[:] = [0, 2, 3, 4, 5, 6]
+        err = ctypes.create_string_buffer(512)
+        h = lib.ffm_update_create(ctypes.byref(shape), err, len(err))
+        if h:
+            lib.ffm_update_destroy(h)
+        elif b"oneDNN" not in err.value:
+            raise RuntimeError(f"bf16 probe: {err.value.decode(errors='replace')}")   # the probe's shape is wrong
+        _lib_cache[key] = bool(h)
+    return _lib_cache[key]
+
+
 class NativeUpdate:
     """make_update's function, computed by libffm_update.so. One library object per batch size (made on first
     use), the K learners' rows stepped one after the other (every row's update is the single learner's).
     __call__ is one update; prepare() lays out n of them for one library call."""
 
     def __init__(self, sl_a, n_a, sl_c, n_c, obs_dim, act_dim, hidden, gamma, tau, low_dtype, pre_tanh_l2=0.0,
-                 lib_path=None):
+                 lib_path=None, threads=1):
         if low_dtype not in (None, torch.bfloat16):
             raise ValueError(f"native update: low_dtype {low_dtype}: None (fp32) or torch.bfloat16")
+        if threads not in (1, 2):
+            raise ValueError(f"native update: threads {threads!r}: 1 or 2")
+        self.threads = threads
         if len(sl_a) != 6 or len(sl_c) != 6:
             raise ValueError("native update: the actor and the critic must have 3 linear layers each")
         self.lib = load(lib_path)
         self.bf16 = low_dtype is not None
+        if self.bf16 and not bf16_supported(lib_path):
+            raise ValueError("native update: this CPU has no bf16 GEMMs (oneDNN needs AVX-512 BF16 or AMX): set "
+                             "agent.gemm_dtype = \"fp32\"")
         self.shape = Shape(abi_version=ABI_VERSION, obs_dim=obs_dim, act_dim=act_dim, hidden1=hidden[0],
                            hidden2=hidden[1], batch=0, bf16=int(self.bf16), actor_row=n_a, critic_row=n_c,
                            gamma=gamma, tau=tau, pre_tanh_l2=pre_tanh_l2)
         self.shape.actor_offsets[:] = [o for o, _, _ in sl_a]
         self.shape.critic_offsets[:] = [o for o, _, _ in sl_c]
-        self._handles: dict[int, int] = {}
+        self._handles: dict[tuple[int, int], int] = {}
 
-    def handle(self, batch: int) -> int:
-        h = self._handles.get(batch)
+    def handle(self, batch: int, thread: int = 0) -> int:
+        """The library object for this batch size and calling thread (its scratch buffers are its own)."""
+        h = self._handles.get((batch, thread))
         if h is None:
             self.shape.batch = batch
             err = ctypes.create_string_buffer(512)
             h = self.lib.ffm_update_create(ctypes.byref(self.shape), err, len(err))
             if not h:
                 raise RuntimeError(err.value.decode(errors="replace"))
-            self._handles[batch] = h
+            self._handles[(batch, thread)] = h
         return h
 
     def gemm_impl(self, batch: int = 128) -> str:
@@ -150,7 +179,11 @@ class NativeUpdate:
         if not (n == len(actor_steps) == len(adams_a) == len(adams_c)) or n == 0:
             raise ValueError("native update: one actor_step flag and one pair of Adam scalars per batch, at least one")
         k, bsz = batches[0][0].shape[0], batches[0][0].shape[1]
-        h = self.handle(bsz)
+        # rows [0, split) on the calling thread, [split, k) on a second one (threads = 2 and k >= 2): each row's
+        # n updates stay in order on one thread, and rows share nothing, so the result is that of one thread
+        split = (k + 1) // 2 if self.threads == 2 and k >= 2 else k
+        parts = [(0, split), (split, k)] if split < k else [(0, k)]
+        handles = [self.handle(bsz, t) for t in range(len(parts))]
         sh = self.shape
         o, a, na, nc = sh.obs_dim, sh.act_dim, sh.actor_row, sh.critic_row
         f32, low = torch.float32, torch.bfloat16
@@ -164,7 +197,7 @@ class NativeUpdate:
             fixed += [("actor_low", La, low, na), ("critic_low", Lc, low, nc), ("actor_target_low", Lat, low, na),
                       ("critic_target_low", Lct, low, nc)]
         fixed = [(name, *_base(t, dtype, k, m, name)) for name, t, dtype, m in fixed]
-        ios = (IO * (n * k))()
+        ios = [(IO * (n * (hi - lo)))() for lo, hi in parts]   # per part: update i's rows lo..hi-1, then i + 1's
         for i, (batch, flag, sa, sc) in enumerate(zip(batches, actor_steps, adams_a, adams_c)):
             obs, act, rew, next_obs, done = batch
             if obs.shape[:2] != (k, bsz):
@@ -174,15 +207,33 @@ class NativeUpdate:
                      ("done", done, bsz))] + fixed
             scalars = (float(sa[0]), float(sa[1]), float(sc[0]), float(sc[1]), int(bool(flag)))
             for r in range(k):
-                io = ios[i * k + r]
+                part = 0 if r < split else 1
+                lo, hi = parts[part]
+                io = ios[part][i * (hi - lo) + r - lo]
                 for name, base, row_bytes in rows:
                     setattr(io, name, base + r * row_bytes)
                 io.actor_step_size, io.actor_bc2_sqrt, io.critic_step_size, io.critic_bc2_sqrt, io.actor_step = scalars
         lib = self.lib
 
+        def run_part(t):
+            lo, hi = parts[t]
+            if lib.ffm_update_steps(handles[t], ios[t], n * (hi - lo)) != 0:
+                return lib.ffm_update_error(handles[t]).decode(errors="replace")
+            return None
+
         def run(_keep=batches):
-            if lib.ffm_update_steps(h, ios, n * k) != 0:
-                raise RuntimeError(lib.ffm_update_error(h).decode(errors="replace"))
-            last = ios[(n - 1) * k:]
+            if len(parts) == 1:
+                errors = [run_part(0)]
+            else:   # the second part in a thread of its own; ctypes releases the GIL during each library call
+                second: list = []
+                worker = threading.Thread(target=lambda: second.append(run_part(1)), name="ffm-update-1")
+                worker.start()
+                first = run_part(0)
+                worker.join()
+                errors = [first] + second
+            for e in errors:
+                if e is not None:
+                    raise RuntimeError(e)
+            last = [io for t, (lo, hi) in enumerate(parts) for io in ios[t][(n - 1) * (hi - lo):]]
             return (torch.tensor([io.critic_loss for io in last]), torch.tensor([io.actor_loss for io in last]))
         return run

@@ -256,7 +256,7 @@ class StackedDDPG:
         if cfg.update == "native":       # the same function, computed by libffm_update.so (training/native_update.py)
             from ffm.training.native_update import NativeUpdate
             native = NativeUpdate(self.sl_a, self.n_a, self.sl_c, self.n_c, obs_dim, act_dim, hidden, cfg.gamma,
-                                  cfg.tau, self.low_dtype, cfg.pre_tanh_l2)
+                                  cfg.tau, self.low_dtype, cfg.pre_tanh_l2, threads=cfg.update_threads)
             self._fn = {s: functools.partial(native, s) for s in (True, False)}
         else:
             self._fn = {s: make_update(*args, actor_step=s, pre_tanh_l2=cfg.pre_tanh_l2) for s in (True, False)}

@@ -22,6 +22,9 @@ from ffm.training.stacked import GraphDDPG, StackedDDPG, layout
 from test_fused import FAST, actor, assert_bf16_change_near_fp32, batches, make, worst
 
 REL_TOL = 1e-5
+# oneDNN has bf16 matmuls only on CPUs with bf16 arithmetic (AVX-512 BF16, AMX); an AVX2 CPU runs the fp32 tests
+NEEDS_BF16 = pytest.mark.skipif(not native_update.bf16_supported(),
+                                reason="this CPU has no bf16 GEMMs in oneDNN (needs AVX-512 BF16 or AMX)")
 
 
 def native(**kw):
@@ -64,11 +67,12 @@ def test_critic_warmup_holds_the_actor_in_the_native_update():
     assert worst(ref, n) <= 1e-4     # the graph test's bound after a warm-up (the first actor Adam step)
 
 
+@NEEDS_BF16
 def test_bf16_native_update_stays_near_fp32():
     assert_bf16_change_near_fp32(native(), native(gemm_dtype="bf16"))
 
 
-@pytest.mark.parametrize("dtype", ["fp32", "bf16"])
+@pytest.mark.parametrize("dtype", ["fp32", pytest.param("bf16", marks=NEEDS_BF16)])
 def test_stacked_native_learners_equal_each_learner_alone(dtype):
     cfg = DDPGConfig(update="native", gemm_dtype=dtype)
     stack = StackedDDPG(43, 6, cfg, 2, seeds=[3, 4])
@@ -124,13 +128,17 @@ def test_library_rejects_a_bad_shape_with_a_reason():
     assert b"abi_version 99" in err.value
 
 
-@pytest.mark.parametrize("route", ["native-fp32", "native-bf16-overlap"])
+@pytest.mark.parametrize("route", ["native-fp32", "native-fp32-overlap",
+                                   pytest.param("native-bf16-overlap", marks=NEEDS_BF16)])
 def test_native_route_resumes_exactly(tmp_path, route):
     """The paper-faithful route with the native update (bf16 copies cached across updates, updates in a thread
-    beside the simulators): 8 episodes in one go == a stop after 6 (2 lost), resume, the rest."""
+    beside the simulators; fp32 where the CPU has no bf16): 8 episodes in one go == a stop after 6 (2 lost),
+    resume, the rest."""
     sets = ["--set", "agent.update=native"]
-    if route == "native-bf16-overlap":
-        sets += ["--set", "agent.gemm_dtype=bf16", "--set", "agent.overlap_updates=true", "--set", "run.sim_threads=1"]
+    if route.endswith("-overlap"):
+        sets += ["--set", "agent.overlap_updates=true", "--set", "run.sim_threads=1"]
+    if route.startswith("native-bf16"):
+        sets += ["--set", "agent.gemm_dtype=bf16"]
     common = ["--config", str(CONFIGS / "case1.toml"), "--total-steps", "400", "--set", "env.episode_steps=50",
               "--set", "run.checkpoint_every_episodes=4", "--set", "run.eval_every_episodes=0"] + sets + FAST
     straight, broken = tmp_path / "straight", tmp_path / "broken"
@@ -144,12 +152,12 @@ def test_native_route_resumes_exactly(tmp_path, route):
     assert r1 == r2 and len(r1) == 8
 
 
+@pytest.mark.parametrize("dtype", ["fp32", pytest.param("bf16", marks=NEEDS_BF16)])
 @pytest.mark.parametrize("warmup", [0, 2])
-def test_prepared_updates_equal_one_update_at_a_time(warmup):
+def test_prepared_updates_equal_one_update_at_a_time(warmup, dtype):
     """collect.Learner's path for the native route: n updates laid out at once and run in one library call are
     the n update() calls, bit for bit (the critic warm-up boundary inside the n included)."""
-    one, many = native(gemm_dtype="bf16", critic_warmup_updates=warmup), native(gemm_dtype="bf16",
-                                                                               critic_warmup_updates=warmup)
+    one, many = (native(gemm_dtype=dtype, critic_warmup_updates=warmup) for _ in range(2))
     bs = batches(5)
     for b in bs:
         last = one.update(b)
@@ -162,3 +170,53 @@ def test_prepared_updates_equal_one_update_at_a_time(warmup):
             assert torch.equal(st["exp_avg_sq"], s2[opt]["state"][i]["exp_avg_sq"])
             assert float(st["step"]) == float(s2[opt]["state"][i]["step"])
     assert make(GraphDDPG, update="graph").prepare_updates(bs) is None     # the graph route: one at a time
+
+
+def test_two_update_threads_equal_one_bit_for_bit():
+    """agent.update_threads = 2 splits the K rows over two threads (rows 0-1 and 2 for K = 3, an uneven split):
+    the same parameters, Adam state and losses, bit for bit, through update() and through prepare_updates()."""
+    stacks = [StackedDDPG(43, 6, DDPGConfig(update="native", update_threads=t), 3, seeds=[3, 4, 5]) for t in (1, 2)]
+    for st in stacks:
+        st.sync_normalization()
+    three = [batches(6, seed=s) for s in (7, 8, 9)]
+    stacked = [tuple(torch.stack(x) for x in zip(*rows)) for rows in zip(*three)]
+    losses = [[st.update(b) for b in stacked[:2]] for st in stacks]
+    losses += [[st.prepare_updates(stacked[2:])()] for st in stacks]     # 4 updates in one library call per thread
+    assert stacks[1]._fn[True].func.threads == 2
+    for kind in ("P", "M", "V"):
+        one, two = getattr(stacks[0], kind), getattr(stacks[1], kind)
+        for name in one:
+            assert torch.equal(one[name], two[name]), (kind, name)
+    for one, two in zip(losses[0] + losses[2], losses[1] + losses[3]):
+        assert torch.equal(one["critic_loss"], two["critic_loss"]) and torch.equal(one["actor_loss"], two["actor_loss"])
+    assert not torch.equal(stacks[0].P["actor"][0], stacks[0].P["actor"][2])   # the rows did learn differently
+
+
+def test_update_threads_is_checked():
+    with pytest.raises(ValueError, match="update_threads = 3: must be 1 or 2"):
+        DDPGConfig(update="native", update_threads=3).check()
+    with pytest.raises(ValueError, match="update_threads = 2 needs update = \"native\""):
+        DDPGConfig(update="graph", update_threads=2).check()
+
+
+def test_bf16_probe_names_the_fix(monkeypatch):
+    """Where the CPU has no bf16 GEMMs, asking for them fails at construction naming the setting to change, both
+    in Python and in the library's own create error; where it has them, the library creates the bf16 update."""
+    shape = native_update.Shape(abi_version=native_update.ABI_VERSION, obs_dim=43, act_dim=6, hidden1=400,
+                                hidden2=300, batch=128, bf16=1, gamma=0.99, tau=0.005)
+    n_a = [400 * 43, 400, 300 * 400, 300, 6 * 300, 6]
+    n_c = [400 * 49, 400, 300 * 400, 300, 300, 1]
+    shape.actor_offsets[:] = [sum(n_a[:i]) for i in range(6)]
+    shape.critic_offsets[:] = [sum(n_c[:i]) for i in range(6)]
+    shape.actor_row, shape.critic_row = sum(n_a), sum(n_c)
+    lib = native_update.load()
+    err = native_update.ctypes.create_string_buffer(512)
+    h = lib.ffm_update_create(native_update.ctypes.byref(shape), err, len(err))
+    assert bool(h) == native_update.bf16_supported()
+    if h:
+        lib.ffm_update_destroy(h)
+    else:
+        assert b'set agent.gemm_dtype = "fp32"' in err.value
+    monkeypatch.setattr(native_update, "bf16_supported", lambda lib_path=None: False)
+    with pytest.raises(ValueError, match='no bf16 GEMMs .* set agent.gemm_dtype = "fp32"'):
+        native(gemm_dtype="bf16")

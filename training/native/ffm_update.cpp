@@ -511,7 +511,12 @@ ffm_update *ffm_update_create(const ffm_update_shape *shape, char *err, size_t e
         u->low_scratch.assign(low_count(s) * (s.bf16 ? 2 : 4), 0);
         u->f32_scratch.assign(f32_count(s), 0.f);
     } catch (const std::exception &e) {
-        set_err(err, err_len, std::string("ffm_update_create: oneDNN: ") + e.what());
+        // oneDNN has bf16 matmul primitives only where the CPU has bf16 arithmetic (AVX-512 BF16 or AMX): on an
+        // AVX2 CPU the bf16 shape cannot be created at all, so say what to change
+        const bool bf16 = shape->bf16 == 1;
+        set_err(err, err_len, std::string("ffm_update_create: oneDNN: ") + e.what() +
+                                  (bf16 ? " (bf16 GEMMs need AVX-512 BF16 or AMX, which this CPU may lack: "
+                                          "set agent.gemm_dtype = \"fp32\")" : ""));
         delete u;
         return nullptr;
     }
