@@ -162,9 +162,29 @@ def test_committed_sets_are_what_the_generator_writes(tmp_path):
         for i in range(n):
             committed = S.SET_DIRS[name] / f"{i:03d}.scenario"
             ours = (tmp_path / d / f"{i:03d}.scenario").read_text()
-            # the committed header names --count of the whole set; the values are bit-for-bit the same
+            # the committed header names --count of the whole set. The numbers agree to 1e-12 relative, not bit
+            # for bit: numpy's kernels differ per CPU in the last bit (-0.44129463175733485 on Sapphire Rapids,
+            # -0.4412946317573348 on Zen 3); a different draw differs in the first digits
             strip = lambda t: [l for l in t.splitlines() if not l.startswith("# benchmark") and not l.startswith("# validation")]  # noqa: E731
-            assert strip(committed.read_text()) == strip(ours)
+            ours_lines, theirs_lines = strip(ours), strip(committed.read_text())
+            assert len(ours_lines) == len(theirs_lines), committed
+            for mine, theirs in zip(ours_lines, theirs_lines):
+                a, b = _words_and_numbers(mine), _words_and_numbers(theirs)
+                assert [w for w, _ in a] == [w for w, _ in b], (committed, mine, theirs)
+                for (w, x), (_, y) in zip(a, b):
+                    assert w != "<n>" or x == pytest.approx(y, rel=1e-12, abs=1e-300), (committed, mine, theirs)
+
+
+def _words_and_numbers(line):
+    """A line as (word, number) pairs: each token's text where it is not a number (word, None), else
+    ("<n>", value): so two lines compare word for word and number by number."""
+    out = []
+    for tok in line.replace(",", " , ").split():
+        try:
+            out.append(("<n>", float(tok)))
+        except ValueError:
+            out.append((tok, None))
+    return out
 
 
 def test_every_committed_scenario_loads_and_validates(kin):
