@@ -79,6 +79,7 @@ class Setting:
 
 GRAPH = dict(update="graph", gemm_dtype="bf16", compile=True, overlap=True, sim_threads=1)
 NATIVE = dict(update="native", gemm_dtype="bf16", overlap=True, sim_threads=1)
+NATIVE_FP32 = dict(NATIVE, gemm_dtype="fp32")
 SETTINGS = [
     Setting("baseline: today's loop (autograd, 4 envs, 2 sim threads)", True),
     Setting("fused fp32 (bit-equal to autograd)", True, "fused"),
@@ -87,13 +88,29 @@ SETTINGS = [
     Setting("graph bf16 + compile (2 sim threads)", True, "graph", "bf16", True),
     Setting("graph bf16 + compile + overlap", True, **GRAPH),
     Setting("native bf16 + overlap (C++ over oneDNN)", True, **NATIVE),
+    Setting("native fp32 + overlap (C++ over oneDNN)", True, **NATIVE_FP32),
     Setting("fast: graph bf16 + overlap, 8 envs, UTD 0.25", False, utd=0.25, n_envs=8, learns=False, **GRAPH),
     Setting("fast: graph bf16 + overlap, 8 envs, UTD 0.125", False, utd=0.125, n_envs=8, learns=False, **GRAPH),
     Setting("fast: graph bf16 + overlap, 8 envs, UTD 0.125, buffer 10^6", False, utd=0.125, n_envs=8,
             buffer_size=1_000_000, learns=True, **GRAPH),
     Setting("fast: native bf16 + overlap, 8 envs, UTD 0.125, buffer 10^6", False, utd=0.125, n_envs=8,
             buffer_size=1_000_000, learns=False, **NATIVE),
+    Setting("fast: native fp32 + overlap, 8 envs, UTD 0.125, buffer 10^6", False, utd=0.125, n_envs=8,
+            buffer_size=1_000_000, learns=False, **NATIVE_FP32),
 ]
+
+
+def bf16_rows_possible(peak_fp32_small: float, peak_bf16_small: float) -> tuple[bool, str]:
+    """Whether the bf16 rows can run here, and why not. On a CPU without bf16 arithmetic (AVX2: Zen 3 measured
+    under 1 GFLOPS bf16 against 48 fp32) torch emulates bf16 matmuls and oneDNN has no bf16 primitives at all:
+    a bf16 row would take hours and show nothing about the method."""
+    from ffm.training import native_update
+    if peak_bf16_small < peak_fp32_small:
+        return False, (f"bf16 GEMMs are emulated on this CPU ({peak_bf16_small / 1e9:.1f} GFLOPS bf16 against "
+                       f"{peak_fp32_small / 1e9:.0f} fp32 at 512^3): every bf16 row is left out")
+    if not native_update.bf16_supported():
+        return False, "oneDNN has no bf16 matmul on this CPU: every bf16 row is left out"
+    return True, ""
 
 
 class Run:
@@ -201,13 +218,17 @@ def main(argv=None):
     a = p.parse_args(argv)
     torch.set_num_threads(1)
     cfg = config_mod.load(a.config)
-    peak = {"fp32": gemm_peak(torch.float32), "bf16": gemm_peak(torch.bfloat16)}
+    # a 512^3 probe first: where bf16 is emulated, the 2048^3 bf16 peak alone would take minutes
+    bf16_ok, why_not = bf16_rows_possible(gemm_peak(torch.float32, 512), gemm_peak(torch.bfloat16, 512, reps=1))
+    peak = {"fp32": gemm_peak(torch.float32), "bf16": gemm_peak(torch.bfloat16) if bf16_ok else float("nan")}
     flop = update_flop(h=tuple(cfg.agent.hidden_sizes), batch=cfg.agent.batch_size)
     print(f"bench-train: config {a.config}, training substep {cfg.env.max_substep * 1e3:g} ms, torch 1 thread, "
           f"{a.steps} timed env steps per setting in {a.rounds} interleaved rounds")
     print(f"GEMM peak (2048^3, one thread): fp32 {peak['fp32'] / 1e9:.0f} GFLOPS, bf16 {peak['bf16'] / 1e9:.0f} "
           f"GFLOPS; one update = {flop / 1e6:.1f} MFLOP", flush=True)
-    settings = [s for s in SETTINGS if not (a.no_compile and s.compile)]
+    settings = [s for s in SETTINGS if not (a.no_compile and s.compile) and (bf16_ok or s.gemm_dtype != "bf16")]
+    if not bf16_ok:
+        print(f"bench-train: {why_not}", flush=True)
     if a.only:
         settings = [settings[0]] + [s for s in settings[1:] if any(t in s.name for t in a.only)]
     runs = []

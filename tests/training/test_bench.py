@@ -22,3 +22,8 @@ def test_only_routes_shown_to_capture_count_as_fastest():
     fast = [s for s in bench.SETTINGS if s.learns and not s.paper_faithful]
     assert [(s.utd, s.n_envs, s.buffer_size) for s in fast] == [(0.125, 8, 1_000_000)]
     assert not any(s.learns for s in bench.SETTINGS if not s.paper_faithful and s.buffer_size is None)
+
+
+def test_bf16_rows_are_left_out_where_bf16_is_emulated():
+    ok, why = bench.bf16_rows_possible(48e9, 0.8e9)            # Zen 3's measured 512^3 figures
+    assert not ok and "emulated" in why and "0.8 GFLOPS" in why
