@@ -1,6 +1,7 @@
 # make eval-set: fly every scenario of a held-out set through the C flight loop (training/eval_set.py).
 #   make eval-set [SET=benchmark|validation] [CONTROLLER=mlp|pd-ik|resolved-rate|hold-avoid] [POLICY=file.h|file.pt]
-#                 [NOISE=0|1] [JOBS=2] [LIMIT=N] [OUT=dir] [ARGS=...]  (ARGS="--obstacle-radius scenario": hold-avoid)
+#                 [NOISE=0|1] [JOBS=2] [LIMIT=N] [OUT=dir] [ARGS=...]  (ARGS="--obstacle-radius scenario": hold-avoid;
+#                 ARGS="--reference none": without the time-optimal column, default docs/data/time_optimal.csv)
 # Lockstep, JOBS flights at a time (default 2: both cores), each through ffm.flight.launcher; one CSV row per
 # episode in OUT/episodes.csv; the last line: eval-set: <N> scenarios, strict success <S>%, capture <C>%, ...
 # The values reach the command through the environment, never re-parsed by the shell.

@@ -22,6 +22,17 @@ obstacle and self clearance, peak sum(qdot^2), collision episodes; the last line
 
     eval-set: <N> scenarios, strict success <S>%, capture <C>%, median capture <T> s, collisions <K>
 
+Against what physics allows (--reference, default docs/data/time_optimal.csv, `none` to leave out): each
+benchmark scenario with a verified time-optimal reference (training/time_optimal.py, docs/time_optimal.md) gets
+the reference's strict entry time (`time_optimal_s`) and the episode's strict entry over it
+(`strict_over_optimal`; a miss is infinitely slow, so the median is finite only while more than half of those
+scenarios succeed), printed as
+
+    against the time-optimal reference (<N> scenarios where it is computed): strict <K> of <N>, strict entry / optimal: median <R>
+
+The reference file names its scenarios by file name only, so it applies to the files of the benchmark folder
+(sim_ode/scenarios/benchmark/), never to a file elsewhere that happens to share a name.
+
 Exit status: 0 every flight ran (whatever the verdicts), 2 a scenario was invalid or a flight could not run.
 """
 from __future__ import annotations
@@ -49,7 +60,9 @@ COLUMNS = ["index", "scenario", "controller", "noise", "seed", "exit_status", "v
            "paper_longest_hold_s", "min_distance_m", "min_orientation_error_deg", "final_distance_m",
            "final_orientation_error_deg", "min_obstacle_clearance_m", "min_self_clearance_m",
            "min_target_clearance_m", "peak_joint_speed_sq", "self_collisions", "obstacle_collisions",
-           "time_estimate_s", "obstacle_radius", "wall_s", "error", "run_dir"]
+           "time_estimate_s", "obstacle_radius", "time_optimal_s", "strict_over_optimal", "wall_s", "error",
+           "run_dir"]
+DEFAULT_REFERENCE = REPO / "docs" / "data" / "time_optimal.csv"
 
 
 class EvalError(Exception):
@@ -82,6 +95,59 @@ def validate_all(paths: list[Path]) -> dict:
         except scenarios.ScenarioError as e:
             raise EvalError(f"invalid scenario: {e}") from None
     return out
+
+
+def load_reference(path: Path) -> dict[str, float]:
+    """The verified rows of a time-optimal reference CSV (training/time_optimal.py's): {scenario file name:
+    strict entry time, s}. Rows not verified are left out (their torques did not hold the capture when flown).
+    EvalError naming the file, the line and the column of anything malformed."""
+    try:
+        text = path.read_text()
+    except OSError as e:
+        raise _bad("--reference", f"{path}: {e.strerror or e}") from None
+    reader = csv.DictReader(text.splitlines())
+    need = ("scenario", "time_to_capture_s", "status")
+    missing = [c for c in need if c not in (reader.fieldnames or [])]
+    if missing:
+        raise _bad("--reference", f"{path}: no column {', '.join(missing)} in its header line")
+    out: dict[str, float] = {}
+    for line, row in enumerate(reader, start=2):
+        name, status = (row.get("scenario") or "").strip(), (row.get("status") or "").strip()
+        if not name.endswith(".scenario") or "/" in name or name.startswith("."):
+            raise _bad("--reference", f"{path} line {line}: column scenario = {name!r}: expected a file name "
+                                      "NNN.scenario of the benchmark")
+        if not status.startswith("verified"):
+            continue
+        try:
+            t = float(row.get("time_to_capture_s") or "")
+        except ValueError:
+            t = float("nan")
+        if not (math.isfinite(t) and 0.0 < t <= 1e3):
+            raise _bad("--reference", f"{path} line {line}: column time_to_capture_s = "
+                                      f"{row.get('time_to_capture_s')!r}: expected seconds > 0 on a verified row")
+        if name in out:
+            raise _bad("--reference", f"{path} line {line}: scenario {name} has a second verified row")
+        out[name] = t
+    return out
+
+
+def reference_for(path: Path, refs: dict[str, float]) -> float | None:
+    """The reference time of a scenario file: only a file of the benchmark folder (the CSV names files by name)."""
+    from ffm.training import scenarios
+    if path.resolve().parent != scenarios.SET_DIRS["benchmark"].resolve():
+        return None
+    return refs.get(path.name)
+
+
+def join_reference(row: dict, t_opt: float | None) -> dict:
+    """Adds time_optimal_s and strict_over_optimal (inf for a miss) to an episode row that has a reference."""
+    if t_opt is None or row["exit_status"] not in (0, 1):
+        return row
+    row["time_optimal_s"] = t_opt
+    ts = row.get("strict_time_to_capture_s")
+    hit = row.get("strict_success") and ts is not None and math.isfinite(float(ts))
+    row["strict_over_optimal"] = round(float(ts) / t_opt, 4) if hit else float("inf")
+    return row
 
 
 def build_policy(policy: Path, out: Path, bin_dir: Path) -> tuple[Path, str]:
@@ -183,13 +249,18 @@ def summarize(rows: list[dict]) -> dict:
     def q(a, p):
         return float(np.percentile(a, p)) if a.size else float("nan")
     qd = col("peak_joint_speed_sq")
+    ref = [r for r in ok if r.get("strict_over_optimal") is not None]
+    ratios = np.array([float(r["strict_over_optimal"]) for r in ref])      # inf for a miss
     return {
+        "reference_scenarios": len(ref), "reference_strict": sum(1 for r in ref if r["strict_success"]),
+        # the misses are +inf in the median: it is finite only while more than half succeed
+        "median_strict_over_optimal": float(np.median(ratios)) if ratios.size else float("nan"),
         "scenarios": len(rows), "flown": n, "flights_failed": len(rows) - n,
         "strict_success_pct": _pct(len(strict), n), "capture_pct": _pct(len(cap), n),
         "median_capture_s": q(tc, 50), "p90_capture_s": q(tc, 90),
         "median_strict_capture_s": q(ts, 50), "p90_strict_capture_s": q(ts, 90),
-        "min_obstacle_clearance_m": float(col("min_obstacle_clearance_m").min()) if n else float("nan"),
-        "min_self_clearance_m": float(col("min_self_clearance_m").min()) if n else float("nan"),
+        "min_obstacle_clearance_m": q(col("min_obstacle_clearance_m"), 0),
+        "min_self_clearance_m": q(col("min_self_clearance_m"), 0),
         "peak_qdot_sq_max": float(qd.max()) if qd.size else float("nan"),
         "peak_qdot_sq_median": q(qd, 50),
         "collisions": sum(1 for r in ok if r["collision"]),
@@ -215,6 +286,12 @@ def report(s: dict) -> str:
         f"peak sum(qdot^2): max {_fmt(s['peak_qdot_sq_max'], 2)}, median {_fmt(s['peak_qdot_sq_median'], 2)} rad^2/s^2",
         f"collision episodes: {s['collisions']} (self {s['self_collision_episodes']}, obstacle "
         f"{s['obstacle_collision_episodes']})",
+    ]
+    if s.get("reference_scenarios"):
+        lines.append(f"against the time-optimal reference ({s['reference_scenarios']} scenarios where it is computed): "
+                     f"strict {s['reference_strict']} of {s['reference_scenarios']}, strict entry / optimal: median "
+                     f"{_fmt(s['median_strict_over_optimal'], 2)}")
+    lines += [
         f"eval-set: {s['flown']} scenarios, strict success {_fmt(s['strict_success_pct'])}%, capture "
         f"{_fmt(s['capture_pct'])}%, median capture {_fmt(s['median_capture_s'], 2)} s, collisions {s['collisions']}",
     ]
@@ -265,6 +342,9 @@ def main(argv=None) -> int:
     ap.add_argument("--out", type=Path, default=None, help="output folder (new or empty; default runs/eval-set-...)")
     ap.add_argument("--keep-logs", action="store_true", help="keep every flight.lcmlog (default: not the strict successes')")
     ap.add_argument("--quiet", action="store_true", help="no progress bar")
+    ap.add_argument("--reference", default=str(DEFAULT_REFERENCE), metavar="CSV|none",
+                    help="time-optimal references to judge the strict entry times against (default "
+                         "docs/data/time_optimal.csv; its verified rows, benchmark files only); none: leave out")
     a = ap.parse_args(argv)
     try:
         if a.controller not in CONTROLLERS:
@@ -295,6 +375,7 @@ def main(argv=None) -> int:
         if a.limit:
             paths = paths[:a.limit]
         draws = validate_all(paths)
+        refs = {} if a.reference == "none" else load_reference(Path(a.reference))
         out = a.out or REPO / "runs" / (f"eval-set-{a.set if not a.scenarios else 'files'}-{a.controller}-noise{a.noise}-"
                                         f"{datetime.datetime.now():%Y%m%d-%H%M%S}")
         out = Path(out).resolve()
@@ -318,7 +399,7 @@ def main(argv=None) -> int:
     rows = [None] * len(paths)
 
     def job(i):
-        r = fly_one(i, paths[i], a, out, bin_dir, crc, draws[paths[i]])
+        r = join_reference(fly_one(i, paths[i], a, out, bin_dir, crc, draws[paths[i]]), reference_for(paths[i], refs))
         rows[i] = r
         prog.update(r)
         return r

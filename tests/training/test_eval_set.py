@@ -58,6 +58,9 @@ def test_two_scenarios_end_to_end(tmp_path):
         assert int(r["strict_success"]) == node["strict_success"] and int(r["paper_success"]) == node["paper_success"]
         assert r["exit_status"] == ("0" if node["paper_success"] else "1")
     assert rows[0]["paper_success"] == "1" and rows[0]["collision"] == "0"   # the easy one
+    # benchmark 000 has a verified time-optimal reference (docs/data/time_optimal.csv); the easy file has none
+    assert rows[0]["time_optimal_s"] == "" and float(rows[1]["time_optimal_s"]) == 4.925
+    assert "against the time-optimal reference (1 scenarios where it is computed): strict " in p.stdout
     s = json.loads((out / "summary.json").read_text())
     assert s["flown"] == 2 and s["capture_pct"] >= 50.0
     assert f"capture {s['capture_pct']:.1f}%" in lines[-1]
@@ -75,3 +78,51 @@ def test_invalid_scenario_refused_before_anything_flies(tmp_path, capsys):
                        (["--controller", "pd-ik", "--policy", "x.pt"], "--policy"), (["--set", "train"], "--set")):
         assert eval_set.main(argv + ["--out", str(out)]) == 2
         assert word in capsys.readouterr().err
+
+
+def _row(i, strict, t=None):
+    return {"index": i, "exit_status": 0 if strict else 1, "strict_success": int(strict), "paper_success": int(strict),
+            "collision": 0, "verdict": "DOCKED" if strict else "TIMEOUT", "strict_time_to_capture_s": t}
+
+
+def test_the_reference_joins_benchmark_files_by_name_and_a_miss_is_infinitely_slow(tmp_path):
+    ref = tmp_path / "ref.csv"
+    ref.write_text("scenario,time_to_capture_s,status\n000.scenario,5.0,verified\n001.scenario,4.0,verified"
+                   " (held by hold-avoid from the entry on)\n002.scenario,3.0,not verified (collision)\n"
+                   "003.scenario,4.0,verified\n")
+    refs = eval_set.load_reference(ref)
+    assert refs == {"000.scenario": 5.0, "001.scenario": 4.0, "003.scenario": 4.0}    # only verified rows
+    bench = S.set_files("benchmark")
+    assert eval_set.reference_for(bench[0], refs) == 5.0 and eval_set.reference_for(bench[2], refs) is None
+    elsewhere = tmp_path / "000.scenario"                    # the same name outside the benchmark folder
+    elsewhere.write_text(bench[0].read_text())
+    assert eval_set.reference_for(elsewhere, refs) is None
+    rows = [eval_set.join_reference(_row(0, True, 8.0), 5.0), eval_set.join_reference(_row(1, False), 4.0),
+            eval_set.join_reference(_row(3, True, 6.0), 4.0), _row(4, True, 7.0)]
+    assert rows[0]["strict_over_optimal"] == 1.6 and rows[1]["strict_over_optimal"] == float("inf")
+    assert "time_optimal_s" not in rows[3]
+    s = eval_set.summarize(rows)
+    assert (s["reference_scenarios"], s["reference_strict"], s["median_strict_over_optimal"]) == (3, 2, 1.6)
+    assert "against the time-optimal reference (3 scenarios where it is computed): strict 2 of 3, strict entry / " \
+           "optimal: median 1.60" in eval_set.report(s)
+    # two misses of three: the median is a miss
+    rows[0] = eval_set.join_reference(_row(0, False), 5.0)
+    assert eval_set.summarize(rows)["median_strict_over_optimal"] == float("inf")
+
+
+@pytest.mark.parametrize("text, named", [
+    ("scenario,status\n000.scenario,verified\n", "no column time_to_capture_s"),
+    ("scenario,time_to_capture_s,status\n000.scenario,-1,verified\n", "line 2: column time_to_capture_s"),
+    ("scenario,time_to_capture_s,status\n000.scenario,nan,verified\n", "line 2: column time_to_capture_s"),
+    ("scenario,time_to_capture_s,status\n000.scenario,4,verified\n../x.scenario,4,verified\n", "line 3: column scenario"),
+    ("scenario,time_to_capture_s,status\n000.scenario,4,verified\n000.scenario,5,verified\n", "a second verified row"),
+])
+def test_a_bad_reference_file_is_named(tmp_path, capsys, text, named):
+    ref = tmp_path / "ref.csv"
+    ref.write_text(text)
+    with pytest.raises(eval_set.EvalError, match=named):
+        eval_set.load_reference(ref)
+    out = tmp_path / "out"
+    assert eval_set.main(["--scenarios", str(S.set_files("benchmark")[0]), "--reference", str(ref), "--out", str(out)]) == 2
+    err = capsys.readouterr().err
+    assert str(ref) in err and not out.exists()
