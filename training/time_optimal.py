@@ -15,8 +15,9 @@ simulator's 15 self pairs (base box and link capsules) clear of each other at ev
 
 The model is the URDF (sim_ode/robot/ffm_arm.urdf, parsed here, the simulator's one robot description) in
 CasADi: the free-floating joint inertia H*(q) = H_mm - H_bm^T H_bb^-1 H_bm (zero momentum), the joint
-dynamics the Euler-Lagrange equations of 0.5 qd^T H*(q) qd (the zero-momentum Routhian), the base attitude
-integrated from the momentum constraint, its position from the fixed centre of mass. tests/training/
+dynamics the Euler-Lagrange equations of 0.5 qd^T H*(q) qd (the zero-momentum Routhian; their velocity term
+by Newton-Euler on the full system, _newton_euler_bias), the base attitude integrated from the momentum
+constraint, its position from the fixed centre of mass. tests/training/
 test_time_optimal.py checks it against the simulator's reference dynamics (ffm.sim reference_joint_inertia,
 reference_rollout) and forward kinematics.
 
@@ -198,6 +199,58 @@ def _mat_quat(R):
     return ca.vertcat(w, (R[2, 1] - R[1, 2]) / (4 * w), (R[0, 2] - R[2, 0]) / (4 * w), (R[1, 0] - R[0, 1]) / (4 * w))
 
 
+def _newton_euler_bias(bodies, coms, inertias, axes, twist, qd):
+    """The velocity-product bias c(q, nu) = [c_b (6); c_m (6)] of the full free-floating system (base + 6
+    links) in ArmModel's coordinates nu = [v_base, w_base, qd] and its mass matrix M: M nu_dot + c = [base
+    wrench (force, moment about the base origin); joint torques]. Recursive Newton-Euler (O(n)) at zero
+    accelerations (nu_dot = 0), no gravity.
+
+    Frames: everything in the base frame, as the rest of ArmModel: coms[i], inertias[i] body i's COM and
+    its inertia about the COM; axes[j] = (k_j, p_j) joint j's axis and a point on it; twist = (v, w) the
+    base origin's velocity and the base's angular velocity. The dynamics do not depend on the base's pose,
+    so the base frame is taken as an inertial frame that coincides with the base at this instant, and the
+    velocities are spatial (Featherstone) vectors at its origin O: body i moves with (w_i, v_i), v_i the
+    velocity of the body point at O. Why the base's acceleration is zero as a spatial vector, not as a
+    classical one: v_base, w_base are body-fixed coordinates, d/dt (R' pdot) = R' pddot - w x v, and that
+    is the linear part of Featherstone's spatial acceleration; so nu_dot = 0 means the base origin's
+    classical acceleration is w x v. Joint j adds the motion s_j qd_j, s_j = (k_j, p_j x k_j); at qdd = 0 its
+    rate is the parent's velocity cross s_j qd_j: (w x k, v x k + w x (p x k)) qd_j. Each body's force and
+    moment about O are the rates of its momenta: F = m a_c, N = I_c alpha + w x I_c w + c x F, with a_c = a
+    + alpha x c + w x v_c the COM's classical acceleration and v_c = v + w x c. Joint j's bias is its
+    subtree's (N, F) along s_j; the base's is the sum over all bodies, (F, N) (the order of v, w).
+
+    The zero-momentum reduction (ArmModel): the base rows Hbb nu_b_dot + Hbm qdd + c_b = 0 give nu_b_dot;
+    put into the joint rows, H* qdd + c_m - X' c_b = u (X = Hbb^-1 Hbm). So c* = c_m - X' c_b at nu = (-X
+    qd, qd), the zero-momentum twist. (Through the constraint instead, nu_b_dot = -X qdd - Xdot qd, the
+    Xdot qd term is multiplied by Hmb - X' Hbb = 0.) It is the Euler-Lagrange term Hdot* qd - dT*/dq of
+    T* = 0.5 qd' H* qd: tests/training/test_time_optimal.py holds the two equal to 1e-12 relative."""
+    import casadi as ca
+    v, w = twist[:3], twist[3:]
+    a, alpha = ca.SX.zeros(3), ca.SX.zeros(3)      # the base's spatial acceleration: nu_dot = 0
+    F, N, s = [], [], []
+    for i, b in enumerate(bodies):
+        if i > 0:                                   # body i hangs on joint i - 1
+            k, p = axes[i - 1]
+            pk = ca.cross(p, k)
+            a = a + qd[i - 1] * (ca.cross(v, k) + ca.cross(w, pk))
+            alpha = alpha + qd[i - 1] * ca.cross(w, k)
+            v, w = v + qd[i - 1] * pk, w + qd[i - 1] * k
+            s.append((k, pk))
+        c, Ic = coms[i], inertias[i]
+        v_c = v + ca.cross(w, c)
+        Fi = b.mass * (a + ca.cross(alpha, c) + ca.cross(w, v_c))
+        F.append(Fi)
+        N.append(Ic @ alpha + ca.cross(w, Ic @ w) + ca.cross(c, Fi))
+    tau = [None] * len(s)
+    Fs, Ns = ca.SX.zeros(3), ca.SX.zeros(3)
+    for i in range(len(bodies) - 1, -1, -1):      # the subtree sums, tip to base
+        Fs, Ns = Fs + F[i], Ns + N[i]
+        if i > 0:
+            k, pk = s[i - 1]
+            tau[i - 1] = ca.dot(k, Ns) + ca.dot(pk, Fs)
+    return ca.vertcat(Fs, Ns, *tau)
+
+
 class ArmModel:
     """The URDF's free-floating arm in CasADi. State x = [q (6), qd (6), base quaternion (4, w first)]."""
 
@@ -226,6 +279,7 @@ class ArmModel:
         # the 12x12 mass matrix in base coordinates, velocities [v_base, w_base, qd] (all in the base frame)
         M = ca.SX.zeros(12, 12)
         m_tot, mc = 0.0, ca.SX.zeros(3)
+        coms, inertias = [], []        # each body's COM and inertia about it, base frame (Newton-Euler's too)
         for i, b in enumerate(self.bodies):
             Ri, pi = frames[i]
             r = pi + Ri @ ca.DM(b.com)
@@ -236,6 +290,8 @@ class ArmModel:
             A = ca.horzcat(ca.SX.eye(3), -_skew(r), Jr)
             B = ca.horzcat(ca.SX.zeros(3, 3), ca.SX.eye(3), Jw)
             I_w = Ri @ ca.DM(b.inertia) @ Ri.T
+            coms.append(r)
+            inertias.append(I_w)
             M += b.mass * (A.T @ A) + B.T @ I_w @ B
             m_tot += b.mass
             mc += b.mass * r
@@ -253,12 +309,15 @@ class ArmModel:
         self.H_free = ca.Function("H_free", [q], [Hs])
         self.H_fixed = ca.Function("H_fixed", [q], [Hmm])
         com_b = mc / m_tot                                  # the system's COM in the base frame
-        # dynamics: Euler-Lagrange of L = 0.5 qd' H*(q) qd
+        # dynamics: the Euler-Lagrange equations of L = 0.5 qd' H*(q) qd, H*(q) qdd + c*(q, qd) = u. The
+        # velocity-product term c* is not differentiated out of H* (that was Hdot qd - dT/dq by jtimes and
+        # gradient, three quarters of the model's graph): it is the full free-floating system's bias by
+        # Newton-Euler at the zero-momentum base twist, reduced: c* = c_m - X' c_b (_newton_euler_bias)
         u = ca.SX.sym("u", 6)
-        pmom = Hs @ qd
-        cor = ca.jtimes(pmom, q, qd) - ca.gradient(0.5 * ca.dot(qd, pmom), q)   # Hdot qd - dT/dq
-        qdd = ca.solve(Hs, u - cor)
         twist = -X @ qd                                     # base twist, base frame
+        c_full = _newton_euler_bias(self.bodies, coms, inertias, axes, twist, qd)
+        cor = c_full[6:] - X.T @ c_full[:6]
+        qdd = ca.solve(Hs, u - cor)
         qb = ca.SX.sym("qb", 4)
         w = twist[3:]
         qb_dot = 0.5 * ca.vertcat(-qb[1] * w[0] - qb[2] * w[1] - qb[3] * w[2],

@@ -69,6 +69,36 @@ def test_the_model_dynamics_follow_the_reference_rollout(model):
     assert 1 - abs(float(x[12:] @ bq) / np.linalg.norm(x[12:])) < 1e-8 and abs(bq[0]) < 1 - 1e-7
 
 
+def _euler_lagrange_qdd(model):
+    """The former model's joint accelerations, built here from the model's H*(q) (model.H_free): the
+    Euler-Lagrange equations of 0.5 qd' H*(q) qd with the velocity term differentiated out of H*,
+    Hdot qd - dT/dq by jtimes and gradient (what ArmModel did before session 13)."""
+    import casadi as ca
+    q, qd, u = ca.SX.sym("q", 6), ca.SX.sym("qd", 6), ca.SX.sym("u", 6)
+    Hs = model.H_free(q)
+    pmom = Hs @ qd
+    cor = ca.jtimes(pmom, q, qd) - ca.gradient(0.5 * ca.dot(qd, pmom), q)
+    return ca.Function("qdd_el", [q, qd, u], [ca.solve(Hs, u - cor)])
+
+
+def test_the_newton_euler_bias_is_the_euler_lagrange_term(model):
+    """The velocity-product term by Newton-Euler on the full free-floating system, reduced at zero momentum
+    (T._newton_euler_bias, c* = c_m - X' c_b), gives the dynamics of the Euler-Lagrange form to 1e-12 relative
+    at 20 random states, with the bounds' torques and with none (then qdd is the bias term alone)."""
+    old = _euler_lagrange_qdd(model)
+    rng = np.random.default_rng(13)
+    for _ in range(20):
+        q = rng.uniform(-math.pi, math.pi, 6)
+        qd = rng.uniform(-1, 1, 6) * model.velocity
+        qb = rng.normal(size=4)
+        x = np.concatenate([q, qd, qb])
+        for u in (rng.uniform(-1, 1, 6) * model.effort, np.zeros(6)):
+            new = np.array(model.f(x, u)).ravel()
+            ref = np.array(old(q, qd, u)).ravel()
+            assert np.array_equal(new[:6], qd)
+            assert np.abs(new[6:12] - ref).max() <= 1e-12 * np.abs(ref).max(), (q, qd, u)
+
+
 def test_the_grid_is_whole_control_steps_and_zoh_repeats_each_torque():
     for t in (0.3, 4.01, 5.55, 6.9):
         n, k = T._grid(t, 10, 24)
