@@ -14,8 +14,9 @@ extern "C" {
 
 #define FFSIM_NUM_JOINTS 6
 #define FFSIM_NUM_LINKS 7          /* base + 6 arm links */
-#define FFSIM_NUM_SELF_PAIRS 15    /* non-adjacent link pairs */
-#define FFSIM_ABI_VERSION 3         /* 2: the verdict in ffsim_episode_result; 3: ffsim_step_delayed */
+#define FFSIM_NUM_SELF_PAIRS 15    /* non-adjacent body pairs: ffsim_self_pair (checked at build time) */
+#define FFSIM_ABI_VERSION 4         /* 2: the verdict in ffsim_episode_result; 3: ffsim_step_delayed;
+                                       4: ffsim_self_pair_count, ffsim_self_pair */
 
 enum { FFSIM_OK = 0, FFSIM_EINVAL = -1, FFSIM_EMODEL = -2, FFSIM_EINTERNAL = -3 };
 
@@ -182,6 +183,13 @@ size_t ffsim_sizeof(const char* struct_name);   /* "config", "scenario", "state"
 
 int ffsim_state_num_fields(void);
 int ffsim_state_field(int index, const char** name, int* offset_doubles, int* count);
+
+/* The self-collision pairs the clearances and the verdict measure (ffsim_clearances.self_pairs[index] is
+ * pair index): bodies *a < *b, 0 the base's box, 1..6 the links' capsules. Their one definition is
+ * ffm::self_collision_pairs() (sim_ode/robot_model.hpp). ffsim_self_pair returns FFSIM_OK, or FFSIM_EINVAL
+ * for a NULL a or b or an index outside [0, ffsim_self_pair_count()) (and writes nothing). */
+int ffsim_self_pair_count(void);
+int ffsim_self_pair(int index, int* a, int* b);
 
 /* The independent reference (RK4 floating-base dynamics of the same URDF), for checks and studies:
  * from the simulator's current scenario at rest, integrate n_steps control steps of torques (n_steps x 6,

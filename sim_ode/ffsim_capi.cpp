@@ -24,6 +24,9 @@ static_assert(static_cast<int>(ffm::Verdict::kLeftRegion) == FFSIM_VERDICT_LEFT_
 static_assert(static_cast<int>(ffm::Verdict::kCollision) == FFSIM_VERDICT_COLLISION, "verdict mirror");
 static_assert(static_cast<int>(ffm::Verdict::kCaptured) == FFSIM_VERDICT_CAPTURED, "verdict mirror");
 static_assert(static_cast<int>(ffm::Verdict::kDocked) == FFSIM_VERDICT_DOCKED, "verdict mirror");
+// The C sizes mirror the robot model's (ffm::self_collision_pairs() is the pair list's one definition).
+static_assert(ffm::kNumSelfPairs == FFSIM_NUM_SELF_PAIRS, "FFSIM_NUM_SELF_PAIRS mirrors ffm::kNumSelfPairs");
+static_assert(ffm::kNumBodies == FFSIM_NUM_LINKS, "FFSIM_NUM_LINKS mirrors ffm::kNumBodies");
 
 namespace {
 
@@ -368,6 +371,16 @@ int ffsim_state_field(int index, const char** name, int* offset_doubles, int* co
   *name = kStateFields[index].name;
   *offset_doubles = offset;
   *count = kStateFields[index].count;
+  return FFSIM_OK;
+}
+
+int ffsim_self_pair_count(void) { return ffm::kNumSelfPairs; }
+
+int ffsim_self_pair(int index, int* a, int* b) {
+  if (!a || !b || index < 0 || index >= ffm::kNumSelfPairs) return FFSIM_EINVAL;
+  const auto& pair = ffm::self_collision_pairs()[static_cast<size_t>(index)];
+  *a = pair[0];
+  *b = pair[1];
   return FFSIM_OK;
 }
 

@@ -15,6 +15,41 @@ using Mat3 = Eigen::Matrix3d;
 using Quat = Eigen::Quaterniond;
 
 constexpr int kNumJoints = 6;
+constexpr int kNumBodies = kNumJoints + 1;  // body 0 the base, bodies 1..6 the links
+
+// The self-collision pairs, their one definition: every pair of bodies (a, b) with b >= a + 2 (adjacent
+// bodies share a joint and always touch), in the order a = 0..6, b = a + 2..6; pair (0, b) is the base's box
+// against link b's capsule. The simulator's clearances and verdict measure these (Simulator::clearances);
+// ffm-robot-model-gen writes them into the flight runtime's generated model (runtime/baselines), and the
+// C ABI hands them out (ffsim_self_pair), for Python's ffm.sim.self_pairs(). Nothing else states the rule.
+template <class F>
+constexpr void for_each_self_pair(F&& visit) {
+  for (int a = 0; a < kNumBodies; ++a)
+    for (int b = a + 2; b < kNumBodies; ++b) visit(a, b);
+}
+
+constexpr int count_self_pairs() {
+  int n = 0;
+  for_each_self_pair([&n](int, int) { ++n; });
+  return n;
+}
+
+constexpr int kNumSelfPairs = count_self_pairs();
+using SelfPairs = std::array<std::array<int, 2>, kNumSelfPairs>;
+
+constexpr SelfPairs make_self_pairs() {
+  SelfPairs pairs{};
+  int k = 0;
+  for_each_self_pair([&pairs, &k](int a, int b) {
+    pairs[k][0] = a;
+    pairs[k][1] = b;
+    ++k;
+  });
+  return pairs;
+}
+
+inline constexpr SelfPairs kSelfCollisionPairs = make_self_pairs();
+constexpr const SelfPairs& self_collision_pairs() { return kSelfCollisionPairs; }
 
 struct Capsule {            // segment from p0 to p1 (link frame) swept by a sphere of radius
   Vec3 p0 = Vec3::Zero();

@@ -354,16 +354,6 @@ double Simulator::kinetic_energy() const {
   return e;
 }
 
-const std::vector<std::array<int, 2>>& Simulator::self_pair_list() {
-  static const std::vector<std::array<int, 2>> pairs = [] {
-    std::vector<std::array<int, 2>> p;
-    for (int a = 0; a <= kNumJoints; ++a)
-      for (int b = a + 2; b <= kNumJoints; ++b) p.push_back({a, b});
-    return p;
-  }();
-  return pairs;
-}
-
 Clearances Simulator::clearances() const {
   Clearances c;
   const int n = model_.num_links();

@@ -119,7 +119,8 @@ class Simulator {
   Vec3 angular_momentum() const;          // kg m^2/s, about the world origin
   double kinetic_energy() const;
   Clearances clearances() const;
-  static const std::vector<std::array<int, 2>>& self_pair_list();
+  // ffm::self_collision_pairs() (robot_model.hpp): the pairs Clearances::self_pairs is measured over, in order.
+  static const SelfPairs& self_pair_list() { return self_collision_pairs(); }
 
   // Sensor model output of the latest step (drawn once per step, so repeated reads agree).
   Vec3 measured_target_pos() const { return meas_target_pos_; }

@@ -346,7 +346,8 @@ class ArmModel:
                                                       ca.horzcat(*[c[1] for c in caps])])
         self.com_base = ca.Function("com_base", [q], [com_b])
         # self-collision geometry in the base frame (distances do not depend on the base's pose): the
-        # simulator's pairs (sim.cpp self_pair_list: bodies a, b >= a + 2; 0 is the base's box)
+        # simulator's pairs, read from it (ffm.sim.self_pairs(), in Clearances.self_pairs order; their one
+        # definition is sim_ode/robot_model.hpp self_collision_pairs: bodies a, b >= a + 2; 0 is the base's box)
         if self.bodies[0].box is None or any(b.capsule is None for b in self.bodies[1:]):
             raise TimeOptimalError("urdf: expected a box on the base and a capsule on every link")
         cb, hb = self.bodies[0].box
@@ -355,7 +356,8 @@ class ArmModel:
         self.caps_base = ca.Function("caps_base", [q], [
             ca.horzcat(*[frames[i][1] + frames[i][0] @ ca.DM(self.bodies[i].capsule[0]) for i in range(1, 7)]),
             ca.horzcat(*[frames[i][1] + frames[i][0] @ ca.DM(self.bodies[i].capsule[1]) for i in range(1, 7)])])
-        self.self_pairs = [(a, b) for a in range(7) for b in range(a + 2, 7)]
+        from ffm import sim as ffsim
+        self.self_pairs = ffsim.self_pairs()
 
     def rk4(self, h: float | object, n_sub: int = 1):
         """x_next = F(x, u, h): n_sub RK4 steps of length h/n_sub, u held."""
@@ -386,6 +388,23 @@ class Problem:
     com0: np.ndarray
     time_estimate_s: float
     scenario: object
+
+
+def compile_dynamics(model: ArmModel, flags: tuple[str, ...] = ("-O1",)) -> None:
+    """model.f (the state derivative) as C compiled by gcc instead of CasADi's virtual machine, in place.
+    CasADi's jit compiles the derivatives of it that the NLP asks for too (its forward and reverse
+    derivatives, and theirs for the Hessian of the RK4 steps; not f.jacobian(), which the NLP does not
+    call), each once per process; the values are the same expression's (the iterates of
+    000's first IPOPT steps equal to the last printed digit), per IPOPT iteration about 3x less CPU
+    (docs/time_optimal.md, session 14). The price: a few minutes of gcc in the first solve of a run.
+    -O0 measured slower than the virtual machine; -O2 was not tried."""
+    import shutil
+    import casadi as ca
+    if shutil.which("gcc") is None:
+        raise TimeOptimalError("--compile: gcc is not on PATH (make deps installs it; or pass --no-compile)")
+    x, u = ca.SX.sym("x", 16), ca.SX.sym("u", 6)
+    model.f = ca.Function("f", [x, u], [model.f(x, u)],
+                          {"jit": True, "compiler": "shell", "jit_options": {"flags": list(flags)}})
 
 
 def load_problem(path: Path, kin=None) -> Problem:
@@ -1007,6 +1026,8 @@ def main(argv=None) -> int:
                     help="where each solved stage 1 is kept (npz, keyed by the scenario file and the method) and "
                     "taken from on a later run (default runs/time-optimal-cache)")
     ap.add_argument("--no-cache", action="store_true", help="neither read nor write the stage-1 cache")
+    ap.add_argument("--no-compile", action="store_true", help="evaluate the dynamics in CasADi's virtual machine "
+                    "instead of compiling them with gcc (about 3x more CPU per IPOPT iteration, no compile wait)")
     ap.add_argument("--verbose", action="store_true", help="IPOPT's output and each stage's line")
     a = ap.parse_args(argv)
     try:
@@ -1044,6 +1065,14 @@ def main(argv=None) -> int:
         return 2
     from tqdm import tqdm
     model = ArmModel(rate_scale=a.joint_rate_scale)
+    if not a.no_compile and len(done) < len(files):
+        try:
+            compile_dynamics(model)
+        except TimeOptimalError as e:
+            print(f"error: {e}", file=sys.stderr)
+            return 2
+        print("time-optimal: the dynamics and their derivatives are compiled by gcc in the first solve "
+              "(a few minutes, once)", file=sys.stderr)
     rows = []
     bar = tqdm(files, desc="time-optimal", unit="scenario", file=sys.stderr, disable=a.no_progress)
     for f in bar:

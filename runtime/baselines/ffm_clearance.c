@@ -5,8 +5,6 @@
 
 #define NB FFM_NUM_BODIES
 
-typedef char ffm_clearance_pair_count[(FFM_NUM_SELF_PAIRS == (NB - 1) * (NB - 2) / 2) ? 1 : -1];
-
 static double clamp01(double t) { return t < 0.0 ? 0.0 : (t > 1.0 ? 1.0 : t); }
 
 static double dist3(const double a[3], const double b[3])
@@ -124,7 +122,7 @@ void ffm_clearance_compute(ffm_clearances *out, const ffm_robot_model *m, const 
 {
     double p0[NB][3], p1[NB][3], off[3];
     box_world box;
-    int a, b, i, k = 0;
+    int b, i, k;
     memset(p0, 0, sizeof p0);
     memset(p1, 0, sizeof p1);
     for (b = 1; b < NB; b++) {
@@ -143,14 +141,19 @@ void ffm_clearance_compute(ffm_clearances *out, const ffm_robot_model *m, const 
         box.half[i] = m->base_box_half[i];
     }
     out->self_min = INFINITY;
-    for (a = 0; a < NB; a++)
-        for (b = a + 2; b < NB; b++) {
-            const double d = a == 0 ? segment_box(p0[b], p1[b], &box) - m->capsule_radius[b]
-                                    : segment_segment(p0[a], p1[a], p0[b], p1[b]) - m->capsule_radius[a] -
-                                          m->capsule_radius[b];
-            out->self_pairs[k++] = d;
-            if (d < out->self_min) out->self_min = d;
-        }
+    /* the model's pairs (the simulator's, generated): no rule of which pairs count is written here */
+    for (k = 0; k < FFM_NUM_SELF_PAIRS; k++) {
+        const int pa = m->self_pair[k][0], pb = m->self_pair[k][1];
+        double d;
+        if (pa < 0 || pa >= pb || pb >= NB)
+            d = -INFINITY;   /* not two bodies of this chain: unmeasurable, so it reads as a collision */
+        else if (pa == 0)
+            d = segment_box(p0[pb], p1[pb], &box) - m->capsule_radius[pb];
+        else
+            d = segment_segment(p0[pa], p1[pa], p0[pb], p1[pb]) - m->capsule_radius[pa] - m->capsule_radius[pb];
+        out->self_pairs[k] = d;
+        if (d < out->self_min) out->self_min = d;
+    }
     out->obstacle[0] = point_box(obstacle_pos, &box) - obstacle_radius;
     for (b = 1; b < NB; b++)
         out->obstacle[b] = point_segment(obstacle_pos, p0[b], p1[b]) - m->capsule_radius[b] - obstacle_radius;

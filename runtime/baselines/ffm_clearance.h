@@ -3,8 +3,9 @@
  * a sphere), the obstacle a sphere. A clearance is a surface-to-surface distance in m, negative when the
  * shapes overlap (a capsule or sphere inside the box counts from the box's surface, 0 inside it).
  *
- * The self pairs are the simulator's: every pair of bodies (a, b) with b >= a + 2 (adjacent bodies share a
- * joint and always touch), in the order a = 0..6, b = a + 2..6; pair (0, b) is the base box against link b.
+ * The self pairs are the simulator's, in its order: the model's self_pair list (ffm_robot_model.h), which
+ * ffm-robot-model-gen writes from their one definition, sim_ode/robot_model.hpp ffm::self_collision_pairs();
+ * pair (0, b) is the base box against link b. A pair that names no two bodies of the chain reads -INFINITY.
  *
  * tests/baselines/ holds these to the simulator's own clearances. C99, libm only, no heap, no globals. */
 #ifndef FFM_CLEARANCE_H
@@ -13,11 +14,9 @@
 #include "ffm_kinematics.h"
 #include "ffm_robot_model.h"
 
-#define FFM_NUM_SELF_PAIRS 15   /* (7 - 1)(7 - 2) / 2: the pairs (a, b), b >= a + 2, of 7 bodies */
-
 typedef struct {
     double obstacle[FFM_NUM_BODIES];           /* body i to the obstacle sphere, m (0: the base box) */
-    double self_pairs[FFM_NUM_SELF_PAIRS];     /* per pair, in the order above, m */
+    double self_pairs[FFM_NUM_SELF_PAIRS];     /* per pair of the model's self_pair list, in its order, m */
     double self_min;                           /* the smallest of self_pairs, m */
 } ffm_clearances;
 

@@ -15,6 +15,9 @@
 
 #define FFM_NUM_JOINTS 6
 #define FFM_NUM_BODIES 7   /* base + 6 links */
+/* The self-collision pairs' count; the pairs themselves are the simulator's (self_pair below). Like the two
+ * above, ffm_robot_model.c stops the build when the generated header's count differs. */
+#define FFM_NUM_SELF_PAIRS 15
 
 typedef struct {
     double mass[FFM_NUM_BODIES];                 /* kg */
@@ -30,6 +33,10 @@ typedef struct {
     double capsule_radius[FFM_NUM_BODIES];       /* m (body 0: 0) */
     double base_box_centre[3];                   /* the base's box: centre in the base frame, m */
     double base_box_half[3];                     /* half extents along the base frame's axes, m */
+    /* the body pairs (a, b), a < b, whose clearance is a self clearance, in the simulator's order: written by the
+     * generator from the simulator's one definition (sim_ode/robot_model.hpp ffm::self_collision_pairs());
+     * pair (0, b) is the base's box against link b */
+    int self_pair[FFM_NUM_SELF_PAIRS][2];
     double tcp_xyz[3];                           /* tool centre point in the last link's frame, m */
     ffm_mat3 tcp_rot;                            /* last link <- TCP */
     uint32_t urdf_crc32;                         /* CRC-32 (zlib) of the URDF file it was generated from */
@@ -37,5 +44,9 @@ typedef struct {
 
 /* The model generated from sim_ode/robot/ffm_arm.urdf at build time. */
 const ffm_robot_model *ffm_robot_model_urdf(void);
+
+/* Flat C ABI for tests (ctypes): pair index of m's self pairs into *a, *b. Returns 0, or -1 on a NULL argument
+ * or an index outside [0, FFM_NUM_SELF_PAIRS) (and writes nothing). */
+int ffm_robot_model_self_pair(const ffm_robot_model *m, int index, int *a, int *b);
 
 #endif

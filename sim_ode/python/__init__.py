@@ -124,6 +124,7 @@ def _load():
         "ffsim_default_verdict_config": (None, [C.POINTER(VerdictConfig)]), "ffsim_verdict_name": (C.c_char_p, [I]),
         "ffsim_state_num_fields": (I, []),
         "ffsim_state_field": (I, [I, C.POINTER(C.c_char_p), C.POINTER(I), C.POINTER(I)]),
+        "ffsim_self_pair_count": (I, []), "ffsim_self_pair": (I, [I, C.POINTER(I), C.POINTER(I)]),
         "ffsim_reference_rollout": (I, [P, dp, I, D, dp]), "ffsim_reference_jacobian": (I, [P, dp]),
         "ffsim_reference_base_twist": (I, [P, dp, dp]), "ffsim_reference_joint_inertia": (I, [P, dp, dp]),
     }
@@ -143,7 +144,7 @@ for _name, _cls in {"config": Config, "scenario": Scenario, "clearances": Cleara
                           f"{_lib.ffsim_sizeof(_name.encode())} in the library")
 
 
-ABI_VERSION = 3
+ABI_VERSION = 4
 if _lib.ffsim_abi_version() != ABI_VERSION:
     raise ImportError(f"ffsim binding speaks ABI {ABI_VERSION}, the library {_lib.ffsim_abi_version()}: rebuild (make)")
 
@@ -159,6 +160,19 @@ def verdict_name(verdict: int) -> str:
     """NO_CAPTURE, LEFT_REGION, COLLISION, CAPTURED or DOCKED (ffsim.h FFSIM_VERDICT_*)."""
     name = _lib.ffsim_verdict_name(int(verdict))
     return name.decode() if name else f"UNKNOWN({verdict})"
+
+
+def self_pairs() -> list[tuple[int, int]]:
+    """The self-collision pairs (a, b) of bodies (0 the base's box, 1..6 the links' capsules) in the order of
+    Clearances.self_pairs, as the simulator's clearances and verdict measure them: read from the library
+    (ffsim_self_pair), whose one definition is sim_ode/robot_model.hpp ffm::self_collision_pairs()."""
+    out = []
+    for i in range(_lib.ffsim_self_pair_count()):
+        a, b = C.c_int(), C.c_int()
+        if _lib.ffsim_self_pair(i, C.byref(a), C.byref(b)) != 0:
+            raise RuntimeError(f"ffsim_self_pair({i}) failed")
+        out.append((a.value, b.value))
+    return out
 
 
 def _state_fields() -> list[tuple[str, int, int]]:

@@ -6,7 +6,8 @@
 // It parses with the simulator's own parser (sim_ode/robot_model.cpp), so the runtime can never read the
 // URDF differently from the simulator and its reference dynamics. Doubles are printed with 17 significant
 // digits: the C side gets the parser's values bit for bit. The output is written to OUT.h.partial and
-// renamed, so an interrupted build never leaves half a header.
+// renamed, so an interrupted build never leaves half a header. The self-collision pairs are the simulator's
+// (ffm::self_collision_pairs(), robot_model.hpp: their one definition), written out as data too.
 #include <cstdint>
 #include <cstdio>
 #include <exception>
@@ -20,7 +21,15 @@
 
 namespace {
 
-constexpr int kBodies = ffm::kNumJoints + 1;
+constexpr int kBodies = ffm::kNumBodies;
+
+// The C side indexes its bodies with these: each pair must name two distinct bodies of this chain.
+constexpr bool self_pairs_in_range() {
+  for (const auto& p : ffm::self_collision_pairs())
+    if (!(0 <= p[0] && p[0] < p[1] && p[1] < kBodies)) return false;
+  return true;
+}
+static_assert(self_pairs_in_range(), "ffm::self_collision_pairs(): every pair (a, b) needs 0 <= a < b < kNumBodies");
 
 uint32_t crc32(const std::string& bytes) {  // IEEE, reflected 0xEDB88320, as zlib.crc32
   uint32_t c = 0xFFFFFFFFu;
@@ -98,6 +107,7 @@ int main(int argc, char** argv) {
     << "#ifndef FFM_ROBOT_MODEL_URDF_H\n#define FFM_ROBOT_MODEL_URDF_H\n\n"
     << "#include \"ffm_robot_model.h\"\n\n"
     << "#define FFM_URDF_NUM_JOINTS " << J.size() << "\n#define FFM_URDF_NUM_BODIES " << L.size() << "\n"
+    << "#define FFM_URDF_NUM_SELF_PAIRS " << ffm::kNumSelfPairs << "\n"
     << "#define FFM_URDF_PATH \"" << urdf << "\"\n\n"
     << "/* bodies: " << list(kBodies, [&](int i) { return L[i].name; }, ", ") << "; joints: "
     << list(ffm::kNumJoints, [&](int i) { return J[i].name; }, ", ") << "; tcp on " << m.tcp_parent << " */\n"
@@ -114,6 +124,11 @@ int main(int argc, char** argv) {
     << "    .capsule_radius = " << list(kBodies, [&](int i) { return num(L[i].capsule.radius); }, ", ") << ",\n"
     << "    .base_box_centre = " << vec3(L[0].box.centre) << ",\n"
     << "    .base_box_half = " << vec3(L[0].box.half_extent) << ",\n"
+    << "    /* the simulator's self pairs: ffm::self_collision_pairs() (sim_ode/robot_model.hpp) */\n"
+    << "    .self_pair = " << list(ffm::kNumSelfPairs, [&](int k) {
+         const auto& p = ffm::self_collision_pairs()[static_cast<size_t>(k)];
+         return "{" + std::to_string(p[0]) + ", " + std::to_string(p[1]) + "}";
+       }, ", ") << ",\n"
     << "    .tcp_xyz = " << vec3(m.tcp_xyz) << ",\n"
     << "    .tcp_rot = " << mat3(m.tcp_rot) << ",\n"
     << "    .urdf_crc32 = 0x" << std::hex << crc32(bytes) << std::dec << "u\n"

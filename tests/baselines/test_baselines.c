@@ -448,6 +448,53 @@ static void test_clearances_of_the_straight_arm_by_hand(void **unused)
     assert_int_equal(ffm_clearance_at(NULL, sp, m, origin, identity_quat, q0, in_the_base, 0.1), -1);
 }
 
+/* The clearances follow the model's self_pair list (generated from the simulator's; test_parity.py holds the two
+ * equal): permuted pairs permute the values, a pair naming no two bodies of the chain reads as a collision. */
+static void test_self_clearances_follow_the_models_pair_list(void **unused)
+{
+    static const double origin[3] = {0, 0, 0}, q[NJ] = {0.3, 1.1, -0.4, 2.2, 0.7, -1.3}, far[3] = {9.0, 0.0, 0.0};
+    const ffm_robot_model *m = ffm_robot_model_urdf();
+    ffm_robot_model swapped = *m, broken = *m;
+    double ob[FFM_NUM_BODIES], sp[FFM_NUM_SELF_PAIRS], sp_swapped[FFM_NUM_SELF_PAIRS];
+    int a = -7, b = -7, k;
+    (void)unused;
+    assert_int_equal(ffm_robot_model_self_pair(m, 0, &a, &b), 0);
+    assert_true(a == 0 && b == 2);
+    for (k = 0; k < FFM_NUM_SELF_PAIRS; k++) {
+        assert_int_equal(ffm_robot_model_self_pair(m, k, &a, &b), 0);
+        assert_true(0 <= a && a < b && b < FFM_NUM_BODIES);
+    }
+    a = b = -7;
+    assert_int_equal(ffm_robot_model_self_pair(m, -1, &a, &b), -1);
+    assert_int_equal(ffm_robot_model_self_pair(m, FFM_NUM_SELF_PAIRS, &a, &b), -1);
+    assert_int_equal(ffm_robot_model_self_pair(NULL, 0, &a, &b), -1);
+    assert_int_equal(ffm_robot_model_self_pair(m, 0, NULL, &b), -1);
+    assert_int_equal(ffm_robot_model_self_pair(m, 0, &a, NULL), -1);
+    assert_true(a == -7 && b == -7);
+
+    swapped.self_pair[0][0] = m->self_pair[FFM_NUM_SELF_PAIRS - 1][0];
+    swapped.self_pair[0][1] = m->self_pair[FFM_NUM_SELF_PAIRS - 1][1];
+    swapped.self_pair[FFM_NUM_SELF_PAIRS - 1][0] = m->self_pair[0][0];
+    swapped.self_pair[FFM_NUM_SELF_PAIRS - 1][1] = m->self_pair[0][1];
+    assert_int_equal(ffm_clearance_at(ob, sp, m, origin, identity_quat, q, far, 0.1), 0);
+    assert_int_equal(ffm_clearance_at(ob, sp_swapped, &swapped, origin, identity_quat, q, far, 0.1), 0);
+    assert_true(sp[0] != sp[FFM_NUM_SELF_PAIRS - 1]);
+    assert_true(sp_swapped[0] == sp[FFM_NUM_SELF_PAIRS - 1] && sp_swapped[FFM_NUM_SELF_PAIRS - 1] == sp[0]);
+    for (k = 1; k < FFM_NUM_SELF_PAIRS - 1; k++) assert_true(sp_swapped[k] == sp[k]);
+
+    broken.self_pair[3][0] = 4;   /* b < a */
+    broken.self_pair[3][1] = 2;
+    broken.self_pair[5][0] = -1;
+    broken.self_pair[7][1] = FFM_NUM_BODIES;
+    broken.self_pair[9][0] = broken.self_pair[9][1] = 3;
+    assert_int_equal(ffm_clearance_at(ob, sp_swapped, &broken, origin, identity_quat, q, far, 0.1), 0);
+    for (k = 0; k < FFM_NUM_SELF_PAIRS; k++)
+        if (k == 3 || k == 5 || k == 7 || k == 9)
+            assert_true(isinf(sp_swapped[k]) && sp_swapped[k] < 0.0);
+        else
+            assert_true(sp_swapped[k] == sp[k]);
+}
+
 /* ---- inverse kinematics and pd-ik ---- */
 
 static void test_ik_converges_on_reachable_targets(void **unused)
@@ -613,6 +660,7 @@ int main(void)
         cmocka_unit_test(test_resolved_rate_on_target_at_rest_commands_nothing),
         cmocka_unit_test(test_hold_avoid_on_target_at_rest_commands_nothing),
         cmocka_unit_test(test_clearances_of_the_straight_arm_by_hand),
+        cmocka_unit_test(test_self_clearances_follow_the_models_pair_list),
         cmocka_unit_test(test_ik_converges_on_reachable_targets),
         cmocka_unit_test(test_ik_from_the_papers_start_finds_the_reachability_solution),
         cmocka_unit_test(test_pd_ik_solves_its_goal_once_per_episode),

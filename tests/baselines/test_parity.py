@@ -46,6 +46,7 @@ def _load():
         "ffm_hold_avoid_set_obstacle_radius": (C.c_uint32, [C.c_void_p, C.c_double]),
         "ffm_kin_base_twist": (C.c_int, [d, C.c_void_p, d, d, d]),
         "ffm_clearance_at": (C.c_int, [d, d, C.c_void_p, d, d, d, d, C.c_double]),
+        "ffm_robot_model_self_pair": (C.c_int, [C.c_void_p, C.c_int, C.POINTER(C.c_int), C.POINTER(C.c_int)]),
         "ffm_ik_solve": (C.c_double, [d, C.POINTER(C.c_int), C.c_void_p, d, d, d, d, d, C.c_int, C.c_double]),
     }
     for name, (res, args) in sig.items():
@@ -218,6 +219,45 @@ def test_clearances_match_the_simulators(avoiding):
     print(f"worst obstacle clearance difference {worst:.1e} m")
     # the flight does go near the obstacle, so the dampers below were exercised
     assert min(np.min(r["clearances"].obstacle_per_link[1:]) for r in avoiding) < 0.25
+
+
+def test_the_generated_self_pairs_are_the_simulators():
+    """The runtime's model carries the simulator's pair list (generated from ffm::self_collision_pairs()), read
+    here through both libraries' C ABIs; the accessor refuses a bad index or a NULL and writes nothing."""
+    sim_pairs = ffsim.self_pairs()
+    assert len(sim_pairs) == 15
+    got = []
+    for k in range(len(sim_pairs)):
+        a, b = C.c_int(-7), C.c_int(-7)
+        assert LIB.ffm_robot_model_self_pair(MODEL, k, C.byref(a), C.byref(b)) == 0
+        got.append((a.value, b.value))
+    assert got == sim_pairs
+    a, b = C.c_int(-7), C.c_int(-7)
+    for k in (-1, len(sim_pairs), 1 << 30):
+        assert LIB.ffm_robot_model_self_pair(MODEL, k, C.byref(a), C.byref(b)) == -1
+    assert LIB.ffm_robot_model_self_pair(None, 0, C.byref(a), C.byref(b)) == -1
+    assert LIB.ffm_robot_model_self_pair(MODEL, 0, None, C.byref(b)) == -1
+    assert LIB.ffm_robot_model_self_pair(MODEL, 0, C.byref(a), None) == -1
+    assert (a.value, b.value) == (-7, -7)
+
+
+def test_self_clearances_match_the_simulators_at_random_poses():
+    """ffm_clearance's self_pairs, pair by pair, against the simulator's Clearances.self_pairs at random joint
+    angles (the simulator just reset there: no joint drift, so the same geometry to 1e-9 m)."""
+    rng = np.random.default_rng(20260301)
+    sim = ffsim.Simulator(max_substep=1e-3)
+    n = len(ffsim.self_pairs())
+    worst = 0.0
+    for _ in range(40):
+        sc = ffsim.default_scenario(initial_joint_pos=rng.uniform(-np.pi, np.pi, 6))
+        sim.reset(sc)
+        s, c = sim.state(), sim.clearances()
+        ob, sp = np.zeros(7), np.zeros(n)
+        assert LIB.ffm_clearance_at(ob, sp, MODEL, np.array(s.base_pos), np.array(s.base_quat), np.array(s.joint_pos),
+                                    np.array(s.obstacle_pos), sc.obstacle_radius) == 0
+        np.testing.assert_allclose(sp, c.self_pairs[:], rtol=0, atol=1e-9)
+        worst = max(worst, np.abs(sp - c.self_pairs[:]).max())
+    print(f"worst self clearance difference {worst:.1e} m")
 
 
 def test_base_twist_matches_the_reference_model(avoiding):

@@ -187,6 +187,42 @@ def test_clearances_of_the_straight_arm():
     assert abs(c.obstacle_per_link[3] - (1.5 - 0.06 - 0.1)) < 1e-12
 
 
+def _min_to_segment(points, a, b):
+    """The smallest distance from points (n x 3) to the segment a-b."""
+    ab = b - a
+    t = np.clip((points - a) @ ab / (ab @ ab), 0.0, 1.0)
+    return float(np.min(np.linalg.norm(points - (a + t[:, None] * ab), axis=1)))
+
+
+def test_self_pairs_are_the_simulators_in_the_clearances_order():
+    """ffm.sim.self_pairs() (ffsim_self_pair): the 15 pairs of bodies (a, b), b >= a + 2, a = 0..6, 0 the base's
+    box; and the k-th is the pair Clearances.self_pairs[k] measures, recomputed here at random configurations
+    from the capsules and the base's 0.75 m cube (one segment sampled at 2001 points: within 2e-4 m)."""
+    pairs = ffsim.self_pairs()
+    assert pairs == [(0, 2), (0, 3), (0, 4), (0, 5), (0, 6), (1, 3), (1, 4), (1, 5), (1, 6), (2, 4), (2, 5), (2, 6),
+                     (3, 5), (3, 6), (4, 6)]
+    assert len(pairs) == ffsim.NUM_SELF_PAIRS
+    rng = np.random.default_rng(7)
+    sim = ffsim.Simulator(max_substep=1e-3)
+    t = np.linspace(0.0, 1.0, 2001)[:, None]
+    for _ in range(8):
+        sim.reset(ffsim.default_scenario(initial_joint_pos=rng.uniform(-np.pi, np.pi, 6)))
+        c, s = sim.clearances(), sim.state()
+        caps = {i: sim.capsule(i) for i in range(1, 7)}
+        rot = ffsim.quat_to_matrix(s.base_quat)
+        for k, (a, b) in enumerate(pairs):
+            cb = caps[b]
+            pts = np.array(cb.p0[:]) + t * (np.array(cb.p1[:]) - np.array(cb.p0[:]))
+            if a == 0:
+                local = (pts - np.asarray(s.base_pos)) @ rot   # the box frame: the cube centred on the base frame
+                want = float(np.min(np.linalg.norm(np.maximum(np.abs(local) - 0.375, 0.0), axis=1))) - cb.radius
+            else:
+                ca = caps[a]
+                want = _min_to_segment(pts, np.array(ca.p0[:]), np.array(ca.p1[:])) - ca.radius - cb.radius
+            assert abs(c.self_pairs[k] - want) < 2e-4, (k, (a, b), c.self_pairs[k], want)
+        assert pairs[int(np.argmin(c.self_pairs[:]))] == (c.self_pair_a, c.self_pair_b)
+
+
 def test_step_many_matches_sequential_stepping():
     torques = random_bounded(30, seed=9)
     sims = [ffsim.Simulator(max_substep=2e-4) for _ in range(3)]

@@ -1,6 +1,6 @@
 // The episode verdict (sim_ode/episode_metrics.hpp, ffsim.h): the paper capture (entered, then stayed in
 // to the end), the strict docking capture (held >= strict_hold_s without a break), collisions, and
-// non-finite inputs, on hand-made trajectories; then the C ABI over a real simulator.
+// non-finite inputs, on hand-made trajectories; then the C ABI over a real simulator, and its self pairs.
 #include <cmath>
 #include <cstdio>
 #include <cstdlib>
@@ -9,6 +9,7 @@
 
 #include "episode_metrics.hpp"
 #include "ffsim.h"
+#include "robot_model.hpp"
 #include "check.hpp"
 
 namespace {
@@ -44,7 +45,7 @@ void thresholds_come_from_verdict_conf() {
   CHECK(c.capture_d0 == v.capture_d0_m && c.capture_theta0_deg == v.capture_theta0_deg);
   CHECK(ffsim_sizeof("verdict_config") == sizeof(ffsim_verdict_config));
   CHECK(ffsim_sizeof("episode_result") == sizeof(ffsim_episode_result));
-  CHECK(ffsim_abi_version() == 3);
+  CHECK(ffsim_abi_version() == 4);
   CHECK(std::strcmp(ffsim_verdict_name(FFSIM_VERDICT_DOCKED), "DOCKED") == 0);
   CHECK(std::strcmp(ffsim_verdict_name(FFSIM_VERDICT_NO_CAPTURE), "NO_CAPTURE") == 0);
   CHECK(ffsim_verdict_name(5) == nullptr && ffsim_verdict_name(-1) == nullptr);
@@ -151,6 +152,54 @@ void the_c_abi_reports_the_same_verdict() {
   ffsim_destroy(sim);
 }
 
+// ffsim_self_pair hands out the simulator's own pairs (ffm::self_collision_pairs()), in the order of
+// ffsim_clearances.self_pairs, and refuses a bad index or a NULL without writing anything.
+void the_c_abi_hands_out_the_self_pairs() {
+  CHECK(ffsim_self_pair_count() == FFSIM_NUM_SELF_PAIRS);
+  CHECK(ffsim_self_pair_count() == static_cast<int>(ffm::self_collision_pairs().size()));
+  int prev_a = -1, prev_b = -1;
+  for (int k = 0; k < ffsim_self_pair_count(); ++k) {
+    int a = -7, b = -7;
+    CHECK(ffsim_self_pair(k, &a, &b) == FFSIM_OK);
+    CHECK(a == ffm::self_collision_pairs()[static_cast<size_t>(k)][0]);
+    CHECK(b == ffm::self_collision_pairs()[static_cast<size_t>(k)][1]);
+    CHECK(0 <= a && a + 2 <= b && b < FFSIM_NUM_LINKS);
+    CHECK(a > prev_a || (a == prev_a && b > prev_b));   // a = 0..6, then b: each pair once
+    prev_a = a;
+    prev_b = b;
+  }
+  int a = -7, b = -7;
+  CHECK(ffsim_self_pair(0, &a, &b) == FFSIM_OK && a == 0 && b == 2);
+  CHECK(ffsim_self_pair(FFSIM_NUM_SELF_PAIRS - 1, &a, &b) == FFSIM_OK && a == 4 && b == 6);
+  a = b = -7;
+  CHECK(ffsim_self_pair(-1, &a, &b) == FFSIM_EINVAL);
+  CHECK(ffsim_self_pair(FFSIM_NUM_SELF_PAIRS, &a, &b) == FFSIM_EINVAL);
+  CHECK(ffsim_self_pair(1 << 30, &a, &b) == FFSIM_EINVAL);
+  CHECK(ffsim_self_pair(0, nullptr, &b) == FFSIM_EINVAL);
+  CHECK(ffsim_self_pair(0, &a, nullptr) == FFSIM_EINVAL);
+  CHECK(ffsim_self_pair(0, nullptr, nullptr) == FFSIM_EINVAL);
+  CHECK(a == -7 && b == -7);
+  // the closest pair the clearances name is the list's entry at the smallest self_pairs value
+  char err[256] = "";
+  ffsim* sim = ffsim_create(nullptr, nullptr, err, sizeof err);
+  if (!sim) { std::fprintf(stderr, "ffsim_create: %s\n", err); ++failures; return; }
+  ffsim_scenario sc;
+  ffsim_default_scenario(&sc);
+  const double poses[3][FFSIM_NUM_JOINTS] = {{0, 0, 0, 0, 0, 0}, {0.3, 2.6, 0, 0, 0, 0}, {0, 0.4, 0, 2.5, 0, 0}};
+  for (const auto& q : poses) {
+    std::memcpy(sc.initial_joint_pos, q, sizeof sc.initial_joint_pos);
+    ffsim_clearances c;
+    CHECK(ffsim_reset(sim, &sc, 0) == FFSIM_OK);
+    CHECK(ffsim_get_clearances(sim, &c) == FFSIM_OK);
+    int k_min = 0;
+    for (int k = 1; k < FFSIM_NUM_SELF_PAIRS; ++k)
+      if (c.self_pairs[k] < c.self_pairs[k_min]) k_min = k;
+    CHECK(ffsim_self_pair(k_min, &a, &b) == FFSIM_OK && a == c.self_pair_a && b == c.self_pair_b);
+    CHECK(c.self_pairs[k_min] == c.self_min);
+  }
+  ffsim_destroy(sim);
+}
+
 }  // namespace
 
 int main() {
@@ -162,5 +211,6 @@ int main() {
   a_collision_fails_both_rules();
   non_finite_never_reads_as_success();
   the_c_abi_reports_the_same_verdict();
+  the_c_abi_hands_out_the_self_pairs();
   return check_summary("test-verdict");
 }

@@ -27,6 +27,8 @@ def model():
 def test_the_model_is_the_simulators_urdf(model):
     s = ffsim.Simulator()
     assert np.array_equal(model.effort, s.effort_limits())
+    # the self pairs are the simulator's own list, in its Clearances.self_pairs order
+    assert model.self_pairs == ffsim.self_pairs()
     # the joint-rate bound: the URDF's velocity attribute, inside what the flight runtime accepts
     from ffm.obs import ObsLayout
     vel = next(f for f in ObsLayout().fields if f[0] == "joint_vel")
@@ -324,3 +326,24 @@ def test_a_solved_stage1_is_kept_and_read_back_without_pickle(tmp_path):
     assert r.ok and r.entry_s == s1.entry_s and (r.h1, r.h2, r.iterations) == (0.278, 0.25, 139)
     assert np.array_equal(r.states, s1.states) and np.array_equal(r.torques, s1.torques)
     assert sorted(p.name for p in tmp_path.iterdir()) == [path.name]       # no temporary file left
+
+
+def test_the_compiled_dynamics_are_the_virtual_machines():
+    """compile_dynamics (gcc through CasADi's jit) changes how model.f is evaluated, not what it is: the
+    state derivative and its forward and reverse derivatives (what the NLP's Jacobian and Hessian call; the
+    jit compiles those too) at 10 random states equal the uncompiled ones to 1e-12 relative."""
+    vm, compiled = T.ArmModel(), T.ArmModel()
+    T.compile_dynamics(compiled)
+    rng = np.random.default_rng(14)
+    for _ in range(10):
+        x = np.concatenate([rng.uniform(-math.pi, math.pi, 6), rng.uniform(-1, 1, 6) * vm.velocity, rng.normal(size=4)])
+        u = rng.uniform(-1, 1, 6) * vm.effort
+        dx, du, adj = rng.normal(size=16), rng.normal(size=6), rng.normal(size=16)
+        a, b = np.array(vm.f(x, u)).ravel(), np.array(compiled.f(x, u)).ravel()
+        pairs = [(a, b),
+                 (vm.f.forward(1)(x, u, a, dx, du), compiled.f.forward(1)(x, u, b, dx, du)),
+                 (np.hstack([np.array(m).ravel() for m in vm.f.reverse(1)(x, u, a, adj)]),
+                  np.hstack([np.array(m).ravel() for m in compiled.f.reverse(1)(x, u, b, adj)]))]
+        for ref, got in pairs:
+            ref, got = np.array(ref).ravel(), np.array(got).ravel()
+            assert ref.size == got.size and np.abs(ref - got).max() <= 1e-12 * np.abs(ref).max()
