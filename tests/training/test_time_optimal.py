@@ -334,6 +334,8 @@ def test_the_compiled_dynamics_are_the_virtual_machines():
     jit compiles those too) at 10 random states equal the uncompiled ones to 1e-12 relative."""
     vm, compiled = T.ArmModel(), T.ArmModel()
     T.compile_dynamics(compiled)
+    fwd = vm.f.forward(1), compiled.f.forward(1)
+    rev = vm.f.reverse(1), compiled.f.reverse(1)
     rng = np.random.default_rng(14)
     for _ in range(10):
         x = np.concatenate([rng.uniform(-math.pi, math.pi, 6), rng.uniform(-1, 1, 6) * vm.velocity, rng.normal(size=4)])
@@ -341,9 +343,9 @@ def test_the_compiled_dynamics_are_the_virtual_machines():
         dx, du, adj = rng.normal(size=16), rng.normal(size=6), rng.normal(size=16)
         a, b = np.array(vm.f(x, u)).ravel(), np.array(compiled.f(x, u)).ravel()
         pairs = [(a, b),
-                 (vm.f.forward(1)(x, u, a, dx, du), compiled.f.forward(1)(x, u, b, dx, du)),
-                 (np.hstack([np.array(m).ravel() for m in vm.f.reverse(1)(x, u, a, adj)]),
-                  np.hstack([np.array(m).ravel() for m in compiled.f.reverse(1)(x, u, b, adj)]))]
+                 (fwd[0](x, u, a, dx, du), fwd[1](x, u, b, dx, du)),
+                 (np.hstack([np.array(m).ravel() for m in rev[0](x, u, a, adj)]),
+                  np.hstack([np.array(m).ravel() for m in rev[1](x, u, b, adj)]))]
         for ref, got in pairs:
             ref, got = np.array(ref).ravel(), np.array(got).ravel()
             assert ref.size == got.size and np.abs(ref - got).max() <= 1e-12 * np.abs(ref).max()
