@@ -45,6 +45,7 @@ import argparse
 import csv
 import io
 import math
+import os
 import sys
 import time
 import xml.etree.ElementTree as ET
@@ -399,12 +400,19 @@ def compile_dynamics(model: ArmModel, flags: tuple[str, ...] = ("-O1",)) -> None
     (docs/time_optimal.md, session 14). The price: a few minutes of gcc in the first solve of a run.
     -O0 measured slower than the virtual machine; -O2 was not tried."""
     import shutil
+    import tempfile
     import casadi as ca
     if shutil.which("gcc") is None:
         raise TimeOptimalError("--compile: gcc is not on PATH (make deps installs it; or pass --no-compile)")
+    # the generated C and the libraries in a private directory (mode 0700, an unpredictable name: nobody else
+    # can swap the library between its compile and its load). CasADi's default is the working directory,
+    # which littered the checkout. CasADi removes its files when it unloads them (after atexit has run, so
+    # the empty directory stays in the temporary directory).
+    work = tempfile.mkdtemp(prefix="ffm-time-optimal-jit-")
     x, u = ca.SX.sym("x", 16), ca.SX.sym("u", 6)
     model.f = ca.Function("f", [x, u], [model.f(x, u)],
-                          {"jit": True, "compiler": "shell", "jit_options": {"flags": list(flags)}})
+                          {"jit": True, "compiler": "shell",
+                           "jit_options": {"flags": list(flags), "directory": work + os.sep}})
 
 
 def load_problem(path: Path, kin=None) -> Problem:
@@ -894,16 +902,40 @@ def zoh(sol: Solution) -> np.ndarray:
 # ------------------------------------------------------------------------------------------ verification
 
 
-def verify(pb: Problem, torques: np.ndarray, steps: int = EPISODE_STEPS) -> dict:
-    """Replay torques (zero-order hold, one row per 25 ms step, zero after them) in the simulator at the
-    flight's default substep for steps steps; the simulator's episode result."""
+HOLDS = ("zero", "hold-avoid")
+
+
+def verify(pb: Problem, torques: np.ndarray, steps: int = EPISODE_STEPS, hold: str = "zero") -> dict:
+    """Replay torques (zero-order hold, one row per 25 ms step) in the simulator at the flight's default
+    substep for steps steps; the simulator's episode result. After the torques: zero torque (hold="zero"), or
+    the hold-and-avoid teacher (training/baselines.py HoldAvoid) flying on from the state they leave
+    (hold="hold-avoid": the hand-over, for when the model's small mismatch lets the arm drift out of the
+    strict region after the optimised torques have brought it in and to rest)."""
     from ffm import sim as ffsim
+    if hold not in HOLDS:
+        raise TimeOptimalError(f"hold: {hold!r}: expected one of {HOLDS}")
     s = ffsim.Simulator()
     s.reset(pb.scenario, 0)
     z = np.zeros(6)
+    teacher = None
+    if hold == "hold-avoid":
+        from ffm.training.baselines import HoldAvoid
+        teacher = HoldAvoid()
     for k in range(steps):
-        s.step(torques[k] if k < len(torques) else z)
+        if k < len(torques):
+            s.step(torques[k])
+        else:
+            s.step(z if teacher is None else teacher.torque(s, s.measured()))
     return s.episode_result().as_dict()
+
+
+def handed_over(r_zero: dict, r_hold: dict, n_torque_steps: int, period: float = CONTROL_DT) -> bool:
+    """Whether the hand-over's result counts as the reference: strict in the simulator's verdict, and the
+    strict region entered while the optimised torques still flew (at or before their last step), so that the
+    time is the optimised one, not the teacher's; only asked where the zero-torque replay is not strict."""
+    if r_zero.get("strict_success") or not r_hold.get("strict_success"):
+        return False
+    return float(r_hold["strict_time_to_capture_s"]) <= n_torque_steps * period + 1e-9
 
 
 def method_name(guess: str, obstacle: str, homotopy: bool, hessian: str, rate_scale: float = 1.0) -> str:
@@ -936,6 +968,14 @@ def run_one(model: ArmModel, path: Path, kin=None, quiet: bool = True, guess: st
         u = zoh(s2)
         row["stage2_steps"] = len(u)
     r = verify(pb, u) if s2 is not None and s2.ok else None
+    hand_over = False
+    if r is not None and not r["strict_success"]:
+        r_hold = verify(pb, u, hold="hold-avoid")
+        if handed_over(r, r_hold, len(u)):
+            r, hand_over = r_hold, True
+            if log:
+                log(f"the zero-torque replay is not strict; handed over to hold-avoid after the torques: strict entry "
+                    f"{r['strict_time_to_capture_s']:.3f} s")
     if r is not None:
         t = r["strict_time_to_capture_s"]
         row.update({"verdict": r["verdict_name"], "strict_success": r["strict_success"],
@@ -944,7 +984,8 @@ def run_one(model: ArmModel, path: Path, kin=None, quiet: bool = True, guess: st
                     "min_self_clearance_m": round(r["min_self_clearance_m"], 4),
                     "min_distance_m": round(r["min_distance_m"], 4)})
         if r["strict_success"]:
-            row.update({"status": "verified", "time_to_capture_s": round(t, 3)})
+            row.update({"status": "verified (held by hold-avoid after the torques)" if hand_over else "verified",
+                        "time_to_capture_s": round(t, 3)})
         else:
             row.update({"status": "not verified (" + ("collision" if r["collision"] else
                                                       f"strict hold {r['strict_longest_hold_s']:.2f} s") + ")",
@@ -978,12 +1019,19 @@ def read_csv(path: Path) -> list[dict]:
         return list(r)
 
 
+def kept_rows(rows: list[dict], method: str) -> dict[str, dict]:
+    """What --resume keeps of an earlier CSV, by scenario: the verified rows of this method. Any other row
+    (not verified, no solution, another method) is optimised again; its stage 1 comes from the cache."""
+    return {r["scenario"]: r for r in rows
+            if r.get("method") == method and str(r.get("status", "")).startswith("verified")}
+
+
 def figure(path: Path, rows: list[dict]) -> None:
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
     from ffm.fileio import atomic_write_via
-    ok = [r for r in rows if r.get("status") == "verified"]
+    ok = [r for r in rows if str(r.get("status", "")).startswith("verified")]
     fig, ax = plt.subplots(figsize=(8, 3.6))
     x = np.arange(len(rows))
     est = [float(r["time_estimate_s"]) for r in rows]
@@ -1020,8 +1068,8 @@ def main(argv=None) -> int:
     ap.add_argument("--max-iter", type=int, default=150, help="IPOPT iteration limit per solve (default 150)")
     ap.add_argument("--joint-rate-scale", type=float, default=1.0, help="the joint-rate bound is the URDF's limit "
                     "times this, in (0, 1] (default 1; the method column says so): a reference for smooth controllers")
-    ap.add_argument("--resume", action="store_true", help="keep the rows --out already has for the selected "
-                    "scenarios (same method column) and optimise only the others: how a stopped run goes on")
+    ap.add_argument("--resume", action="store_true", help="keep the verified rows --out already has for the "
+                    "selected scenarios (same method column) and optimise only the others: how a stopped run goes on")
     ap.add_argument("--cache", type=Path, default=REPO / "runs" / "time-optimal-cache",
                     help="where each solved stage 1 is kept (npz, keyed by the scenario file and the method) and "
                     "taken from on a later run (default runs/time-optimal-cache)")
@@ -1059,7 +1107,7 @@ def main(argv=None) -> int:
         method = method_name(a.guess, a.obstacle, not a.no_homotopy, a.hessian, a.joint_rate_scale)
         done = {}
         if a.resume and a.out.exists():
-            done = {r["scenario"]: r for r in read_csv(a.out) if r.get("method") == method}
+            done = kept_rows(read_csv(a.out), method)
     except TimeOptimalError as e:
         print(f"error: {e}", file=sys.stderr)
         return 2
@@ -1088,7 +1136,7 @@ def main(argv=None) -> int:
         write_csv(a.out, rows)            # after every scenario: a stopped run keeps what it had
     if a.figure:
         figure(a.figure, rows)
-    ok = [float(r["time_to_capture_s"]) for r in rows if r["status"] == "verified"]
+    ok = [float(r["time_to_capture_s"]) for r in rows if str(r["status"]).startswith("verified")]
     med = f"{np.median(ok):.2f} s" if ok else "n/a"
     print(f"time-optimal: {len(ok)} of {len(rows)} verified, median time to capture {med} -> {a.out}")
     return 0

@@ -349,3 +349,35 @@ def test_the_compiled_dynamics_are_the_virtual_machines():
         for ref, got in pairs:
             ref, got = np.array(ref).ravel(), np.array(got).ravel()
             assert ref.size == got.size and np.abs(ref - got).max() <= 1e-12 * np.abs(ref).max()
+
+
+def test_resume_keeps_only_verified_rows_of_the_same_method():
+    m = T.method_name("flown", "smooth", True, "exact")
+    rows = [{"scenario": "000.scenario", "status": "verified", "method": m},
+            {"scenario": "010.scenario", "status": "verified (held by hold-avoid after the torques)", "method": m},
+            {"scenario": "020.scenario", "status": "not verified (collision)", "method": m},
+            {"scenario": "030.scenario", "status": "no solution (stage 2: Infeasible_Problem_Detected)", "method": m},
+            {"scenario": "040.scenario", "status": "verified", "method": m + "; other"}]
+    assert sorted(T.kept_rows(rows, m)) == ["000.scenario", "010.scenario"]
+
+
+def test_the_hand_over_counts_only_an_entry_the_optimised_torques_made():
+    strict = {"strict_success": True, "strict_time_to_capture_s": 4.9}
+    miss = {"strict_success": False, "strict_time_to_capture_s": float("nan")}
+    assert T.handed_over(miss, strict, 196)              # entered at 4.9 s, the torques fly to 4.9 s
+    assert not T.handed_over(miss, strict, 195)          # the torques end at 4.875 s: the teacher's entry
+    assert not T.handed_over(strict, strict, 300)        # the plain replay is strict already: no hand-over
+    assert not T.handed_over(miss, miss, 300)
+
+
+def test_verify_hands_over_to_hold_avoid_after_the_torques():
+    """With no torques at all, the hand-over is HoldAvoid's own flight of the scenario (strict on 000), and
+    handed_over refuses it: the entry is the teacher's, not an optimised one. Zero torque does nothing."""
+    pb = T.load_problem(S.set_files("benchmark")[0])
+    none = np.zeros((0, 6))
+    r_zero, r_hold = T.verify(pb, none), T.verify(pb, none, hold="hold-avoid")
+    assert not r_zero["strict_success"] and r_zero["min_distance_m"] > 0.3
+    assert r_hold["strict_success"] and r_hold["strict_time_to_capture_s"] > 5.0
+    assert not T.handed_over(r_zero, r_hold, 0)
+    with pytest.raises(T.TimeOptimalError, match="^hold:"):
+        T.verify(pb, none, hold="teacher")
