@@ -30,6 +30,9 @@ scenarios succeed), printed as
 
     against the time-optimal reference (<N> scenarios where it is computed): strict <K> of <N>, strict entry / optimal: median <R>
 
+References computed after the flights: `--rejoin DIR` judges DIR's episodes again against --reference as it
+is now, without flying (episodes.csv and summary.json rewritten, atomically).
+
 The reference file names its scenarios by file name only, so it applies to the files of the benchmark folder
 (sim_ode/scenarios/benchmark/), never to a file elsewhere that happens to share a name.
 
@@ -148,6 +151,88 @@ def join_reference(row: dict, t_opt: float | None) -> dict:
     hit = row.get("strict_success") and ts is not None and math.isfinite(float(ts))
     row["strict_over_optimal"] = round(float(ts) / t_opt, 4) if hit else float("inf")
     return row
+
+
+_BOOLS = ("paper_success", "strict_success", "collision")
+_INTS = ("index", "noise", "seed", "exit_status", "self_collisions", "obstacle_collisions")
+_TEXT = ("scenario", "controller", "verdict", "error", "run_dir")
+
+
+def read_episodes(path: Path) -> list[dict]:
+    """The rows of an episodes.csv this tool wrote, typed as fly_one returns them (empty cells None); a file
+    without its columns, or a cell that is not its column's type, is refused, naming the line and column."""
+    try:
+        with open(path, newline="") as f:
+            rd = csv.DictReader(f)
+            if rd.fieldnames is None or set(COLUMNS) - set(rd.fieldnames):
+                raise EvalError(f"{path}: not an episodes.csv of eval-set (columns {rd.fieldnames})")
+            raw = list(rd)
+    except OSError as e:
+        raise EvalError(f"{path}: cannot read: {e.strerror}") from None
+    rows = []
+    for line, r in enumerate(raw, start=2):
+        t = {}
+        for k in COLUMNS:
+            v = r.get(k) or ""
+            try:
+                if k in _TEXT:
+                    t[k] = v
+                elif v == "":
+                    t[k] = None
+                elif k in _BOOLS:              # written as 0 / 1 (fly_one's ints)
+                    if v not in ("0", "1"):
+                        raise ValueError(v)
+                    t[k] = int(v)
+                elif k in _INTS:
+                    t[k] = int(v)
+                else:
+                    t[k] = float(v)
+            except ValueError:
+                want = "0 or 1" if k in _BOOLS else "an integer" if k in _INTS else "a number"
+                raise EvalError(f"{path}: line {line}, column {k}: {v!r} is not {want}") from None
+        rows.append(t)
+    return rows
+
+
+def rejoin(out: Path, reference: str) -> int:
+    """--rejoin: the episodes of an earlier run judged again against the references as they are now (a
+    reference computed after the flights), without flying: episodes.csv and summary.json rewritten, atomically."""
+    from ffm.fileio import atomic_write_json, atomic_write_text
+    try:
+        rows = read_episodes(out / "episodes.csv")
+        try:
+            old = json.loads((out / "summary.json").read_text())
+        except (OSError, ValueError):
+            raise EvalError(f"{out / 'summary.json'}: missing or not JSON") from None
+        refs = {} if reference == "none" else load_reference(Path(reference))
+    except EvalError as e:
+        print(f"eval-set: {e}", file=sys.stderr)
+        return 2
+    bench = REPO / "sim_ode" / "scenarios" / "benchmark"
+    for r in rows:
+        r.pop("time_optimal_s", None)
+        r.pop("strict_over_optimal", None)
+        if old.get("set") == "benchmark":
+            join_reference(r, reference_for(bench / r["scenario"], refs))
+    atomic_write_text(out / "episodes.csv", _episodes_csv(rows))
+    s = summarize(rows)
+    for k in ("set", "controller", "policy", "obstacle_radius", "noise", "out"):
+        s[k] = old.get(k)
+    atomic_write_json(out / "summary.json", {k: (None if isinstance(v, float) and not math.isfinite(v) else v)
+                                             for k, v in s.items()})
+    print(f"episodes: {out / 'episodes.csv'} (judged again against {reference})")
+    print(report(s), flush=True)
+    return 0
+
+
+def _episodes_csv(rows: list[dict]) -> str:
+    import io
+    buf = io.StringIO()
+    w = csv.DictWriter(buf, fieldnames=COLUMNS, extrasaction="ignore", lineterminator="\n")
+    w.writeheader()
+    for r in rows:
+        w.writerow({k: ("" if r.get(k) is None else r.get(k)) for k in COLUMNS})
+    return buf.getvalue()
 
 
 def build_policy(policy: Path, out: Path, bin_dir: Path) -> tuple[Path, str]:
@@ -345,7 +430,12 @@ def main(argv=None) -> int:
     ap.add_argument("--reference", default=str(DEFAULT_REFERENCE), metavar="CSV|none",
                     help="time-optimal references to judge the strict entry times against (default "
                          "docs/data/time_optimal.csv; its verified rows, benchmark files only); none: leave out")
+    ap.add_argument("--rejoin", type=Path, default=None, metavar="DIR",
+                    help="fly nothing: judge the episodes of an earlier run's DIR again against --reference as it is "
+                         "now (references computed after the flights); rewrites DIR's episodes.csv and summary.json")
     a = ap.parse_args(argv)
+    if a.rejoin is not None:
+        return rejoin(a.rejoin.resolve(), a.reference)
     try:
         if a.controller not in CONTROLLERS:
             raise _bad("--controller", f"{a.controller!r}: expected one of {', '.join(CONTROLLERS)}")
@@ -406,16 +496,12 @@ def main(argv=None) -> int:
     with ThreadPoolExecutor(max_workers=a.jobs) as ex:
         list(ex.map(job, range(len(paths))))
     prog.close()
-    with open(out / "episodes.csv", "w", newline="") as f:
-        w = csv.DictWriter(f, fieldnames=COLUMNS, extrasaction="ignore")
-        w.writeheader()
-        for r in rows:
-            w.writerow({k: r.get(k, "") for k in COLUMNS})
+    from ffm.fileio import atomic_write_json, atomic_write_text
+    atomic_write_text(out / "episodes.csv", _episodes_csv(rows))
     s = summarize(rows)
     s.update({"set": a.set if not a.scenarios else "files", "controller": a.controller, "policy": a.policy or "shipped",
               "obstacle_radius": a.obstacle_radius or "default",
               "noise": int(a.noise), "out": str(out)})
-    from ffm.fileio import atomic_write_json
     atomic_write_json(out / "summary.json", {k: (None if isinstance(v, float) and not math.isfinite(v) else v)
                                              for k, v in s.items()})   # n/a (no episode) is null
     for r in rows:

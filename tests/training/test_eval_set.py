@@ -126,3 +126,31 @@ def test_a_bad_reference_file_is_named(tmp_path, capsys, text, named):
     assert eval_set.main(["--scenarios", str(S.set_files("benchmark")[0]), "--reference", str(ref), "--out", str(out)]) == 2
     err = capsys.readouterr().err
     assert str(ref) in err and not out.exists()
+
+
+def test_rejoin_judges_earlier_flights_against_the_references_as_they_are_now(tmp_path, capsys):
+    """--rejoin DIR: the rows eval-set wrote, read back typed, joined with a reference computed after the
+    flights, episodes.csv and summary.json rewritten; nothing flies. A malformed cell is named."""
+    out = tmp_path / "run"
+    out.mkdir()
+    rows = [dict(_row(0, True, 8.0), scenario="000.scenario"), dict(_row(1, False), scenario="001.scenario"),
+            dict(_row(2, True, 6.0), scenario="002.scenario")]
+    for r in rows:
+        r.update(time_to_capture_s=5.0 if r["strict_success"] else None, error="", run_dir="flights/x")
+    (out / "episodes.csv").write_text(eval_set._episodes_csv(rows))
+    (out / "summary.json").write_text(json.dumps({"set": "benchmark", "controller": "hold-avoid", "noise": 1}))
+    ref = tmp_path / "ref.csv"
+    ref.write_text("scenario,time_to_capture_s,status\n000.scenario,5.0,verified\n001.scenario,4.0,verified\n")
+    assert eval_set.main(["--rejoin", str(out), "--reference", str(ref)]) == 0
+    again = eval_set.read_episodes(out / "episodes.csv")
+    assert [r["time_optimal_s"] for r in again] == [5.0, 4.0, None]
+    assert again[0]["strict_over_optimal"] == 1.6 and again[1]["strict_over_optimal"] == float("inf")
+    assert again[0]["strict_success"] == 1 and again[1]["exit_status"] == 1 and again[2]["scenario"] == "002.scenario"
+    s = json.loads((out / "summary.json").read_text())
+    assert (s["reference_scenarios"], s["reference_strict"], s["controller"], s["noise"]) == (2, 1, "hold-avoid", 1)
+    assert s["median_strict_over_optimal"] is None          # one of two missed: the median is infinite, n/a
+    assert "against the time-optimal reference (2 scenarios where it is computed): strict 1 of 2" in capsys.readouterr().out
+    text = (out / "episodes.csv").read_text()
+    (out / "episodes.csv").write_text(text.replace("\n0,000.scenario,", "\nzero,000.scenario,", 1))
+    assert eval_set.main(["--rejoin", str(out), "--reference", str(ref)]) == 2
+    assert "line 2, column index: 'zero' is not an integer" in capsys.readouterr().err
