@@ -413,6 +413,24 @@ def compile_dynamics(model: ArmModel, flags: tuple[str, ...] = ("-O1",)) -> None
     model.f = ca.Function("f", [x, u], [model.f(x, u)],
                           {"jit": True, "compiler": "shell",
                            "jit_options": {"flags": list(flags), "directory": work + os.sep}})
+    model.compiled_derivatives = {}
+
+
+def keep_derivatives(model: ArmModel) -> int:
+    """Hold every derivative function CasADi has made of model.f so far (and theirs, recursively) for the
+    model's life; the number held. CasADi caches derivatives by weak reference: once a solve's NLP is gone,
+    they are freed, and the next solve generated and compiled the same C again (measured: 16.8 MB of C, minutes
+    of gcc, in every scenario). No-op for a model that compile_dynamics did not compile."""
+    keep = getattr(model, "compiled_derivatives", None)
+    if keep is None:
+        return 0
+    todo = [model.f]
+    while todo:
+        for name, fn in todo.pop().cache().items():
+            if name not in keep:
+                keep[name] = fn
+                todo.append(fn)
+    return len(keep)
 
 
 def load_problem(path: Path, kin=None) -> Problem:
@@ -685,6 +703,7 @@ def _solve(model: ArmModel, pb: Problem, n1: int, n2: int, h1: float, h2: float,
         # out of iterations on a feasible iterate: a valid (not converged) trajectory, said so in the status
         ok = status == "Maximum_Iterations_Exceeded" and inf_pr < 1e-5
         status = f"iteration limit, feasible (inf_pr {inf_pr:.1e})" if ok else status
+    keep_derivatives(model)
     h1v, h2v = (float(getv(H1)), float(getv(H2))) if free_time else (h1, h2)
     return Solution(ok, n1 * h1v, np.array(getv(U)).T.reshape(N, 6), np.array(getv(X)), status, h1v, h2v,
                     iterations=int(st.get("iter_count", 0)), cpu_s=time.process_time() - t_cpu)

@@ -349,6 +349,13 @@ def test_the_compiled_dynamics_are_the_virtual_machines():
         for ref, got in pairs:
             ref, got = np.array(ref).ravel(), np.array(got).ravel()
             assert ref.size == got.size and np.abs(ref - got).max() <= 1e-12 * np.abs(ref).max()
+    # CasADi caches derivatives by weak reference: without keep_derivatives they are freed (and compiled again
+    # by the next solve) once nobody holds them
+    assert T.keep_derivatives(compiled) == 2 and T.keep_derivatives(vm) == 0
+    del fwd, rev
+    import gc
+    gc.collect()
+    assert sorted(compiled.f.cache()) == ["adj1_f", "fwd1_f"] and vm.f.cache() == {}
 
 
 def test_resume_keeps_only_verified_rows_of_the_same_method():
