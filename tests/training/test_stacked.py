@@ -3,8 +3,8 @@
 Tolerances, stated:
 - K stacked learners against each learner alone (the same update code at K = 1), fp32: bit for bit
   (REL 0). Every operation is batched over the learner axis; nothing crosses rows.
-- the graph update against DDPG.update (autograd), fp32, 50 updates: 1e-5 of each tensor's largest
-  magnitude (measured 1.3e-6 eager). Not 0: the graph's Adam and its flat-buffer casts are not torch's
+- the graph update against DDPG.update (autograd), fp32, each of 50 updates from the same state (lockstep):
+  1e-5 of each tensor's largest magnitude (measured 3e-6 graph, 5e-6 native). Not 0: the graph's Adam and its flat-buffer casts are not torch's
   kernels, so the last bits differ and Adam carries them on. A real difference is far larger: the bias
   corrections computed in fp32 instead of float64 (1 - 0.999 in fp32 is 5e-5 off) gave 3e-2 after 10
   updates, a different tau 1e-3 after one (test_graph_update_is_not_trivially_equal).
@@ -29,15 +29,22 @@ REL_TOL = 1e-5
 
 @pytest.mark.parametrize("update", ["graph", "native"])
 def test_graph_update_equals_the_autograd_update_to_the_stated_tolerance(update):
-    """native: the same function computed by libffm_update.so (tests/training/test_native_update.py), held to the
-    same bound (measured 3.9e-6)."""
+    """50 updates in lockstep: before each, the graph (or native) learner takes the autograd learner's whole
+    state (networks, targets, Adam moments and step counts: the resume format both share), then both take
+    one update on the same batch, and every parameter, both losses and the Adam moments agree to REL_TOL
+    (measured: 3e-6 graph, 5e-6 native). Not free-running: two fp32 implementations whose sums round
+    differently drift apart by chance, not by error (on a Zen 5 CPU one ReLU unit's sign flipped on one sample
+    at update 43 of a free run and the critic's first layer jumped from 2e-6 to 5e-5, 3e-4 by update 50,
+    Adam carrying it; on Sapphire Rapids the same seed stayed at 4e-6). Each update is what is held equal."""
     ref, g = make(DDPG), make(GraphDDPG, update=update)
     assert worst(ref, g) == 0.0                        # same construction, same initial weights
     for b in batches(50):
+        g.load_state_dict(ref.state_dict())
+        assert worst(ref, g) == 0.0
         l1, l2 = ref.update(b), g.update(b)
-    assert worst(ref, g) <= REL_TOL
-    assert abs(l1["critic_loss"] - l2["critic_loss"]) <= REL_TOL * abs(l1["critic_loss"])
-    assert abs(l1["actor_loss"] - l2["actor_loss"]) <= REL_TOL * abs(l1["actor_loss"])
+        assert worst(ref, g) <= REL_TOL
+        assert abs(l1["critic_loss"] - l2["critic_loss"]) <= REL_TOL * abs(l1["critic_loss"])
+        assert abs(l1["actor_loss"] - l2["actor_loss"]) <= REL_TOL * abs(l1["actor_loss"])
     s1, s2 = ref.state_dict(), g.state_dict()
     for opt in ("actor_opt", "critic_opt"):
         for i, st in s1[opt]["state"].items():
