@@ -57,6 +57,7 @@ import numpy as np
 
 from ffm import REPO
 from ffm.flight.launcher import CONTROLLERS
+from ffm.training.time_optimal import is_verified
 
 COLUMNS = ["index", "scenario", "controller", "noise", "seed", "exit_status", "verdict", "paper_success",
            "strict_success", "collision", "time_to_capture_s", "strict_time_to_capture_s", "strict_longest_hold_s",
@@ -119,7 +120,7 @@ def load_reference(path: Path) -> dict[str, float]:
         if not name.endswith(".scenario") or "/" in name or name.startswith("."):
             raise _bad("--reference", f"{path} line {line}: column scenario = {name!r}: expected a file name "
                                       "NNN.scenario of the benchmark")
-        if not status.startswith("verified"):
+        if not is_verified(status):
             continue
         try:
             t = float(row.get("time_to_capture_s") or "")

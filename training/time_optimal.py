@@ -397,13 +397,14 @@ def compile_dynamics(model: ArmModel, flags: tuple[str, ...] = ("-O1",)) -> None
     derivatives, and theirs for the Hessian of the RK4 steps; not f.jacobian(), which the NLP does not
     call), each once per process; the values are the same expression's (the iterates of
     000's first IPOPT steps equal to the last printed digit), per IPOPT iteration about 3x less CPU
-    (docs/time_optimal.md, session 14). The price: a few minutes of gcc in the first solve of a run.
+    (docs/time_optimal.md, session 14). The price: gcc once per process for each derivative as the
+    solves first ask for it (8 functions, 63 MB of C: 20-30 min of wall on a busy 2-core machine).
     -O0 measured slower than the virtual machine; -O2 was not tried."""
     import shutil
     import tempfile
     import casadi as ca
     if shutil.which("gcc") is None:
-        raise TimeOptimalError("--compile: gcc is not on PATH (make deps installs it; or pass --no-compile)")
+        raise TimeOptimalError("compile: gcc is not on PATH (make deps installs it; or pass --no-compile)")
     # the generated C and the libraries in a private directory (mode 0700, an unpredictable name: nobody else
     # can swap the library between its compile and its load). CasADi's default is the working directory,
     # which littered the checkout. CasADi removes its files when it unloads them (after atexit has run, so
@@ -1038,11 +1039,17 @@ def read_csv(path: Path) -> list[dict]:
         return list(r)
 
 
+def is_verified(status) -> bool:
+    """A row's status says its time counts: "verified", or "verified (...)" saying how it was held. The one
+    rule: --resume, the figure, the summary line and eval-set's --reference all ask this."""
+    return str(status or "").strip().startswith("verified")
+
+
 def kept_rows(rows: list[dict], method: str) -> dict[str, dict]:
     """What --resume keeps of an earlier CSV, by scenario: the verified rows of this method. Any other row
     (not verified, no solution, another method) is optimised again; its stage 1 comes from the cache."""
     return {r["scenario"]: r for r in rows
-            if r.get("method") == method and str(r.get("status", "")).startswith("verified")}
+            if r.get("method") == method and is_verified(r.get("status"))}
 
 
 def figure(path: Path, rows: list[dict]) -> None:
@@ -1050,7 +1057,7 @@ def figure(path: Path, rows: list[dict]) -> None:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
     from ffm.fileio import atomic_write_via
-    ok = [r for r in rows if str(r.get("status", "")).startswith("verified")]
+    ok = [r for r in rows if is_verified(r.get("status"))]
     fig, ax = plt.subplots(figsize=(8, 3.6))
     x = np.arange(len(rows))
     est = [float(r["time_estimate_s"]) for r in rows]
@@ -1139,7 +1146,7 @@ def main(argv=None) -> int:
             print(f"error: {e}", file=sys.stderr)
             return 2
         print("time-optimal: the dynamics and their derivatives are compiled by gcc in the first solve "
-              "(a few minutes, once)", file=sys.stderr)
+              "(once per process: 20-30 min on a busy 2-core machine; --no-compile to skip)", file=sys.stderr)
     rows = []
     bar = tqdm(files, desc="time-optimal", unit="scenario", file=sys.stderr, disable=a.no_progress)
     for f in bar:
@@ -1155,7 +1162,7 @@ def main(argv=None) -> int:
         write_csv(a.out, rows)            # after every scenario: a stopped run keeps what it had
     if a.figure:
         figure(a.figure, rows)
-    ok = [float(r["time_to_capture_s"]) for r in rows if str(r["status"]).startswith("verified")]
+    ok = [float(r["time_to_capture_s"]) for r in rows if is_verified(r["status"])]
     med = f"{np.median(ok):.2f} s" if ok else "n/a"
     print(f"time-optimal: {len(ok)} of {len(rows)} verified, median time to capture {med} -> {a.out}")
     return 0
