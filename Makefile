@@ -77,9 +77,10 @@ all: $(ALL)
 
 # The README's first command: one flight of the paper's scenario with the shipped policy, over LCM in a
 # private network namespace, by the flight launcher (python -m ffm.flight.launcher --help). MODE=realtime|lockstep
-# NOISE=0|1 NOISE_FRAME=ee|inertial SEED=N CONTROLLER=mlp|pd-ik|resolved-rate|hold-avoid POLICY=file.h|file.pt
+# NOISE=0|1 NOISE_FRAME=ee|inertial SEED=N CONTROLLER=mlp|pd-ik|resolved-rate|hold-avoid|plan POLICY=file.h|file.pt
 # SCENARIO=file RUN_DIR=dir TIMEOUT=s RT_PRIORITY=N COMPUTE_BUDGET_MS=ms (real time: the node's wait for each
-# command) ACTUATION_DELAY_MS=ms|measured (the node's plant delay model) OBSTACLE_RADIUS=m|scenario (hold-avoid).
+# command) ACTUATION_DELAY_MS=ms|measured (the node's plant delay model) OBSTACLE_RADIUS=m|scenario (hold-avoid)
+# PLAN=file (CONTROLLER=plan: a plan file of time_optimal --plans for SCENARIO).
 # Exit 0: the episode succeeded, 1: it failed, 2: the flight did not run.
 # The values reach the launcher through the environment, never re-parsed by the shell.
 run: export FFM_RUN_ARGS_MODE := $(or $(MODE),realtime)
@@ -95,13 +96,14 @@ run: export FFM_RUN_ARGS_RT_PRIORITY := $(or $(RT_PRIORITY),0)
 run: export FFM_RUN_ARGS_COMPUTE_BUDGET_MS := $(or $(COMPUTE_BUDGET_MS),5)
 run: export FFM_RUN_ARGS_ACTUATION_DELAY_MS := $(or $(ACTUATION_DELAY_MS),0)
 run: export FFM_RUN_ARGS_OBSTACLE_RADIUS := $(OBSTACLE_RADIUS)
+run: export FFM_RUN_ARGS_PLAN := $(PLAN)
 run: all
 	@$(PY) -m ffm.flight.launcher --mode "$$FFM_RUN_ARGS_MODE" --noise "$$FFM_RUN_ARGS_NOISE" \
 	  --noise-frame "$$FFM_RUN_ARGS_NOISE_FRAME" --seed "$$FFM_RUN_ARGS_SEED" --controller "$$FFM_RUN_ARGS_CONTROLLER" \
 	  --policy "$$FFM_RUN_ARGS_POLICY" --scenario "$$FFM_RUN_ARGS_SCENARIO" --run-dir "$$FFM_RUN_ARGS_RUN_DIR" \
 	  --timeout "$$FFM_RUN_ARGS_TIMEOUT" --rt-priority "$$FFM_RUN_ARGS_RT_PRIORITY" \
 	  --compute-budget-ms "$$FFM_RUN_ARGS_COMPUTE_BUDGET_MS" --actuation-delay-ms "$$FFM_RUN_ARGS_ACTUATION_DELAY_MS" \
-	  --obstacle-radius "$$FFM_RUN_ARGS_OBSTACLE_RADIUS" \
+	  --obstacle-radius "$$FFM_RUN_ARGS_OBSTACLE_RADIUS" --plan "$$FFM_RUN_ARGS_PLAN" \
 	  --bin "$(CURDIR)/$(BIN)"
 
 test: $(TESTS)

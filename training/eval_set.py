@@ -1,6 +1,6 @@
 """eval-set: fly every scenario of a held-out set through the C flight loop and tabulate the simulator's verdicts.
 
-    python -m ffm.training.eval_set [--set benchmark|validation] [--controller mlp|pd-ik|resolved-rate|hold-avoid]
+    python -m ffm.training.eval_set [--set benchmark|validation] [--controller mlp|pd-ik|resolved-rate|hold-avoid|plan]
                                     [--policy FILE.h|FILE.pt] [--obstacle-radius M|scenario] [--noise 0|1]
                                     [--jobs 2] [--out DIR]
     make eval-set [SET=benchmark] [CONTROLLER=mlp] [POLICY=...] [NOISE=0] [JOBS=2] [OUT=dir] [ARGS=...]
@@ -65,7 +65,9 @@ COLUMNS = ["index", "scenario", "controller", "noise", "seed", "exit_status", "v
            "final_orientation_error_deg", "min_obstacle_clearance_m", "min_self_clearance_m",
            "min_target_clearance_m", "peak_joint_speed_sq", "self_collisions", "obstacle_collisions",
            "time_estimate_s", "obstacle_radius", "time_optimal_s", "strict_over_optimal", "wall_s", "error",
-           "run_dir"]
+           "run_dir", "plan"]
+# columns a file of an earlier version may lack (--rejoin reads them as empty)
+OPTIONAL_COLUMNS = {"plan"}
 DEFAULT_REFERENCE = REPO / "docs" / "data" / "time_optimal.csv"
 
 
@@ -156,7 +158,7 @@ def join_reference(row: dict, t_opt: float | None) -> dict:
 
 _BOOLS = ("paper_success", "strict_success", "collision")
 _INTS = ("index", "noise", "seed", "exit_status", "self_collisions", "obstacle_collisions")
-_TEXT = ("scenario", "controller", "verdict", "error", "run_dir")
+_TEXT = ("scenario", "controller", "verdict", "error", "run_dir", "plan")
 
 
 def read_episodes(path: Path) -> list[dict]:
@@ -165,7 +167,7 @@ def read_episodes(path: Path) -> list[dict]:
     try:
         with open(path, newline="") as f:
             rd = csv.DictReader(f)
-            if rd.fieldnames is None or set(COLUMNS) - set(rd.fieldnames):
+            if rd.fieldnames is None or set(COLUMNS) - OPTIONAL_COLUMNS - set(rd.fieldnames):
                 raise EvalError(f"{path}: not an episodes.csv of eval-set (columns {rd.fieldnames})")
             raw = list(rd)
     except OSError as e:
@@ -217,8 +219,9 @@ def rejoin(out: Path, reference: str) -> int:
             join_reference(r, reference_for(bench / r["scenario"], refs))
     atomic_write_text(out / "episodes.csv", _episodes_csv(rows))
     s = summarize(rows)
-    for k in ("set", "controller", "policy", "obstacle_radius", "noise", "out"):
-        s[k] = old.get(k)
+    for k in ("set", "controller", "policy", "obstacle_radius", "noise", "out", "plans", "flown_with_plan"):
+        if k in old:
+            s[k] = old[k]
     atomic_write_json(out / "summary.json", {k: (None if isinstance(v, float) and not math.isfinite(v) else v)
                                              for k, v in s.items()})
     print(f"episodes: {out / 'episodes.csv'} (judged again against {reference})")
@@ -270,21 +273,33 @@ def build_policy(policy: Path, out: Path, bin_dir: Path) -> tuple[Path, str]:
     return b, crc
 
 
+def plan_for(plans: Path, scenario: Path) -> Path | None:
+    """--controller plan: the scenario's plan file in the --plans folder (<stem>.plan), or None."""
+    f = Path(plans) / (Path(scenario).stem + ".plan")
+    return f if f.is_file() else None
+
+
 def fly_one(i: int, path: Path, args, out: Path, bin_dir: Path, crc: str | None, draw) -> dict:
     from ffm.flight.launcher import LaunchError, node_verdict
     from ffm.logtools import flightlog
     rd = out / "flights" / f"{i:03d}"
     seed = args.seed + i
+    controller, extra, plan = args.controller, (["--obstacle-radius", args.obstacle_radius] if args.obstacle_radius else []), ""
+    if controller == "plan":
+        f = plan_for(args.plans, path)
+        if f is not None:
+            extra, plan = ["--plan", str(f)], f.name
+        else:     # no plan for this scenario: what the mission flies without one, told the radius it knows
+            controller, extra = "hold-avoid", ["--obstacle-radius", "scenario"]
     cmd = [sys.executable, "-m", "ffm.flight.launcher", "--quiet", "--mode", "lockstep", "--controller",
-           args.controller, "--noise", str(args.noise), "--seed", str(seed), "--scenario", str(path),
-           "--run-dir", str(rd), "--timeout", str(args.timeout), "--bin", str(bin_dir),
-           *(["--obstacle-radius", args.obstacle_radius] if args.obstacle_radius else [])]
+           controller, "--noise", str(args.noise), "--seed", str(seed), "--scenario", str(path),
+           "--run-dir", str(rd), "--timeout", str(args.timeout), "--bin", str(bin_dir), *extra]
     t0 = time.monotonic()
     p = subprocess.run(cmd, capture_output=True, text=True)
-    row = {"index": i, "scenario": str(path), "controller": args.controller, "noise": args.noise, "seed": seed,
+    row = {"index": i, "scenario": str(path), "controller": controller, "noise": args.noise, "seed": seed,
            "exit_status": p.returncode, "wall_s": round(time.monotonic() - t0, 2), "run_dir": str(rd),
            "time_estimate_s": round(draw.time_estimate_s, 3), "obstacle_radius": float(draw.scenario.obstacle_radius),
-           "error": ""}
+           "error": "", "plan": plan}
     rd.mkdir(parents=True, exist_ok=True)
     (rd / "launcher.out").write_text(p.stdout + p.stderr)
     if p.returncode not in (0, 1):
@@ -373,6 +388,9 @@ def report(s: dict) -> str:
         f"collision episodes: {s['collisions']} (self {s['self_collision_episodes']}, obstacle "
         f"{s['obstacle_collision_episodes']})",
     ]
+    if s.get("flown_with_plan") is not None:
+        lines.append(f"flown with a plan: {s['flown_with_plan']} of {s['scenarios']} (the others: hold-avoid, "
+                     f"told the scenario's obstacle radius)")
     if s.get("reference_scenarios"):
         lines.append(f"against the time-optimal reference ({s['reference_scenarios']} scenarios where it is computed): "
                      f"strict {s['reference_strict']} of {s['reference_scenarios']}, strict entry / optimal: median "
@@ -420,6 +438,11 @@ def main(argv=None) -> int:
                     help="hold-avoid only: the radius it keeps clear of (m), or 'scenario' for each file's own "
                          "(mission knowledge: the bus carries the centre only); default its 0.2 m")
     ap.add_argument("--policy", default="", help="mlp only: a checkpoint (.pt) or header (.h); default the shipped one")
+    ap.add_argument("--plans", type=Path, default=None, metavar="DIR",
+                    help="plan only (and required by it): the folder of plan files, DIR/<scenario stem>.plan "
+                         "(python -m ffm.training.time_optimal --plans DIR writes them); a scenario without one "
+                         "flies hold-avoid told the file's radius, and its row says so (controller hold-avoid, "
+                         "plan empty)")
     ap.add_argument("--noise", default="0", help="0 | 1: the paper's sensor noise")
     ap.add_argument("--seed", type=int, default=0, help="noise seed of scenario i is SEED + i (default 0)")
     ap.add_argument("--jobs", type=int, default=2, help="flights at a time (default 2)")
@@ -452,6 +475,14 @@ def main(argv=None) -> int:
             raise _bad("--noise", f"{a.noise!r}: expected 0 or 1")
         if a.policy and a.controller != "mlp":
             raise _bad("--policy", f"applies to --controller mlp only, not {a.controller!r}")
+        if a.plans is not None and a.controller != "plan":
+            raise _bad("--plans", f"applies to --controller plan only, not {a.controller!r}")
+        if a.controller == "plan":
+            if a.plans is None:
+                raise _bad("--plans", "--controller plan needs the folder of plan files (--plans DIR)")
+            if not a.plans.is_dir():
+                raise _bad("--plans", f"{a.plans}: not a folder")
+            a.plans = a.plans.resolve()
         if not 1 <= a.jobs <= 64:
             raise _bad("--jobs", f"{a.jobs}: expected 1..64")
         if a.limit < 0 or not 0 <= a.seed < 1 << 60:
@@ -502,6 +533,8 @@ def main(argv=None) -> int:
     s = summarize(rows)
     s.update({"set": a.set if not a.scenarios else "files", "controller": a.controller, "policy": a.policy or "shipped",
               "obstacle_radius": a.obstacle_radius or "default",
+              **({"plans": str(a.plans), "flown_with_plan": sum(1 for r in rows if r.get("plan"))}
+                 if a.controller == "plan" else {}),
               "noise": int(a.noise), "out": str(out)})
     atomic_write_json(out / "summary.json", {k: (None if isinstance(v, float) and not math.isfinite(v) else v)
                                              for k, v in s.items()})   # n/a (no episode) is null

@@ -831,7 +831,13 @@ def optimise(model: ArmModel, pb: Problem, n1: int = 16, n2: int = 4, margin_d: 
     if s1 is not None:
         if log:
             log(f"stage 1 from {cache}: entry {s1.entry_s:.3f} s")
-        return s1, _stage2(model, pb, s1, n1, n2, margin_d, margin_theta_deg, quiet, max_iter, hessian, obstacle, log)
+        s2 = load_solution(stage2_cache(cache))
+        if s2 is not None:
+            if log:
+                log(f"stage 2 from {stage2_cache(cache)}: {len(zoh(s2))} steps")
+            return s1, s2
+        return s1, _cached_stage2(cache, _stage2(model, pb, s1, n1, n2, margin_d, margin_theta_deg, quiet, max_iter,
+                                                  hessian, obstacle, log))
     n_sub1 = STAGE1_SUBSTEPS if n_sub1 is None else n_sub1
     Xg, Ug, T1, Th = (flown_guess(pb, n1, n2) if guess == "flown" else straight_guess(pb, n1, n2))[:4]
     common = dict(margin_d=margin_d, margin_theta_deg=margin_theta_deg, quiet=quiet, max_iter=max_iter,
@@ -865,7 +871,8 @@ def optimise(model: ArmModel, pb: Problem, n1: int = 16, n2: int = 4, margin_d: 
         return s1, None
     if cache is not None:
         save_stage1(cache, s1)
-    return s1, _stage2(model, pb, s1, n1, n2, margin_d, margin_theta_deg, quiet, max_iter, hessian, obstacle, log)
+    return s1, _cached_stage2(cache, _stage2(model, pb, s1, n1, n2, margin_d, margin_theta_deg, quiet, max_iter,
+                                              hessian, obstacle, log))
 
 
 def _stage2(model, pb, s1, n1, n2, margin_d, margin_theta_deg, quiet, max_iter, hessian, obstacle, log):
@@ -913,6 +920,35 @@ def load_stage1(path: Path) -> Solution | None:
                         cpu_s=cpu)
 
 
+def stage2_cache(stage1_path: Path) -> Path:
+    """Where a solved stage 2 is kept, beside its stage 1 (same key: a stage 2 is a function of its stage 1)."""
+    p = Path(stage1_path)
+    return p.with_name(p.name.replace("-stage1-", "-stage2-"))
+
+
+def _cached_stage2(cache: Path | None, s2: Solution | None) -> Solution | None:
+    """Keep a solved stage 2 (its torques are what a plan file flies: --plans on a later run needs no solve)."""
+    if cache is not None and s2 is not None and s2.ok:
+        from ffm.fileio import atomic_write_via
+        atomic_write_via(stage2_cache(cache), lambda tmp: np.savez(
+            tmp, states=s2.states, torques=s2.torques, steps=np.array(s2.steps, dtype=np.int64),
+            scalars=np.array([s2.entry_s, s2.h1, s2.h2, s2.iterations, s2.cpu_s])), suffix=".npz")
+    return s2
+
+
+def load_solution(path: Path) -> Solution | None:
+    """A stage 2 _cached_stage2 kept, or None."""
+    if not Path(path).exists():
+        return None
+    with np.load(path, allow_pickle=False) as z:
+        e, h1, h2, it, cpu = (float(v) for v in z["scalars"])
+        steps = tuple(int(v) for v in z["steps"])
+        if len(steps) != 4 or min(steps) < 1:
+            raise TimeOptimalError(f"{path}: steps {steps}: not a stage 2 (4 positive counts)")
+        return Solution(True, e, z["torques"], z["states"], "solved (cached)", h1, h2, steps=steps,
+                        iterations=int(it), cpu_s=cpu)
+
+
 def zoh(sol: Solution) -> np.ndarray:
     """The stage-2 torques on the 25 ms control grid: (steps, 6)."""
     m1n, m1k, m2n, m2k = sol.steps
@@ -949,6 +985,35 @@ def verify(pb: Problem, torques: np.ndarray, steps: int = EPISODE_STEPS, hold: s
     return s.episode_result().as_dict()
 
 
+def replay_states(pb: Problem, torques: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The simulator's joint angles and rates at the start of each torque step of the replay (what verify
+    flies): (steps, 6) each, the reference a plan file carries for the C tracker's feedback."""
+    from ffm import sim as ffsim
+    s = ffsim.Simulator()
+    s.reset(pb.scenario, 0)
+    q, qd = np.zeros((len(torques), 6)), np.zeros((len(torques), 6))
+    for k in range(len(torques)):
+        st = s.state()
+        q[k], qd[k] = st.joint_pos, st.joint_vel
+        s.step(torques[k])
+    return q, qd
+
+
+def write_plan(plans_dir: Path, pb: Problem, torques: np.ndarray) -> Path:
+    """The plan file of a verified row: plans_dir/<scenario stem>.plan (training/plan_file.py's format):
+    the stage-2 torques, the replay's states, and for the hold after them the scenario's obstacle radius."""
+    from ffm import sim as ffsim
+    from ffm.training import plan_file
+    q, qd = replay_states(pb, torques)
+    return plan_file.write_plan(Path(plans_dir) / (Path(pb.name).stem + ".plan"), torques, q, qd,
+                                start_joint_pos=pb.q0, target_pos=pb.target_pos, target_quat=pb.target_quat,
+                                obstacle_radius_m=pb.obstacle_radius, effort_limits=ffsim.Simulator().effort_limits())
+
+
+def plan_path(plans_dir: Path, scenario_name: str) -> Path:
+    return Path(plans_dir) / (Path(scenario_name).stem + ".plan")
+
+
 def handed_over(r_zero: dict, r_hold: dict, n_torque_steps: int, period: float = CONTROL_DT) -> bool:
     """Whether the hand-over's result counts as the reference: strict in the simulator's verdict, and the
     strict region entered while the optimised torques still flew (at or before their last step), so that the
@@ -966,7 +1031,8 @@ def method_name(guess: str, obstacle: str, homotopy: bool, hessian: str, rate_sc
 
 def run_one(model: ArmModel, path: Path, kin=None, quiet: bool = True, guess: str = "flown",
             homotopy: bool = True, obstacle: str = "smooth", max_iter: int = 150, hessian: str = "exact",
-            log=None, cache_dir: Path | None = None) -> dict:
+            log=None, cache_dir: Path | None = None, plans_dir: Path | None = None) -> dict:
+    """One scenario's row; with plans_dir, a verified row's plan file is written there too (write_plan)."""
     t0 = time.process_time()
     pb = load_problem(path, kin)
     cache = None
@@ -1006,6 +1072,8 @@ def run_one(model: ArmModel, path: Path, kin=None, quiet: bool = True, guess: st
         if r["strict_success"]:
             row.update({"status": "verified (held by hold-avoid after the torques)" if hand_over else "verified",
                         "time_to_capture_s": round(t, 3)})
+            if plans_dir is not None:
+                write_plan(plans_dir, pb, u)
         else:
             row.update({"status": "not verified (" + ("collision" if r["collision"] else
                                                       f"strict hold {r['strict_longest_hold_s']:.2f} s") + ")",
@@ -1099,7 +1167,10 @@ def main(argv=None) -> int:
     ap.add_argument("--cache", type=Path, default=REPO / "runs" / "time-optimal-cache",
                     help="where each solved stage 1 is kept (npz, keyed by the scenario file and the method) and "
                     "taken from on a later run (default runs/time-optimal-cache)")
-    ap.add_argument("--no-cache", action="store_true", help="neither read nor write the stage-1 cache")
+    ap.add_argument("--no-cache", action="store_true", help="neither read nor write the stage-1 and stage-2 cache")
+    ap.add_argument("--plans", type=Path, default=None, metavar="DIR", help="write each verified scenario's plan "
+                    "file to DIR/<name>.plan (flown by ffm-flight --controller plan --plan FILE); with --resume a "
+                    "verified row whose plan is missing is solved again (from the cache where it has it)")
     ap.add_argument("--no-compile", action="store_true", help="evaluate the dynamics in CasADi's virtual machine "
                     "instead of compiling them with gcc (about 3x more CPU per IPOPT iteration, no compile wait)")
     ap.add_argument("--verbose", action="store_true", help="IPOPT's output and each stage's line")
@@ -1134,6 +1205,8 @@ def main(argv=None) -> int:
         done = {}
         if a.resume and a.out.exists():
             done = kept_rows(read_csv(a.out), method)
+            if a.plans is not None:
+                done = {k: r for k, r in done.items() if plan_path(a.plans, k).exists()}
     except TimeOptimalError as e:
         print(f"error: {e}", file=sys.stderr)
         return 2
@@ -1156,7 +1229,7 @@ def main(argv=None) -> int:
             continue
         rows.append(run_one(model, f, kin, quiet=not a.verbose, guess=a.guess, homotopy=not a.no_homotopy,
                             obstacle=a.obstacle, max_iter=a.max_iter, hessian=a.hessian,
-                            cache_dir=None if a.no_cache else a.cache,
+                            cache_dir=None if a.no_cache else a.cache, plans_dir=a.plans,
                             log=(lambda m: bar.write(f"{f.name}: {m}")) if a.verbose else None))
         bar.set_postfix_str(f"{rows[-1]['scenario']}: {rows[-1]['status']} {rows[-1]['time_to_capture_s']}")
         write_csv(a.out, rows)            # after every scenario: a stopped run keeps what it had

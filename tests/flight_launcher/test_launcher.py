@@ -95,6 +95,11 @@ BAD_OPTIONS = [([option, value], option) for option, values in BAD_VALUES.items(
     (["--controller", "hold-avoid", "--obstacle-radius", "-0.1"], "--obstacle-radius"),
     (["--controller", "hold-avoid", "--obstacle-radius", "nan"], "--obstacle-radius"),
     (["--controller", "hold-avoid", "--obstacle-radius", "big"], "--obstacle-radius"),
+    (["--controller", "plan"], "--plan"),                                   # plan needs a plan file
+    (["--controller", "plan", "--plan", "/nonexistent/000.plan"], "--plan"),
+    (["--controller", "plan", "--plan", "sim_ode/scenarios"], "--plan"),    # not a regular file
+    (["--plan", "README.md"], "--plan"),                                    # the policy flies no plan
+    (["--controller", "hold-avoid", "--plan", "README.md"], "--plan"),
 ]
 
 

@@ -68,7 +68,7 @@ LOGGER_LCM_URL = LCM_URL + "&recv_buf_size=4194304"
 PROBE_CHANNEL = "LCM_SELF_TEST"
 MODES = ("realtime", "lockstep")
 # who can fly: ffm-flight's table (runtime/flight/controller.c); every Python tool takes its list from here
-CONTROLLERS = ("mlp", "pd-ik", "resolved-rate", "hold-avoid")
+CONTROLLERS = ("mlp", "pd-ik", "resolved-rate", "hold-avoid", "plan")
 NOISE_FRAMES = ("ee", "inertial")
 DEFAULT_TIMEOUT_S = 600.0
 STOP_GRACE_S = 5.0                # TERM, then KILL after this
@@ -117,6 +117,7 @@ class Plan:
     compute_budget_ms: float = 5.0     # real time: how long the node waits for the command answering its state
     actuation_delay: str = "0"         # the node's plant delay model: ms in [0, 25) or "measured" (real time)
     obstacle_radius: float | None = None   # hold-avoid's --obstacle-radius (m); None: its default (0.2)
+    plan_file: str | None = None       # --controller plan: the plan file (absolute), ffm-flight --plan
     # filled while preparing
     flight_bin: str = ""               # the ffm-flight that flies
     policy_header: str | None = None   # RUN_DIR/policy.h when a policy file was given
@@ -140,6 +141,10 @@ def build_parser() -> argparse.ArgumentParser:
                     help="hold-avoid only: the obstacle radius it keeps clear of, in m, or 'scenario' for the scenario "
                          "file's (what mission planning knows; the bus carries the centre only). Default: its own "
                          "0.2 m, the task distribution's largest")
+    ap.add_argument("--plan", default="", metavar="FILE",
+                    help="plan only (and required by it): a plan file for this scenario (python -m "
+                         "ffm.training.time_optimal --plans DIR writes them; docs/baselines.md, plan), checked by "
+                         "ffm-flight before anything flies")
     ap.add_argument("--policy", default="", metavar="FILE.h|FILE.pt",
                     help="mlp only: a checkpoint (.pt), exported into RUN_DIR/policy.h, or an exported header "
                          "(.h). A header is C code compiled into ffm-flight: give only one you vouch for "
@@ -250,6 +255,12 @@ def validate(args: argparse.Namespace) -> Plan:
         plan.policy = str(_regular_file("--policy", args.policy))
     if args.scenario:
         plan.scenario = str(_regular_file("--scenario", args.scenario))
+    if args.plan and plan.controller != "plan":
+        raise _bad("--plan", f"a plan file applies to --controller plan only, not {plan.controller!r}")
+    if plan.controller == "plan":
+        if not args.plan:
+            raise _bad("--plan", "--controller plan needs a plan file (--plan FILE)")
+        plan.plan_file = str(_regular_file("--plan", args.plan))
     if args.obstacle_radius:
         if plan.controller != "hold-avoid":
             raise _bad("--obstacle-radius", f"applies to --controller hold-avoid only, not {plan.controller!r}")
@@ -655,7 +666,8 @@ class Flight:
                                "--episodes", "1", "--lcm-url", LCM_URL,
                                *(["--compute-budget-ms", repr(plan.compute_budget_ms)] if plan.mode == "realtime" else []),
                                *(["--rt-priority", str(rt)] if rt else []),
-                               *(["--obstacle-radius", repr(plan.obstacle_radius)] if plan.obstacle_radius is not None else [])])
+                               *(["--obstacle-radius", repr(plan.obstacle_radius)] if plan.obstacle_radius is not None else []),
+                               *(["--plan", plan.plan_file] if plan.plan_file else [])])
         self.wait_for("ffm-flight's start event on FFM_RUNTIME_EVENT", lambda: bool(self.start_events))
         _say(plan, f"ffm-flight ready (pid {self.procs['runtime'].pid}): {self.start_events[0]}")
 
