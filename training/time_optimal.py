@@ -398,8 +398,9 @@ def compile_dynamics(model: ArmModel, flags: tuple[str, ...] = ("-O1",)) -> None
     call), each once per process; the values are the same expression's (the iterates of
     000's first IPOPT steps equal to the last printed digit), per IPOPT iteration about 3x less CPU
     (docs/time_optimal.md, session 14). The price: gcc once per process for each derivative as the
-    solves first ask for it (8 functions, 63 MB of C: 20-30 min of wall on a busy 2-core machine).
-    -O0 measured slower than the virtual machine; -O2 was not tried."""
+    solves first ask for it (8 functions, 63 MB of C: 20-30 min of wall on a busy 2-core machine), now once
+    per machine: each object is kept by training/jit_cache.py (FFM_JIT_CACHE=DIR|off) and later processes
+    copy it. -O0 measured slower than the virtual machine; -O2 was not tried."""
     import shutil
     import tempfile
     import casadi as ca
@@ -411,9 +412,12 @@ def compile_dynamics(model: ArmModel, flags: tuple[str, ...] = ("-O1",)) -> None
     # the empty directory stays in the temporary directory).
     work = tempfile.mkdtemp(prefix="ffm-time-optimal-jit-")
     x, u = ca.SX.sym("x", 16), ca.SX.sym("u", 6)
-    model.f = ca.Function("f", [x, u], [model.f(x, u)],
-                          {"jit": True, "compiler": "shell",
-                           "jit_options": {"flags": list(flags), "directory": work + os.sep}})
+    opts = {"flags": list(flags), "directory": work + os.sep}
+    from ffm.training import jit_cache
+    if jit_cache.cache_dir() is not None:
+        # gcc through the content-addressed object cache (training/jit_cache.py): once per machine, not per process
+        opts["compiler"] = jit_cache.wrapper_script(work)
+    model.f = ca.Function("f", [x, u], [model.f(x, u)], {"jit": True, "compiler": "shell", "jit_options": opts})
     model.compiled_derivatives = {}
 
 

@@ -18,3 +18,9 @@ def case1():
 def _one_torch_thread():
     import torch
     torch.set_num_threads(1)  # the tests share 2 cores with everything else
+
+
+@pytest.fixture(autouse=True)
+def _private_jit_cache(tmp_path_factory, monkeypatch):
+    """CasADi's jit objects (training/jit_cache.py) go to a cache of this test session, not the user's."""
+    monkeypatch.setenv("FFM_JIT_CACHE", str(tmp_path_factory.getbasetemp() / "jit-cache"))
