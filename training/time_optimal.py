@@ -631,7 +631,7 @@ HESSIANS = ("exact", "limited-memory")
 def _solve(model: ArmModel, pb: Problem, n1: int, n2: int, h1: float, h2: float, guess, margin_d: float,
            margin_theta_deg: float, free_time: bool, n_sub: int = 2, ob_margin: float = 0.01, max_iter: int = 150,
            quiet: bool = True, obstacle: str = "smooth", hessian: str = "limited-memory",
-           self_planes: str = "free", self_margin: float = SELF_MARGIN) -> Solution:
+           self_planes: str = "free", self_margin: float = SELF_MARGIN, ob_between: int = 0) -> Solution:
     """One multiple-shooting NLP: n1 intervals to the entry, n2 of hold to rest, torque constant in each.
     free_time: the interval lengths are variables (h1, h2 their guesses), the objective the entry time;
     else they are fixed at h1, h2 (multiples of the control period) and the objective a small torque norm.
@@ -675,7 +675,13 @@ def _solve(model: ArmModel, pb: Problem, n1: int, n2: int, h1: float, h2: float,
     nc = len(model.capsule_radii)
     oc = ca.DM(pb.obstacle_pos)
     rows = []
-    for k in range(1, N + 1) if obstacle != "none" else ():
+    if obstacle != "none" and ob_between > 0:      # the rows on the nodes and on the points between them
+        Xo = obstacle_states(X, ob_between)
+        _, _, _, c0, c1 = model.world.map(Xo.shape[1])(Xo, ca.repmat(ca.DM(pb.com0), 1, Xo.shape[1]))
+        cols = range(Xo.shape[1])
+    else:
+        cols = range(1, N + 1)
+    for k in cols if obstacle != "none" else ():
         for i in range(nc):
             req = model.capsule_radii[i] + pb.obstacle_radius + ob_margin
             p0, p1 = c0[:, k * nc + i], c1[:, k * nc + i]
@@ -802,9 +808,28 @@ GUESSES = ("flown", "straight")
 STAGE1_SUBSTEPS = 4
 
 
-def obstacle_slack(model: ArmModel, pb: Problem, X: np.ndarray, ob_margin: float = 0.01) -> float:
-    """The smallest smooth obstacle row (m^2) over nodes 1..N of the states X (16, N + 1): >= 0 where the
-    capsules clear the obstacle as the NLP's constraint demands."""
+def obstacle_states(X, between: int = 0):
+    """The states the obstacle rows look at, one per column: nodes 1..N of X (16, N + 1), and with between > 0
+    that many points of the straight line from each node to the next, inside the interval (the quaternion
+    normalised). Nodes alone let a fast link sweep through the obstacle between them (benchmark 130,
+    validation 008 and 032: 0.10-0.12 m deep in the replay); the interpolated points are the retry's
+    (run_one: where the replay collides)."""
+    import casadi as ca
+    cols = [X[:, k] for k in range(1, X.shape[1])]
+    for k in range(X.shape[1] - 1):
+        for j in range(1, between + 1):
+            a = j / (between + 1)
+            x = (1 - a) * X[:, k] + a * X[:, k + 1]
+            q = x[12:16]
+            cols.append(ca.vertcat(x[:12], q / ca.sqrt(ca.dot(q, q))) if isinstance(x, (ca.MX, ca.SX))
+                        else np.concatenate([x[:12], q / np.linalg.norm(q)]))
+    return ca.horzcat(*cols) if isinstance(cols[0], (ca.MX, ca.SX)) else np.stack(cols, axis=1)
+
+
+def obstacle_slack(model: ArmModel, pb: Problem, X: np.ndarray, ob_margin: float = 0.01, between: int = 0) -> float:
+    """The smallest smooth obstacle row (m^2) over nodes 1..N of the states X (16, N + 1) (and the points
+    between them, obstacle_states): >= 0 where the capsules clear the obstacle as the NLP's rows demand."""
+    X = np.concatenate([X[:, :1], obstacle_states(np.asarray(X), between)], axis=1)
     n = X.shape[1]
     _, _, _, c0, c1 = (np.array(v) for v in model.world.map(n)(X, np.tile(pb.com0[:, None], (1, n))))
     nc, worst = len(model.capsule_radii), math.inf
@@ -822,11 +847,12 @@ def obstacle_slack(model: ArmModel, pb: Problem, X: np.ndarray, ob_margin: float
 def optimise(model: ArmModel, pb: Problem, n1: int = 16, n2: int = 4, margin_d: float = 0.04,
              margin_theta_deg: float = 4.0, quiet: bool = True, guess: str = "flown", homotopy: bool = True,
              obstacle: str = "smooth", n_sub1: int | None = None, max_iter: int = 150, hessian: str = "exact",
-             log=None, cache: Path | None = None) -> tuple[Solution, Solution | None]:
+             log=None, cache: Path | None = None, ob_between: int = 0) -> tuple[Solution, Solution | None]:
     """Stage 1 (free time) and stage 2 (interval lengths whole multiples of the 25 ms control period, so the
     torque sequence is exactly a 25 ms zero-order hold); (stage 1, stage 2 or None). guess: "flown" (the
     teacher's trajectory, flown_guess) or "straight" (straight_guess). homotopy: stage 1 solved without the
-    obstacle first, then with it warm-started from that solution (stage 1's iterations and CPU are both's)."""
+    obstacle first, then with it warm-started from that solution (stage 1's iterations and CPU are both's).
+    ob_between: obstacle rows also at that many points between the nodes (obstacle_states; the retry)."""
     if guess not in GUESSES:
         raise TimeOptimalError(f"guess: {guess!r}: expected one of {GUESSES}")
     if obstacle not in OBSTACLE_MODES:
@@ -841,11 +867,11 @@ def optimise(model: ArmModel, pb: Problem, n1: int = 16, n2: int = 4, margin_d: 
                 log(f"stage 2 from {stage2_cache(cache)}: {len(zoh(s2))} steps")
             return s1, s2
         return s1, _cached_stage2(cache, _stage2(model, pb, s1, n1, n2, margin_d, margin_theta_deg, quiet, max_iter,
-                                                  hessian, obstacle, log))
+                                                  hessian, obstacle, log, ob_between))
     n_sub1 = STAGE1_SUBSTEPS if n_sub1 is None else n_sub1
     Xg, Ug, T1, Th = (flown_guess(pb, n1, n2) if guess == "flown" else straight_guess(pb, n1, n2))[:4]
     common = dict(margin_d=margin_d, margin_theta_deg=margin_theta_deg, quiet=quiet, max_iter=max_iter,
-                  hessian=hessian)
+                  hessian=hessian, ob_between=ob_between)
     h1, h2 = T1 / n1, Th / n2
     it, cpu, stages = 0, 0.0, []
     if homotopy and obstacle != "none":
@@ -856,7 +882,7 @@ def optimise(model: ArmModel, pb: Problem, n1: int = 16, n2: int = 4, margin_d: 
             log(stages[-1])
         if s0.ok:
             Xg, Ug, h1, h2 = s0.states, s0.torques.T, s0.h1, s0.h2
-    slack = obstacle_slack(model, pb, Xg) if homotopy and obstacle == "smooth" and s0.status == "solved" else -1.0
+    slack = obstacle_slack(model, pb, Xg, between=ob_between) if homotopy and obstacle == "smooth" and s0.status == "solved" else -1.0
     if slack > 1e-9:
         # the obstacle-free optimum clears the obstacle strictly at every node: it is a KKT point of the
         # problem with the obstacle too (its rows inactive, multipliers zero), and IPOPT's restart would only
@@ -876,12 +902,13 @@ def optimise(model: ArmModel, pb: Problem, n1: int = 16, n2: int = 4, margin_d: 
     if cache is not None:
         save_stage1(cache, s1)
     return s1, _cached_stage2(cache, _stage2(model, pb, s1, n1, n2, margin_d, margin_theta_deg, quiet, max_iter,
-                                              hessian, obstacle, log))
+                                              hessian, obstacle, log, ob_between))
 
 
-def _stage2(model, pb, s1, n1, n2, margin_d, margin_theta_deg, quiet, max_iter, hessian, obstacle, log):
+def _stage2(model, pb, s1, n1, n2, margin_d, margin_theta_deg, quiet, max_iter, hessian, obstacle, log,
+            ob_between=0):
     common = dict(margin_d=margin_d, margin_theta_deg=margin_theta_deg, quiet=quiet, max_iter=max_iter,
-                  hessian=hessian)
+                  hessian=hessian, ob_between=ob_between)
     t_old = np.concatenate([np.arange(n1 + 1) * s1.h1, s1.entry_s + np.arange(1, n2 + 1) * s1.h2])
     # at least as many intervals as stage 1 had: coarser torque steps cannot follow a time-optimal (nearly
     # bang-bang) profile (000: 10 intervals of 18 steps for stage 1's 16 started stage 2 at inf_pr 28)
@@ -1033,57 +1060,82 @@ def method_name(guess: str, obstacle: str, homotopy: bool, hessian: str, rate_sc
     return f"{guess} guess; {obstacle} obstacle{'; homotopy' if homotopy else ''}; {hessian} Hessian; {rate}; self-collision planes"
 
 
+# where the replay collides with the obstacle, the retry's obstacle rows at this many points between the nodes
+OB_RETRY_BETWEEN = 3
+
+
 def run_one(model: ArmModel, path: Path, kin=None, quiet: bool = True, guess: str = "flown",
             homotopy: bool = True, obstacle: str = "smooth", max_iter: int = 150, hessian: str = "exact",
-            log=None, cache_dir: Path | None = None, plans_dir: Path | None = None) -> dict:
-    """One scenario's row; with plans_dir, a verified row's plan file is written there too (write_plan)."""
+            log=None, cache_dir: Path | None = None, plans_dir: Path | None = None,
+            retry_between: int = OB_RETRY_BETWEEN) -> dict:
+    """One scenario's row; with plans_dir, a verified row's plan file is written there too (write_plan).
+    Where the replay collides with the obstacle (a link through it between two nodes, where the rows do not
+    look), the whole optimisation once more with obstacle rows at retry_between points between the nodes
+    (0: no retry); the status says so."""
     t0 = time.process_time()
     pb = load_problem(path, kin)
-    cache = None
-    if cache_dir is not None:
-        import hashlib
-        key = hashlib.sha256((Path(path).read_text() + method_name(guess, obstacle, homotopy, hessian, model.rate_scale)
-                              + f"{max_iter} {STAGE1_SUBSTEPS}").encode()).hexdigest()[:16]
-        cache = Path(cache_dir) / f"{pb.name}-stage1-{key}.npz"
-    s1, s2 = optimise(model, pb, quiet=quiet, guess=guess, homotopy=homotopy, obstacle=obstacle,
-                      max_iter=max_iter, hessian=hessian, log=log, cache=cache)
+    method = method_name(guess, obstacle, homotopy, hessian, model.rate_scale)
+    row = {}
+    for between in (0, retry_between) if retry_between > 0 and obstacle != "none" else (0,):
+        cache = None
+        if cache_dir is not None:
+            import hashlib
+            key = hashlib.sha256((Path(path).read_text() + method + f"{max_iter} {STAGE1_SUBSTEPS}"
+                                  + (f" between {between}" if between else "")).encode()).hexdigest()[:16]
+            cache = Path(cache_dir) / f"{pb.name}-stage1-{key}.npz"
+        if between and log:
+            log(f"the replay collides with the obstacle: again with obstacle rows at {between} points between the nodes")
+        s1, s2 = optimise(model, pb, quiet=quiet, guess=guess, homotopy=homotopy, obstacle=obstacle,
+                          max_iter=max_iter, hessian=hessian, log=log, cache=cache, ob_between=between)
+        row, r, u = _judge(pb, s1, s2, method, log)
+        if between:      # "verified" -> "verified (obstacle rows between nodes)", "x (y)" -> "x (y; obstacle ...)"
+            st = row["status"]
+            note = "obstacle rows between nodes"
+            row["status"] = st[:-1] + f"; {note})" if st.endswith(")") else f"{st} ({note})"
+        if r is None or not (r["collision"] and r["min_obstacle_clearance_m"] < 0):
+            break
+    if plans_dir is not None and is_verified(row.get("status")):
+        write_plan(plans_dir, pb, u)
+    row["solve_s"] = round(time.process_time() - t0, 1)
+    return row
+
+
+def _judge(pb: Problem, s1: Solution, s2: Solution | None, method: str, log=None) -> tuple[dict, dict | None, np.ndarray | None]:
+    """The row of one optimisation (the simulator's verdict of its torques, with the hand-over), the
+    verify result (None without a solution) and the torques."""
     row = {"scenario": pb.name, "time_estimate_s": round(pb.time_estimate_s, 3),
            "optimised_entry_s": round(s1.entry_s, 4) if s1.ok else "", "stage2_steps": "",
-           "ipopt_iterations": f"{s1.iterations}+{s2.iterations if s2 is not None else 0}",
-           "method": method_name(guess, obstacle, homotopy, hessian, model.rate_scale)}
+           "ipopt_iterations": f"{s1.iterations}+{s2.iterations if s2 is not None else 0}", "method": method}
+    u = None
     if s2 is None or not s2.ok:
         row.update({"status": f"no solution ({'stage 1' if s2 is None else 'stage 2'}: "
                               f"{(s1 if s2 is None else s2).status})", "time_to_capture_s": ""})
-    else:
-        u = zoh(s2)
-        row["stage2_steps"] = len(u)
-    r = verify(pb, u) if s2 is not None and s2.ok else None
+        return row, None, None
+    u = zoh(s2)
+    row["stage2_steps"] = len(u)
+    r = verify(pb, u)
     hand_over = False
-    if r is not None and not r["strict_success"]:
+    if not r["strict_success"]:
         r_hold = verify(pb, u, hold="hold-avoid")
         if handed_over(r, r_hold, len(u)):
             r, hand_over = r_hold, True
             if log:
                 log(f"the zero-torque replay is not strict; handed over to hold-avoid after the torques: strict entry "
                     f"{r['strict_time_to_capture_s']:.3f} s")
-    if r is not None:
-        t = r["strict_time_to_capture_s"]
-        row.update({"verdict": r["verdict_name"], "strict_success": r["strict_success"],
-                    "strict_longest_hold_s": round(r["strict_longest_hold_s"], 3), "collision": r["collision"],
-                    "min_obstacle_clearance_m": round(r["min_obstacle_clearance_m"], 4),
-                    "min_self_clearance_m": round(r["min_self_clearance_m"], 4),
-                    "min_distance_m": round(r["min_distance_m"], 4)})
-        if r["strict_success"]:
-            row.update({"status": "verified (held by hold-avoid after the torques)" if hand_over else "verified",
-                        "time_to_capture_s": round(t, 3)})
-            if plans_dir is not None:
-                write_plan(plans_dir, pb, u)
-        else:
-            row.update({"status": "not verified (" + ("collision" if r["collision"] else
-                                                      f"strict hold {r['strict_longest_hold_s']:.2f} s") + ")",
-                        "time_to_capture_s": ""})
-    row["solve_s"] = round(time.process_time() - t0, 1)
-    return row
+    t = r["strict_time_to_capture_s"]
+    row.update({"verdict": r["verdict_name"], "strict_success": r["strict_success"],
+                "strict_longest_hold_s": round(r["strict_longest_hold_s"], 3), "collision": r["collision"],
+                "min_obstacle_clearance_m": round(r["min_obstacle_clearance_m"], 4),
+                "min_self_clearance_m": round(r["min_self_clearance_m"], 4),
+                "min_distance_m": round(r["min_distance_m"], 4)})
+    if r["strict_success"]:
+        row.update({"status": "verified (held by hold-avoid after the torques)" if hand_over else "verified",
+                    "time_to_capture_s": round(t, 3)})
+    else:
+        row.update({"status": "not verified (" + ("collision" if r["collision"] else
+                                                  f"strict hold {r['strict_longest_hold_s']:.2f} s") + ")",
+                    "time_to_capture_s": ""})
+    return row, r, u
 
 
 def select(set_name: str, every: int, limit: int) -> list[Path]:
@@ -1177,6 +1229,9 @@ def main(argv=None) -> int:
                     "verified row whose plan is missing is solved again (from the cache where it has it)")
     ap.add_argument("--no-compile", action="store_true", help="evaluate the dynamics in CasADi's virtual machine "
                     "instead of compiling them with gcc (about 3x more CPU per IPOPT iteration, no compile wait)")
+    ap.add_argument("--retry-between", type=int, default=OB_RETRY_BETWEEN, metavar="N",
+                    help="where the replay collides with the obstacle, optimise once more with obstacle rows at N "
+                    f"points between the nodes (default {OB_RETRY_BETWEEN}; 0: no retry)")
     ap.add_argument("--verbose", action="store_true", help="IPOPT's output and each stage's line")
     a = ap.parse_args(argv)
     try:
@@ -1194,6 +1249,8 @@ def main(argv=None) -> int:
             raise TimeOptimalError(f"--hessian: {a.hessian!r}: expected one of {HESSIANS}")
         if a.max_iter < 1:
             raise TimeOptimalError(f"--max-iter: must be >= 1, got {a.max_iter}")
+        if not 0 <= a.retry_between <= 20:
+            raise TimeOptimalError(f"--retry-between: must be in 0..20, got {a.retry_between}")
         if not (0.0 < a.joint_rate_scale <= 1.0):
             raise TimeOptimalError(f"--joint-rate-scale: must be in (0, 1], got {a.joint_rate_scale}")
         files = list(a.scenarios) if a.scenarios else select(a.set, a.every, a.limit)
@@ -1234,6 +1291,7 @@ def main(argv=None) -> int:
         rows.append(run_one(model, f, kin, quiet=not a.verbose, guess=a.guess, homotopy=not a.no_homotopy,
                             obstacle=a.obstacle, max_iter=a.max_iter, hessian=a.hessian,
                             cache_dir=None if a.no_cache else a.cache, plans_dir=a.plans,
+                            retry_between=a.retry_between,
                             log=(lambda m: bar.write(f"{f.name}: {m}")) if a.verbose else None))
         bar.set_postfix_str(f"{rows[-1]['scenario']}: {rows[-1]['status']} {rows[-1]['time_to_capture_s']}")
         write_csv(a.out, rows)            # after every scenario: a stopped run keeps what it had

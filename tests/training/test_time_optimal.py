@@ -388,3 +388,54 @@ def test_verify_hands_over_to_hold_avoid_after_the_torques():
     assert not T.handed_over(r_zero, r_hold, 0)
     with pytest.raises(T.TimeOptimalError, match="^hold:"):
         T.verify(pb, none, hold="teacher")
+
+
+def test_the_retry_rows_see_a_link_pass_through_the_obstacle_between_two_nodes():
+    """obstacle_states' points between the nodes: two nodes with the shoulder at -0.5 and +0.5 rad clear an
+    obstacle placed where link 3 is half-way between them; the nodes' rows say clear, the retry's catch it."""
+    model = T.ArmModel()
+    pb = T.load_problem(T.REPO / "sim_ode" / "scenarios" / "benchmark" / "000.scenario")
+    xa = np.concatenate([pb.q0, np.zeros(6), [1, 0, 0, 0]])
+    xb = xa.copy()
+    xa[1], xb[1] = -0.5, 0.5
+    X = np.stack([xa, xa, xb], axis=1)
+    mid = T.obstacle_states(X, 1)
+    assert mid.shape == (16, 4) and np.allclose(mid[:, 3], (xa + xb) / 2)     # nodes 1, 2, then the points
+    _, _, _, c0, c1 = (np.array(v) for v in model.world(mid[:, 3], pb.com0))
+    nc = len(model.capsule_radii)
+    pb.obstacle_pos = (c0[:, 2] + c1[:, 2]) / 2          # link 3's centre, half-way
+    pb.obstacle_radius = 0.05
+    assert T.obstacle_slack(model, pb, X) > 0                 # the nodes: clear
+    assert T.obstacle_slack(model, pb, X, between=3) < 0      # between them: through it
+    q = T.obstacle_states(X, 3)[12:16]
+    assert np.allclose(np.linalg.norm(q, axis=0), 1.0) and nc == 6
+
+
+def _fake_solution(steps=(2, 3, 1, 2)):
+    s = T.Solution(True, 0.15, np.zeros((steps[0] + steps[2], 6)), np.zeros((16, 4)), "solved", 0.075, 0.05,
+                   steps=steps)
+    return s
+
+
+@pytest.mark.parametrize("collides, expect_status, expect_calls", [
+    ([True, False], "verified (obstacle rows between nodes)", [0, 3]),      # the retry's torques are clean
+    ([True, True], "not verified (collision; obstacle rows between nodes)", [0, 3]),
+    ([False], "verified", [0]),                                             # no collision: no retry
+])
+def test_a_replay_through_the_obstacle_is_optimised_again_with_rows_between_the_nodes(
+        tmp_path, monkeypatch, collides, expect_status, expect_calls):
+    calls, plans = [], []
+    monkeypatch.setattr(T, "optimise", lambda *a, ob_between=0, **k: (calls.append(ob_between) or
+                                                                        (_fake_solution(), _fake_solution())))
+
+    def verify(pb, u, hold="zero"):
+        c = collides[len(calls) - 1]
+        return {"strict_success": not c, "collision": c, "min_obstacle_clearance_m": -0.1 if c else 0.05,
+                "strict_time_to_capture_s": 0.1, "verdict_name": "COLLISION" if c else "DOCKED",
+                "strict_longest_hold_s": 1.0, "min_self_clearance_m": 0.02, "min_distance_m": 0.01}
+    monkeypatch.setattr(T, "verify", verify)
+    monkeypatch.setattr(T, "write_plan", lambda d, pb, u: plans.append(len(u)))
+    row = T.run_one(T.ArmModel(), T.REPO / "sim_ode" / "scenarios" / "benchmark" / "000.scenario",
+                    plans_dir=tmp_path)
+    assert calls == expect_calls and row["status"] == expect_status
+    assert plans == ([2 * 3 + 1 * 2] if T.is_verified(expect_status) else [])   # a plan for verified rows only
