@@ -14,3 +14,16 @@ time-optimal: export FFM_TO_FIG := $(call to_given,FIG,docs/img/time_optimal.png
 time-optimal: $(TRAIN_LIBS) | $(DEPS_STAMP)
 	@$(TRAIN_ENV) $(PY) -m ffm.training.time_optimal --every "$$FFM_TO_EVERY" --limit "$$FFM_TO_LIMIT" \
 	  --out "$$FFM_TO_OUT" --figure "$$FFM_TO_FIG" $(ARGS)
+
+# make plan SCENARIO=file [PLANS=dir]: the time-optimal plan of one scenario (a mission's target), written to
+# dir/<name>.plan (default runs/plans) with its row in dir/<name>.csv; fly it through the C loop with
+#   make run CONTROLLER=plan PLAN=dir/<name>.plan SCENARIO=file [MODE=lockstep] [NOISE=1]
+# The first run on a machine compiles the model (20-30 min of gcc, kept by training/jit_cache.py); then about a
+# CPU minute per scenario.
+.PHONY: plan
+plan: export FFM_PLAN_SCENARIO := $(SCENARIO)
+plan: export FFM_PLAN_DIR := $(call to_given,PLANS,runs/plans)
+plan: $(TRAIN_LIBS) | $(DEPS_STAMP)
+	@if [ -z "$$FFM_PLAN_SCENARIO" ]; then echo "make plan: SCENARIO=file is required" >&2; exit 2; fi
+	@$(TRAIN_ENV) $(PY) -m ffm.training.time_optimal --scenarios "$$FFM_PLAN_SCENARIO" --plans "$$FFM_PLAN_DIR" \
+	  --out "$$FFM_PLAN_DIR/$$(basename -- "$$FFM_PLAN_SCENARIO" .scenario).csv" $(ARGS)

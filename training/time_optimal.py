@@ -1299,6 +1299,14 @@ def main(argv=None) -> int:
         figure(a.figure, rows)
     ok = [float(r["time_to_capture_s"]) for r in rows if is_verified(r["status"])]
     med = f"{np.median(ok):.2f} s" if ok else "n/a"
+    if a.plans is not None:
+        by_name = {Path(f).name: f for f in files}
+        for r in rows:
+            if is_verified(r["status"]):
+                print(f"plan: {plan_path(a.plans, r['scenario'])} (fly it: make run CONTROLLER=plan "
+                      f"PLAN={plan_path(a.plans, r['scenario'])} SCENARIO={by_name[r['scenario']]})")
+            else:
+                print(f"plan: none for {r['scenario']}: {r['status']}")
     print(f"time-optimal: {len(ok)} of {len(rows)} verified, median time to capture {med} -> {a.out}")
     return 0
 
