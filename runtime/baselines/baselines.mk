@@ -1,12 +1,13 @@
 # runtime/baselines/: the classical controllers ffm-flight flies instead of the policy (--controller pd-ik |
-# resolved-rate | hold-avoid), their kinematics, and the robot model generated from the URDF at build time (never
-# committed, never typed by hand). Included from runtime/flight/flight.mk; the tests are tests/baselines/.
+# resolved-rate | hold-avoid | plan), their kinematics, the plan file's parser and tracker (ffm_plan.h), and the
+# robot model generated from the URDF at build time (never committed, never typed by hand). Included from
+# runtime/flight/flight.mk; the tests are tests/baselines/.
 BL_DIR      := runtime/baselines
 BL_GEN      := $(GEN)/baselines
 BL_URDF     := sim_ode/robot/ffm_arm.urdf
 BL_MODEL_H  := $(BL_GEN)/ffm_robot_model_urdf.h
 BL_GEN_TOOL := $(BIN)/tools/ffm-robot-model-gen
-BL_SRCS     := ffm_linalg ffm_kinematics ffm_clearance ffm_baselines ffm_robot_model
+BL_SRCS     := ffm_linalg ffm_kinematics ffm_clearance ffm_baselines ffm_robot_model ffm_plan
 BL_SRC      := $(addprefix $(BL_DIR)/,$(addsuffix .c,$(BL_SRCS)))
 BL_OBJS     := $(addprefix $(RT_OBJ)/baselines/,$(addsuffix .o,$(BL_SRCS)))
 BL_HDRS     := $(wildcard $(BL_DIR)/*.h)

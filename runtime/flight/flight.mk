@@ -57,12 +57,14 @@ $(BIN)/tests/test_lcm_url: tests/flight/test_lcm_url.c lcmtypes/ffm_lcm_url.h
 	$(CC) $(CFLAGS) -std=c99 -pedantic $(WARN) $(LCM_URL_CFLAGS) $< $(LDFLAGS) -lcmocka -o $@
 
 .PHONY: test-flight
-test-flight: $(BIN)/tests/test_flight_supervisor $(BIN)/tests/test_lcm_url $(BIN)/tests/test_baselines $(BIN)/ffm-flight $(BIN)/ffm-act
+test-flight: $(BIN)/tests/test_flight_supervisor $(BIN)/tests/test_lcm_url $(BIN)/tests/test_baselines $(BIN)/tests/test_plan \
+             $(BIN)/ffm-flight $(BIN)/ffm-act
 	$(BIN)/tests/test_flight_supervisor
 	$(BIN)/tests/test_lcm_url
 	FL_BUILD=$(BUILD) tests/flight/test_policy_integrity.sh
 	FL_BUILD=$(BUILD) tests/flight/test_write_errors.sh
 	$(BIN)/tests/test_baselines
+	$(BIN)/tests/test_plan
 
 TESTS += test-flight
 
