@@ -8,6 +8,7 @@ static const flight_controller *const table[] = {
     &flight_controller_pd_ik,
     &flight_controller_resolved_rate,
     &flight_controller_hold_avoid,
+    &flight_controller_plan,
 };
 
 int flight_controller_count(void)

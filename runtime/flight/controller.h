@@ -1,4 +1,4 @@
-/* The one controller interface of the flight loop. Whoever flies (the exported MLP, pd-ik, resolved-rate, hold-avoid)
+/* The one controller interface of the flight loop. Whoever flies (the exported MLP, pd-ik, resolved-rate, hold-avoid, plan)
  * is a flight_controller: the loop calls init once, reset when a new stream (episode or restarted
  * simulator) gives its first valid state, and act on every fresh state that passed the core's guard on
  * the whole state (ffm_obs_build: a corrupt message is corrupt even in a field this controller does not
@@ -19,7 +19,8 @@
 #include "ffm_robot_state_t.h"
 
 #define FLIGHT_TORQUE_DIM 6
-#define FLIGHT_CONTROLLER_STORAGE 8192   /* bytes; each controller static-asserts its state fits */
+/* bytes; each controller static-asserts its state fits. 64 KiB for plan: its plan (57,728 B of doubles) and tracker */
+#define FLIGHT_CONTROLLER_STORAGE 65536
 
 typedef union {                   /* caller-owned, suitably aligned storage for one controller's state */
     unsigned char bytes[FLIGHT_CONTROLLER_STORAGE];
@@ -49,12 +50,18 @@ typedef struct {
     /* optional (NULL: it does not use one): the obstacle radius in m, a mission parameter (--obstacle-radius;
      * the bus carries the obstacle's centre only), after init; rewrites *identity; 0 when taken */
     uint32_t (*set_obstacle_radius)(flight_controller_storage *st, double radius_m, uint32_t *identity);
+    /* optional (NULL: it flies no plan; non-NULL: it needs one, and refuses to start without): the plan file's
+     * text (--plan FILE), after init, copied into st; rewrites *identity. 0 when taken, else fault bits and one
+     * line in err naming the line and field of the file (ffm_plan_parse's message) */
+    uint32_t (*set_plan)(flight_controller_storage *st, const char *text, size_t len, char *err, size_t err_cap,
+                         uint32_t *identity);
 } flight_controller;
 
 extern const flight_controller flight_controller_mlp;
 extern const flight_controller flight_controller_pd_ik;
 extern const flight_controller flight_controller_resolved_rate;
 extern const flight_controller flight_controller_hold_avoid;
+extern const flight_controller flight_controller_plan;
 
 const flight_controller *flight_controller_find(const char *name);   /* NULL when unknown */
 int flight_controller_count(void);

@@ -32,7 +32,7 @@ FLIGHT_BASELINE_INPUT_FIELDS(FLIGHT_X)
 FLIGHT_STATIC_ASSERT(sizeof(ffm_baseline_input) == (0 FLIGHT_BASELINE_INPUT_FIELDS(FLIGHT_X)), baseline_input_is_its_fields);
 #undef FLIGHT_X
 
-static void state_to_baseline(ffm_baseline_input *in, const ffm_robot_state_t *m)
+void flight_baseline_input_from_state(ffm_baseline_input *in, const ffm_robot_state_t *m)
 {
 #define FLIGHT_X(name) memcpy(in->name, m->name, sizeof in->name);
     FLIGHT_BASELINE_INPUT_FIELDS(FLIGHT_X)
@@ -57,7 +57,7 @@ uint32_t flight_baseline_act(flight_controller_storage *st, double torque[FLIGHT
 {
     flight_baseline_state *b = (flight_baseline_state *)(void *)st->bytes;
     ffm_baseline_input bin;
-    state_to_baseline(&bin, in->msg);
+    flight_baseline_input_from_state(&bin, in->msg);
     return ffm_baseline_act(torque, &b->bl, &bin);
 }
 

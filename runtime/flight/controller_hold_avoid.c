@@ -12,5 +12,5 @@ const flight_controller flight_controller_hold_avoid = {
     "                                             target and slides around the obstacle and itself\n"
     "                                             (training/baselines.py::HoldAvoid, in C; --obstacle-radius)\n",
     ha_init, flight_baseline_reset, flight_baseline_act, NULL, flight_baseline_describe,
-    flight_baseline_set_obstacle_radius,
+    flight_baseline_set_obstacle_radius, NULL,
 };

@@ -41,5 +41,5 @@ static void mlp_describe(const flight_controller_storage *st, uint32_t identity,
 const flight_controller flight_controller_mlp = {
     "mlp",
     "                              mlp            the compiled-in policy (exported MLP)\n",
-    mlp_init, mlp_reset, mlp_act, NULL, mlp_describe, NULL,
+    mlp_init, mlp_reset, mlp_act, NULL, mlp_describe, NULL, NULL,
 };

@@ -27,5 +27,5 @@ const flight_controller flight_controller_pd_ik = {
     "pd-ik",
     "                              pd-ik          saturated joint PD toward a fixed-base IK solution of the\n"
     "                                             target, solved once per episode (base motion ignored)\n",
-    pd_ik_init, flight_baseline_reset, flight_baseline_act, pd_ik_report, flight_baseline_describe, NULL,
+    pd_ik_init, flight_baseline_reset, flight_baseline_act, pd_ik_report, flight_baseline_describe, NULL, NULL,
 };

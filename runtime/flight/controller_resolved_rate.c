@@ -10,5 +10,5 @@ const flight_controller flight_controller_resolved_rate = {
     "resolved-rate",
     "                              resolved-rate  damped least squares through the generalized Jacobian\n"
     "                                             (training/baselines.py::ResolvedRate, in C)\n",
-    rr_init, flight_baseline_reset, flight_baseline_act, NULL, flight_baseline_describe, NULL,
+    rr_init, flight_baseline_reset, flight_baseline_act, NULL, flight_baseline_describe, NULL, NULL,
 };

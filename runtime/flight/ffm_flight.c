@@ -14,6 +14,7 @@
 #include <unistd.h>
 
 #include "ffm_lcm_url.h"
+#include "ffm_plan.h"
 #include "ffm_policy.h"
 #include "flight.h"
 
@@ -31,6 +32,9 @@ static const char usage_tail[] =
     "                            CRC-32 (name, gains, URDF)\n"
     "  --obstacle-radius M       the obstacle's radius in m, for hold-avoid (the bus carries its centre only;\n"
     "                            default 0.2, the task distribution's largest); refused for another controller\n"
+    "                            (plan's hold-avoid takes the radius its plan file was made with)\n"
+    "  --plan FILE               the plan file --controller plan flies (and needs; refused for another\n"
+    "                            controller): checked whole before anything starts (runtime/baselines/ffm_plan.h)\n"
     "  --mode lockstep|realtime  answer each state (default) or run a 40 Hz rate group on the freshest state\n"
     "  --rate-hz HZ              real-time rate group frequency (default 40); the arrival of a fresh state\n"
     "                            releases the tick (data-driven), a watchdog releases a stale one\n"
@@ -95,7 +99,7 @@ static flight_options parse_options(int argc, char **argv, int *check_only)
     o.realtime = 0; o.controller = flight_controller_at(0); o.rate_hz = 40.0; o.health_hz = 4.0; o.stale_ticks = 2; o.episodes = 0;
     o.url = "udpm://239.255.76.67:7667?ttl=0"; o.quiet = 0;
     o.state_channel = "FFM_STATE"; o.command_channel = "FFM_COMMAND"; o.rt_priority = 0;
-    o.compute_budget_ms = 5.0; o.watchdog_margin_ms = 10.0; o.obstacle_radius_m = -1.0;
+    o.compute_budget_ms = 5.0; o.watchdog_margin_ms = 10.0; o.obstacle_radius_m = -1.0; o.plan_path = NULL;
     *check_only = 0;
     for (i = 1; i < argc; i++) {
         const char *a = argv[i];
@@ -127,6 +131,7 @@ static flight_options parse_options(int argc, char **argv, int *check_only)
         else if (!strcmp(a, "--watchdog-margin-ms")) o.watchdog_margin_ms = parse_number(a, v, 0.0, 1000.0);
         else if (!strcmp(a, "--obstacle-radius")) o.obstacle_radius_m = parse_number(a, v, 0.0, 10.0);
         else if (!strcmp(a, "--rt-priority")) o.rt_priority = (int)parse_number(a, v, 1, 99);
+        else if (!strcmp(a, "--plan")) o.plan_path = v;
         else if (!strcmp(a, "--state-channel")) o.state_channel = v;
         else if (!strcmp(a, "--command-channel")) o.command_channel = v;
         else die("unknown option (see --help): ", a);
@@ -170,7 +175,7 @@ static int open_signal_fd(void)
 static void print_summary(const flight *f)
 {
     const flight_counters *c = &f->sup.c;
-    char who[80];
+    char who[160];
     f->opt.controller->describe(&f->ctl, f->controller_hash, who, sizeof who);
     fprintf(stderr,
             "\nffm-flight summary (%s)\n"
@@ -222,9 +227,47 @@ static int check_compiled_policy(void)
     return -1;
 }
 
+/* --plan FILE into the controller, before anything starts: the whole file read (at most FFM_PLAN_MAX_BYTES,
+ * every read checked) and parsed; 0, or -1 with a message naming the file and what is wrong in it. */
+static int load_plan(flight *f)
+{
+    /* static, not on main's stack: 1 MiB. Written once here, at start-up before any thread exists, and read by
+     * nothing after (the controller keeps its parsed copy); the one object of static storage ffm-flight writes. */
+    static char text[FFM_PLAN_MAX_BYTES + 1];
+    char err[256];
+    size_t n;
+    int failed;
+    FILE *in = fopen(f->opt.plan_path, "rb");
+    if (in == NULL) {
+        fprintf(stderr, "ffm-flight: --plan %s: cannot open it (%s)\n", f->opt.plan_path, strerror(errno));
+        return -1;
+    }
+    errno = 0;
+    n = fread(text, 1, sizeof text, in);   /* one byte more than a plan may have: a larger file shows */
+    failed = ferror(in) ? (errno != 0 ? errno : EIO) : 0;   /* e.g. EISDIR: fopen opens a directory */
+    if (fclose(in) != 0 && failed == 0) failed = errno != 0 ? errno : EIO;
+    if (failed != 0) {
+        fprintf(stderr, "ffm-flight: --plan %s: cannot read it (%s)\n", f->opt.plan_path, strerror(failed));
+        return -1;
+    }
+    if (n > FFM_PLAN_MAX_BYTES) {
+        fprintf(stderr, "ffm-flight: --plan %s: larger than the %d bytes a plan may have\n", f->opt.plan_path,
+                FFM_PLAN_MAX_BYTES);
+        return -1;
+    }
+    if (f->opt.controller->set_plan(&f->ctl, text, n, err, sizeof err, &f->controller_hash) != 0) {
+        fprintf(stderr, "ffm-flight: --plan %s: %s\n", f->opt.plan_path, err);
+        return -1;
+    }
+    return 0;
+}
+
 int main(int argc, char **argv)
 {
-    flight f;   /* ~52 kB, most of it the three timing histograms and the controller's storage */
+    /* ~124 kB (126,872 B on x86-64), most of it the controller's storage (64 KiB: plan's plan and tracker) and
+     * the three timing histograms. On main's stack (8 MiB by default): the frame lives as long as the process,
+     * and the deepest act path adds about 12 kB (docs/baselines.md) */
+    flight f;
     uint32_t faults;
     int sfd, check_only;
     memset(&f, 0, sizeof f);
@@ -241,6 +284,12 @@ int main(int argc, char **argv)
         return 3;
     }
     if (f.opt.obstacle_radius_m >= 0.0) {
+        if (f.opt.controller->set_plan != NULL) {
+            /* the plan was made (and checked in the simulator) with hold-avoid at the file's radius after it */
+            fprintf(stderr, "ffm-flight: --obstacle-radius: controller %s takes the radius from its plan file "
+                            "(obstacle_radius_m)\n", f.opt.controller->name);
+            return 2;
+        }
         if (f.opt.controller->set_obstacle_radius == NULL) {
             fprintf(stderr, "ffm-flight: --obstacle-radius: controller %s does not use an obstacle radius\n",
                     f.opt.controller->name);
@@ -251,6 +300,18 @@ int main(int argc, char **argv)
                     f.opt.controller->name);
             return 2;
         }
+    }
+    if (f.opt.plan_path != NULL && f.opt.controller->set_plan == NULL) {
+        fprintf(stderr, "ffm-flight: --plan: controller %s flies no plan (only --controller plan does)\n",
+                f.opt.controller->name);
+        return 2;
+    }
+    if (f.opt.controller->set_plan != NULL) {
+        if (f.opt.plan_path == NULL) {
+            fprintf(stderr, "ffm-flight: --controller %s needs --plan FILE\n", f.opt.controller->name);
+            return 2;
+        }
+        if (load_plan(&f) != 0) return 2;
     }
     if (check_only) {
         printf("ffm-flight: controller %s and the compiled-in policy pass their start-up checks\n", f.opt.controller->name);

@@ -25,6 +25,7 @@ typedef struct {
     double compute_budget_ms;      /* a fresh state's command published later than this after it arrived: a deadline miss */
     double watchdog_margin_ms;     /* real time: no fresh state within period + this -> a stale tick (the watchdog) */
     double obstacle_radius_m;      /* --obstacle-radius, for a controller that uses it; < 0: not given */
+    const char *plan_path;         /* --plan FILE, for a controller that flies a plan; NULL: not given */
     int quiet;
 } flight_options;
 

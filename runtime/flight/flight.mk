@@ -20,7 +20,7 @@ $(RT_OBJ)/lcm/%.o: $(LCM_GEN_DIR)/c/%.c $(LCM_STAMP)
 FL_LCM_OBJS = $(patsubst $(LCM_GEN_DIR)/c/%.c,$(RT_OBJ)/lcm/%.o,$(LCM_C_SRCS))
 FL_CORE_OBJS = $(RT_CORE_OBJ) $(RT_OBJ)/flight/flight_supervisor.o $(RT_OBJ)/flight/flight_input.o $(BL_OBJS)
 # ffm-flight's own parts: main and options, the loop, the LCM adapter, the controller table and controllers.
-FL_CONTROLLERS := controller controller_mlp controller_baseline controller_pd_ik controller_resolved_rate controller_hold_avoid
+FL_CONTROLLERS := controller controller_mlp controller_baseline controller_pd_ik controller_resolved_rate controller_hold_avoid controller_plan
 FL_APP_OBJS = $(addprefix $(RT_OBJ)/flight/,ffm_flight.o flight_loop.o flight_lcm.o $(addsuffix .o,$(FL_CONTROLLERS)))
 
 $(BIN)/ffm-flight: $(FL_APP_OBJS) $(FL_CORE_OBJS) $(RT_OBJ)/policy_default.o $(FL_LCM_OBJS)
@@ -65,6 +65,7 @@ test-flight: $(BIN)/tests/test_flight_supervisor $(BIN)/tests/test_lcm_url $(BIN
 	FL_BUILD=$(BUILD) tests/flight/test_write_errors.sh
 	$(BIN)/tests/test_baselines
 	$(BIN)/tests/test_plan
+	FL_BUILD=$(BUILD) tests/flight/test_plan_cli.sh
 
 TESTS += test-flight
 
