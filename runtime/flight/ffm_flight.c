@@ -266,7 +266,7 @@ int main(int argc, char **argv)
 {
     /* ~124 kB (126,872 B on x86-64), most of it the controller's storage (64 KiB: plan's plan and tracker) and
      * the three timing histograms. On main's stack (8 MiB by default): the frame lives as long as the process,
-     * and the deepest act path adds about 12 kB (docs/baselines.md) */
+     * and the deepest act path (plan's hold-avoid) adds about 11 kB (docs/baselines.md) */
     flight f;
     uint32_t faults;
     int sfd, check_only;
