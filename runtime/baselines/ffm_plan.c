@@ -2,7 +2,6 @@
 #include "ffm_plan.h"
 
 #include <math.h>
-#include <stdarg.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
@@ -27,10 +26,8 @@ typedef char ffm_plan_offset_qd[(offsetof(ffm_plan, qd) == 38528) ? 1 : -1];
 typedef char ffm_plan_size_is_documented[(sizeof(ffm_plan) == 57728) ? 1 : -1];
 
 #if defined(__GNUC__)
-#define FFM_PLAN_PRINTF(f, a) __attribute__((format(printf, f, a)))
 #define FFM_PLAN_NOINLINE __attribute__((noinline))
 #else
-#define FFM_PLAN_PRINTF(f, a)
 #define FFM_PLAN_NOINLINE
 #endif
 
@@ -53,21 +50,40 @@ typedef struct {
     size_t flen[PLAN_MAX_FIELDS];
 } plan_reader;
 
-/* One line of message: "line L: " (none when L is 0) and the rest. Returns -1, what every failure returns. */
-static int fail(plan_reader *r, const char *fmt, ...) FFM_PLAN_PRINTF(2, 3);
-static int fail(plan_reader *r, const char *fmt, ...)
+/* One line of message: "line L: " (none when L is 0), then the rest, written by FAIL's snprintf at the call site
+ * (so that -Wformat checks each format against its arguments; no va_list: clang-tidy 14's analyzer misreads one
+ * when it checks several files in one run). msg_at writes the prefix and says where the rest goes; msg_room how
+ * much room is left there. Each computes the prefix's length itself, so the order in which a call evaluates
+ * them does not matter. */
+static size_t msg_prefix_len(const plan_reader *r)
 {
-    int n = 0;
-    if (r->cap == 0) return -1;
-    if (r->line > 0) n = snprintf(r->err, r->cap, "line %d: ", r->line);
-    if (n >= 0 && (size_t)n < r->cap) {
-        va_list ap;
-        va_start(ap, fmt);
-        (void)vsnprintf(r->err + n, r->cap - (size_t)n, fmt, ap);
-        va_end(ap);
-    }
+    const int n = r->line > 0 ? snprintf(NULL, 0, "line %d: ", r->line) : 0;
+    return n > 0 ? (size_t)n : 0u;
+}
+
+static char *msg_at(plan_reader *r)
+{
+    const size_t n = msg_prefix_len(r);
+    if (r->cap == 0) return NULL;
+    if (r->line > 0) (void)snprintf(r->err, r->cap, "line %d: ", r->line);
+    else r->err[0] = '\0';
+    return n < r->cap ? r->err + n : NULL;
+}
+
+static size_t msg_room(const plan_reader *r)
+{
+    const size_t n = msg_prefix_len(r);
+    return n < r->cap ? r->cap - n : 0u;
+}
+
+static int failed(int message_length)
+{
+    (void)message_length;   /* a message cut short is still a message: the failure is what counts */
     return -1;
 }
+
+/* Returns -1, what every failure returns, with the message in r->err. */
+#define FAIL(r, ...) failed(snprintf(msg_at(r), msg_room(r), __VA_ARGS__))
 
 static const char *field_text(const plan_reader *r, int f) { return r->text + r->fpos[f]; }
 static int field_show(const plan_reader *r, int f) { return r->flen[f] > PLAN_SHOW ? PLAN_SHOW : (int)r->flen[f]; }
@@ -93,8 +109,8 @@ static int next_line(plan_reader *r)
         const char c = r->text[i];   /* the body ends in '\n' (the crc32 line follows one): the loop ends */
         if (c == ' ' || c == '\n') {
             if (i == start) {
-                if (c == '\n' && r->nf == 0) return fail(r, "a blank line (none is allowed)");
-                return fail(r, "field %d is empty (a leading, trailing or double space)", r->nf + 1);
+                if (c == '\n' && r->nf == 0) return FAIL(r, "a blank line (none is allowed)");
+                return FAIL(r, "field %d is empty (a leading, trailing or double space)", r->nf + 1);
             }
             if (r->nf < PLAN_MAX_FIELDS) {
                 r->fpos[r->nf] = start;
@@ -133,8 +149,8 @@ static int field_number(plan_reader *r, int f, double *out, const char *name)
         v = strtod(buf, &end);
         ok = end == buf + n;
     }
-    if (!ok) return fail(r, "%s: '%.*s' is not a number", name, field_show(r, f), s);
-    if (!isfinite(v)) return fail(r, "%s: %.*s is not finite", name, field_show(r, f), s);
+    if (!ok) return FAIL(r, "%s: '%.*s' is not a number", name, field_show(r, f), s);
+    if (!isfinite(v)) return FAIL(r, "%s: %.*s is not finite", name, field_show(r, f), s);
     *out = v;
     return 0;
 }
@@ -151,7 +167,7 @@ static int field_count(plan_reader *r, int f, long *out, const char *name)
         ok = s[i] >= '0' && s[i] <= '9';
         if (ok) v = v * 10 + (long)(s[i] - '0');   /* at most 9 digits: fits a 32-bit long */
     }
-    if (!ok) return fail(r, "%s: '%.*s' is not a whole number", name, field_show(r, f), s);
+    if (!ok) return FAIL(r, "%s: '%.*s' is not a whole number", name, field_show(r, f), s);
     *out = v;
     return 0;
 }
@@ -161,9 +177,9 @@ static int header_line(plan_reader *r, const char *key, int n, double *v, const 
 {
     int rc = next_line(r), i;
     if (rc < 0) return rc;
-    if (rc > 0) return fail(r, "expected '%s', got the crc32 line (the file ends early)", key);
-    if (!field_is(r, 0, key)) return fail(r, "expected '%s', got '%.*s'", key, field_show(r, 0), field_text(r, 0));
-    if (r->nf != 1 + n) return fail(r, "%s: expected %d number%s, got %d", key, n, n == 1 ? "" : "s", r->nf - 1);
+    if (rc > 0) return FAIL(r, "expected '%s', got the crc32 line (the file ends early)", key);
+    if (!field_is(r, 0, key)) return FAIL(r, "expected '%s', got '%.*s'", key, field_show(r, 0), field_text(r, 0));
+    if (r->nf != 1 + n) return FAIL(r, "%s: expected %d number%s, got %d", key, n, n == 1 ? "" : "s", r->nf - 1);
     for (i = 0; i < n; i++) {
         char name[48];
         if (names != NULL) (void)snprintf(name, sizeof name, "%s %s", key, names[i]);
@@ -184,48 +200,48 @@ static int parse_header(plan_reader *r, ffm_plan *out)
     long steps = 0;
     int rc = next_line(r), i;
     if (rc < 0) return rc;
-    if (rc > 0) return fail(r, "expected 'ffm-plan 1', got the crc32 line (the file ends early)");
+    if (rc > 0) return FAIL(r, "expected 'ffm-plan 1', got the crc32 line (the file ends early)");
     if (!field_is(r, 0, "ffm-plan"))
-        return fail(r, "magic: expected 'ffm-plan', got '%.*s' (not a plan file)", field_show(r, 0), field_text(r, 0));
-    if (r->nf != 2) return fail(r, "expected 'ffm-plan 1', got %d fields", r->nf);
+        return FAIL(r, "magic: expected 'ffm-plan', got '%.*s' (not a plan file)", field_show(r, 0), field_text(r, 0));
+    if (r->nf != 2) return FAIL(r, "expected 'ffm-plan 1', got %d fields", r->nf);
     if (!field_is(r, 1, "1"))
-        return fail(r, "version: '%.*s' is not supported (this runtime reads version %d)", field_show(r, 1),
+        return FAIL(r, "version: '%.*s' is not supported (this runtime reads version %d)", field_show(r, 1),
                     field_text(r, 1), FFM_PLAN_FORMAT_VERSION);
 
     if (header_line(r, "dt_s", 1, &out->dt, NULL) != 0) return -1;
     if (!(fabs(out->dt - FFM_PLAN_DT_S) <= 1e-12))
-        return fail(r, "dt_s: %.*s is not the control period %g s (within 1e-12)", field_show(r, 1), field_text(r, 1),
+        return FAIL(r, "dt_s: %.*s is not the control period %g s (within 1e-12)", field_show(r, 1), field_text(r, 1),
                     FFM_PLAN_DT_S);
 
     rc = next_line(r);
     if (rc < 0) return rc;
-    if (rc > 0) return fail(r, "expected 'steps', got the crc32 line (the file ends early)");
-    if (!field_is(r, 0, "steps")) return fail(r, "expected 'steps', got '%.*s'", field_show(r, 0), field_text(r, 0));
-    if (r->nf != 2) return fail(r, "steps: expected 1 number, got %d", r->nf - 1);
+    if (rc > 0) return FAIL(r, "expected 'steps', got the crc32 line (the file ends early)");
+    if (!field_is(r, 0, "steps")) return FAIL(r, "expected 'steps', got '%.*s'", field_show(r, 0), field_text(r, 0));
+    if (r->nf != 2) return FAIL(r, "steps: expected 1 number, got %d", r->nf - 1);
     if (field_count(r, 1, &steps, "steps") != 0) return -1;
-    if (steps < 1 || steps > FFM_PLAN_MAX_STEPS) return fail(r, "steps: %ld is not in 1..%d", steps, FFM_PLAN_MAX_STEPS);
+    if (steps < 1 || steps > FFM_PLAN_MAX_STEPS) return FAIL(r, "steps: %ld is not in 1..%d", steps, FFM_PLAN_MAX_STEPS);
     out->steps = (int32_t)steps;
 
     if (header_line(r, "obstacle_radius_m", 1, &out->obstacle_radius, NULL) != 0) return -1;
     if (!(out->obstacle_radius >= 0.0 && out->obstacle_radius <= 10.0))
-        return fail(r, "obstacle_radius_m: %.*s is not in [0, 10] m", field_show(r, 1), field_text(r, 1));
+        return FAIL(r, "obstacle_radius_m: %.*s is not in [0, 10] m", field_show(r, 1), field_text(r, 1));
 
     if (header_line(r, "start_joint_pos", NJ, out->start_q, q_names) != 0) return -1;
     for (i = 0; i < NJ; i++)
         if (!(fabs(out->start_q[i]) <= q_max))
-            return fail(r, "start_joint_pos q%d = %.*s is beyond +-%g rad (the core's plausible range)", i + 1,
+            return FAIL(r, "start_joint_pos q%d = %.*s is beyond +-%g rad (the core's plausible range)", i + 1,
                         field_show(r, 1 + i), field_text(r, 1 + i), q_max);
 
     if (header_line(r, "target_pos", 3, out->target_pos, xyz) != 0) return -1;
     for (i = 0; i < 3; i++)
         if (!(out->target_pos[i] >= pos_lo && out->target_pos[i] <= pos_hi))
-            return fail(r, "target_pos %s = %.*s is outside [%g, %g] m (the core's plausible range)", xyz[i],
+            return FAIL(r, "target_pos %s = %.*s is outside [%g, %g] m (the core's plausible range)", xyz[i],
                         field_show(r, 1 + i), field_text(r, 1 + i), pos_lo, pos_hi);
 
     if (header_line(r, "target_quat", 4, out->target_quat, wxyz) != 0) return -1;
     for (i = 0; i < 4; i++) n2 += out->target_quat[i] * out->target_quat[i];
     norm = sqrt(n2);
-    if (!(fabs(norm - 1.0) <= 1e-6)) return fail(r, "target_quat: its norm %.9g is not 1 within 1e-6", norm);
+    if (!(fabs(norm - 1.0) <= 1e-6)) return FAIL(r, "target_quat: its norm %.9g is not 1 within 1e-6", norm);
     for (i = 0; i < 4; i++) out->target_quat[i] /= norm;
     return 0;
 }
@@ -238,19 +254,19 @@ static int parse_step(plan_reader *r, ffm_plan *out, int k, const ffm_robot_mode
     char want[16];
     int rc = next_line(r), j;
     if (rc < 0) return rc;
-    if (rc > 0) return fail(r, "steps: the header says %d step lines, the file has %d", out->steps, k);
+    if (rc > 0) return FAIL(r, "steps: the header says %d step lines, the file has %d", out->steps, k);
     (void)snprintf(want, sizeof want, "%d", k);
     if (!field_is(r, 0, want))
-        return fail(r, "step index: expected %d, got '%.*s' (steps out of order or missing)", k, field_show(r, 0),
+        return FAIL(r, "step index: expected %d, got '%.*s' (steps out of order or missing)", k, field_show(r, 0),
                     field_text(r, 0));
     if (r->nf != 1 + 3 * NJ)
-        return fail(r, "step %d: expected %d fields (the index, 6 torques, 6 angles, 6 rates), got %d", k, 1 + 3 * NJ, r->nf);
+        return FAIL(r, "step %d: expected %d fields (the index, 6 torques, 6 angles, 6 rates), got %d", k, 1 + 3 * NJ, r->nf);
     for (j = 0; j < NJ; j++) {
         char name[32];
         (void)snprintf(name, sizeof name, "step %d: tau%d", k, j + 1);
         if (field_number(r, 1 + j, &out->tau[k][j], name) != 0) return -1;
         if (!(fabs(out->tau[k][j]) <= m->effort_limit[j] + 1e-9))
-            return fail(r, "step %d: tau%d = %.*s exceeds the effort limit %g Nm", k, j + 1, field_show(r, 1 + j),
+            return FAIL(r, "step %d: tau%d = %.*s exceeds the effort limit %g Nm", k, j + 1, field_show(r, 1 + j),
                         field_text(r, 1 + j), m->effort_limit[j]);
     }
     for (j = 0; j < NJ; j++) {
@@ -258,10 +274,10 @@ static int parse_step(plan_reader *r, ffm_plan *out, int k, const ffm_robot_mode
         (void)snprintf(name, sizeof name, "step %d: q%d", k, j + 1);
         if (field_number(r, 1 + NJ + j, &out->q[k][j], name) != 0) return -1;
         if (!(fabs(out->q[k][j]) <= q_max))
-            return fail(r, "step %d: q%d = %.*s is beyond +-%g rad (the core's plausible range)", k, j + 1,
+            return FAIL(r, "step %d: q%d = %.*s is beyond +-%g rad (the core's plausible range)", k, j + 1,
                         field_show(r, 1 + NJ + j), field_text(r, 1 + NJ + j), q_max);
         if (k == 0 && !(fabs(out->q[0][j] - out->start_q[j]) <= 1e-9))
-            return fail(r, "step 0: q%d = %.*s is not start_joint_pos q%d = %.17g (within 1e-9)", j + 1,
+            return FAIL(r, "step 0: q%d = %.*s is not start_joint_pos q%d = %.17g (within 1e-9)", j + 1,
                         field_show(r, 1 + NJ + j), field_text(r, 1 + NJ + j), j + 1, out->start_q[j]);
     }
     for (j = 0; j < NJ; j++) {
@@ -269,7 +285,7 @@ static int parse_step(plan_reader *r, ffm_plan *out, int k, const ffm_robot_mode
         (void)snprintf(name, sizeof name, "step %d: qd%d", k, j + 1);
         if (field_number(r, 1 + 2 * NJ + j, &out->qd[k][j], name) != 0) return -1;
         if (!(fabs(out->qd[k][j]) <= qd_max))
-            return fail(r, "step %d: qd%d = %.*s exceeds %g rad/s (the core's plausible joint rate)", k, j + 1,
+            return FAIL(r, "step %d: qd%d = %.*s exceeds %g rad/s (the core's plausible joint rate)", k, j + 1,
                         field_show(r, 1 + 2 * NJ + j), field_text(r, 1 + 2 * NJ + j), qd_max);
     }
     return 0;
@@ -285,10 +301,10 @@ static int parse_all(plan_reader *r, ffm_plan *out, size_t len)
     uint32_t crc = 0, want = 0;
     int lines = 0, col = 1, k, rc;
     if (len > FFM_PLAN_MAX_BYTES)
-        return fail(r, "the file is %lu bytes, more than the %d a plan may have", (unsigned long)len, FFM_PLAN_MAX_BYTES);
+        return FAIL(r, "the file is %lu bytes, more than the %d a plan may have", (unsigned long)len, FFM_PLAN_MAX_BYTES);
     /* integrity first: a truncated or corrupt file is reported as that, not by whatever field it broke */
     r->line = 1;
-    if (len == 0) return fail(r, "the file is empty");
+    if (len == 0) return FAIL(r, "the file is empty");
     for (i = 0; i < len; i++) {
         const unsigned char c = (unsigned char)t[i];
         if (c == '\n') {
@@ -297,26 +313,26 @@ static int parse_all(plan_reader *r, ffm_plan *out, size_t len)
             continue;
         }
         if (c < 0x20u || c > 0x7eu)
-            return fail(r, "byte 0x%02x in column %d is not printable ASCII%s", (unsigned)c, col,
+            return FAIL(r, "byte 0x%02x in column %d is not printable ASCII%s", (unsigned)c, col,
                         c == '\r' ? " (a carriage return: CRLF line ends?)" : "");
         col++;
     }
     lines = r->line - (t[len - 1] == '\n' ? 1 : 0);
     r->line = lines;
-    if (t[len - 1] != '\n') return fail(r, "the file does not end in a newline (truncated?)");
+    if (t[len - 1] != '\n') return FAIL(r, "the file does not end in a newline (truncated?)");
     for (last = len - 1; last > 0 && t[last - 1] != '\n'; last--) {
     }
     if (len - last != PLAN_CRC_LINE + 1 || memcmp(t + last, "crc32 ", 6) != 0)
-        return fail(r, "expected the last line to be 'crc32' and 8 lowercase hex digits, got '%.*s' (truncated?)",
+        return FAIL(r, "expected the last line to be 'crc32' and 8 lowercase hex digits, got '%.*s' (truncated?)",
                     (int)((len - 1 - last) > PLAN_SHOW ? PLAN_SHOW : (len - 1 - last)), t + last);
     for (i = 0; i < 8; i++) {
         const int h = hex_digit(t[last + 6 + i]);
-        if (h < 0) return fail(r, "crc32: '%.8s' is not 8 lowercase hex digits", t + last + 6);
+        if (h < 0) return FAIL(r, "crc32: '%.8s' is not 8 lowercase hex digits", t + last + 6);
         want = (want << 4) | (uint32_t)h;
     }
     crc = ffm_crc32_bytes(0, (const unsigned char *)t, last);
     if (crc != want)
-        return fail(r, "crc32: the file's bytes give %08lx, the line says %08lx (corrupt or truncated)",
+        return FAIL(r, "crc32: the file's bytes give %08lx, the line says %08lx (corrupt or truncated)",
                     (unsigned long)crc, (unsigned long)want);
     out->crc = want;
     /* then the content, line by line */
@@ -328,7 +344,7 @@ static int parse_all(plan_reader *r, ffm_plan *out, size_t len)
         if (parse_step(r, out, k, m) != 0) return -1;
     rc = next_line(r);
     if (rc < 0) return rc;
-    if (rc == 0) return fail(r, "steps: the header says %d step lines, more follow", out->steps);
+    if (rc == 0) return FAIL(r, "steps: the header says %d step lines, more follow", out->steps);
     return 0;
 }
 
@@ -340,7 +356,7 @@ uint32_t ffm_plan_parse(ffm_plan *out, const char *text, size_t len, char *err, 
     r.cap = err == NULL ? 0 : err_cap;
     if (r.cap > 0) err[0] = '\0';
     if (out == NULL || text == NULL) {
-        (void)fail(&r, "no plan to parse into, or no text (NULL)");
+        (void)FAIL(&r, "no plan to parse into, or no text (NULL)");
         return FFM_FAULT_NULL_ARG;
     }
     memset(out, 0, sizeof *out);

@@ -13,10 +13,10 @@ $(BIN)/tests/test_plan: $(BLT_DIR)/test_plan.c $(BL_OBJS) $(BL_CORE_OBJS) $(BL_H
 	$(CC) $(CFLAGS) -std=c99 $(WARN) $(BL_INC) $(LDFLAGS) $< $(BL_OBJS) $(BL_CORE_OBJS) -o $@ -lcmocka -lm
 
 # No allocation on any path, only libc/libm: the same rule as the core's (tests/runtime/tests.mk). sincos is
-# what gcc makes of a sin and a cos of one angle. memcmp strtod snprintf vsnprintf: the plan file's parser
+# what gcc makes of a sin and a cos of one angle. memcmp strtod snprintf: the plan file's parser
 # (ffm_plan.c), which runs once at start-up; nothing on a per-tick path calls them.
 BL_ALLOWED_SYMS := memcpy memset memcmp strlen strcmp sqrt acos atan2 sin cos sincos floor fmin fmax fabs fabsf tanhf \
-                   strtod snprintf vsnprintf
+                   strtod snprintf
 .PHONY: test-baselines test-baselines-noalloc
 test-baselines-noalloc: $(BL_OBJS) $(BL_CORE_OBJS)
 	@def=" $$(nm --defined-only $^ | awk 'NF==3{print $$3}' | tr '\n' ' ') "; \
