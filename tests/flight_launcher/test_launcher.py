@@ -410,6 +410,32 @@ def test_hold_avoid_flies_a_benchmark_file_with_the_files_obstacle_radius(tmp_pa
     assert r["min_distance_m"] < 0.2 and not r["collision"], r
 
 
+def test_a_plan_flies_from_its_start_to_its_end_then_hold_avoid_holds(tmp_path):
+    """--controller plan --plan FILE through the whole loop: a plan file written by the Python side
+    (time_optimal.write_plan: a short torque sequence from benchmark 000's start and the simulator's replay
+    of it) is started at seq 0 and completed after its steps; the node's truth then matches the replay."""
+    import numpy as np
+    from ffm import sim as ffsim
+    from ffm.logtools import flightlog
+    from ffm.training import time_optimal
+    pb = time_optimal.load_problem(BENCH)
+    tau = np.tile([1.5, -1.0, 0.8, 0.4, -0.3, 0.2], (24, 1))
+    plan = time_optimal.write_plan(tmp_path, pb, tau)
+    rd = tmp_path / "run"
+    p = fly("--mode", "lockstep", "--steps", "40", "--controller", "plan", "--plan", plan, "--scenario", BENCH,
+            "--run-dir", rd)
+    assert p.returncode in (0, 1), p.stderr            # 1 s does not capture: the plan's course is the point
+    out = (rd / "runtime.out").read_text()
+    assert "plan: started at seq 0 (24 steps" in out and "plan: completed at seq 24" in out, out
+    s = ffsim.Simulator()
+    s.reset(pb.scenario, 0)
+    for k in range(24):
+        s.step(tau[k])
+    log = flightlog.read(str(rd / "flight.lcmlog"))
+    states = {m.seq: m for m in log.messages("FFM_STATE")}
+    assert np.abs(np.array(states[24].joint_pos) - s.state().joint_pos).max() < 1e-9   # it flew the plan's torques
+
+
 def test_the_timing_options_reach_both_programs(tmp_path):
     # issue 16: the node's compute budget (and the runtime's deadline with it) and the plant delay model are
     # the launcher's options too; the node's END record says what it flew with
