@@ -219,7 +219,8 @@ def rejoin(out: Path, reference: str) -> int:
             join_reference(r, reference_for(bench / r["scenario"], refs))
     atomic_write_text(out / "episodes.csv", _episodes_csv(rows))
     s = summarize(rows)
-    for k in ("set", "controller", "policy", "obstacle_radius", "noise", "out", "plans", "flown_with_plan"):
+    for k in ("set", "controller", "policy", "obstacle_radius", "noise", "actuation_delay_ms", "out", "plans",
+              "flown_with_plan"):
         if k in old:
             s[k] = old[k]
     atomic_write_json(out / "summary.json", {k: (None if isinstance(v, float) and not math.isfinite(v) else v)
@@ -293,7 +294,8 @@ def fly_one(i: int, path: Path, args, out: Path, bin_dir: Path, crc: str | None,
             controller, extra = "hold-avoid", ["--obstacle-radius", "scenario"]
     cmd = [sys.executable, "-m", "ffm.flight.launcher", "--quiet", "--mode", "lockstep", "--controller",
            controller, "--noise", str(args.noise), "--seed", str(seed), "--scenario", str(path),
-           "--run-dir", str(rd), "--timeout", str(args.timeout), "--bin", str(bin_dir), *extra]
+           "--run-dir", str(rd), "--timeout", str(args.timeout), "--bin", str(bin_dir),
+           "--actuation-delay-ms", args.actuation_delay_ms, *extra]
     t0 = time.monotonic()
     p = subprocess.run(cmd, capture_output=True, text=True)
     row = {"index": i, "scenario": str(path), "controller": controller, "noise": args.noise, "seed": seed,
@@ -445,6 +447,9 @@ def main(argv=None) -> int:
                          "plan empty)")
     ap.add_argument("--noise", default="0", help="0 | 1: the paper's sensor noise")
     ap.add_argument("--seed", type=int, default=0, help="noise seed of scenario i is SEED + i (default 0)")
+    ap.add_argument("--actuation-delay-ms", default="0", metavar="MS",
+                    help="the node's plant delay model: each command takes effect MS into its 25 ms step, "
+                         "0 <= MS < 25 (default 0): a model mismatch the controller did not plan for")
     ap.add_argument("--jobs", type=int, default=2, help="flights at a time (default 2)")
     ap.add_argument("--timeout", type=float, default=300.0, help="per flight, s (default 300)")
     ap.add_argument("--bin", default="", help="ffsim-node and ffm-flight (default $FFM_BIN or build/bin)")
@@ -473,6 +478,12 @@ def main(argv=None) -> int:
                 raise EvalError(str(e)) from None
         if a.noise not in ("0", "1"):
             raise _bad("--noise", f"{a.noise!r}: expected 0 or 1")
+        try:
+            delay = float(a.actuation_delay_ms)
+        except ValueError:
+            raise _bad("--actuation-delay-ms", f"{a.actuation_delay_ms!r}: expected milliseconds") from None
+        if not (math.isfinite(delay) and 0.0 <= delay < 25.0):
+            raise _bad("--actuation-delay-ms", f"{a.actuation_delay_ms!r}: expected 0 <= MS < 25")
         if a.policy and a.controller != "mlp":
             raise _bad("--policy", f"applies to --controller mlp only, not {a.controller!r}")
         if a.plans is not None and a.controller != "plan":
@@ -535,7 +546,7 @@ def main(argv=None) -> int:
               "obstacle_radius": a.obstacle_radius or "default",
               **({"plans": str(a.plans), "flown_with_plan": sum(1 for r in rows if r.get("plan"))}
                  if a.controller == "plan" else {}),
-              "noise": int(a.noise), "out": str(out)})
+              "noise": int(a.noise), "actuation_delay_ms": float(a.actuation_delay_ms), "out": str(out)})
     atomic_write_json(out / "summary.json", {k: (None if isinstance(v, float) and not math.isfinite(v) else v)
                                              for k, v in s.items()})   # n/a (no episode) is null
     for r in rows:

@@ -75,7 +75,11 @@ def test_invalid_scenario_refused_before_anything_flies(tmp_path, capsys):
     assert "target_radius" in err and str(bad) in err
     assert not out.exists()
     for argv, word in ((["--controller", "lqr"], "--controller"), (["--noise", "2"], "--noise"),
-                       (["--controller", "pd-ik", "--policy", "x.pt"], "--policy"), (["--set", "train"], "--set")):
+                       (["--controller", "pd-ik", "--policy", "x.pt"], "--policy"), (["--set", "train"], "--set"),
+                       (["--controller", "plan"], "--plans"), (["--plans", str(tmp_path)], "--plans"),
+                       (["--controller", "plan", "--plans", str(bad)], "--plans"),
+                       (["--actuation-delay-ms", "25"], "--actuation-delay-ms"),
+                       (["--actuation-delay-ms", "fast"], "--actuation-delay-ms")):
         assert eval_set.main(argv + ["--out", str(out)]) == 2
         assert word in capsys.readouterr().err
 
@@ -154,3 +158,28 @@ def test_rejoin_judges_earlier_flights_against_the_references_as_they_are_now(tm
     (out / "episodes.csv").write_text(text.replace("\n0,000.scenario,", "\nzero,000.scenario,", 1))
     assert eval_set.main(["--rejoin", str(out), "--reference", str(ref)]) == 2
     assert "line 2, column index: 'zero' is not an integer" in capsys.readouterr().err
+
+
+@needs_loop
+def test_the_plan_controller_flies_each_scenarios_plan_and_hold_avoid_where_it_has_none(tmp_path):
+    """--controller plan --plans DIR: a scenario with DIR/<stem>.plan flies it (the runtime says it started),
+    one without flies hold-avoid told the file's radius; the rows and the summary say which."""
+    from ffm.training import time_optimal
+    bench = S.set_files("benchmark")[0]
+    easy = easy_scenario(tmp_path / "easy.scenario")
+    plans = tmp_path / "plans"
+    time_optimal.write_plan(plans, time_optimal.load_problem(bench), np.tile([1.0, -1.0, 0.5, 0.3, -0.3, 0.2], (20, 1)))
+    out = tmp_path / "out"
+    p = subprocess.run([sys.executable, "-m", "ffm.training.eval_set", "--controller", "plan", "--plans", str(plans),
+                        "--scenarios", str(bench), str(easy), "--out", str(out), "--quiet"],
+                       capture_output=True, text=True, timeout=300)
+    assert p.returncode == 0, p.stdout + p.stderr
+    rows = list(csv.DictReader(open(out / "episodes.csv")))
+    assert [(r["controller"], r["plan"]) for r in rows] == [("plan", "000.plan"), ("hold-avoid", "")]
+    runtime = (out / "flights" / "000" / "runtime.out").read_text()
+    assert "plan: started at seq 0 (20 steps" in runtime
+    argv = json.loads((out / "flights" / "001" / "verdict.json").read_text())["children"]["runtime"]["argv"]
+    assert float(argv[argv.index("--obstacle-radius") + 1]) == pytest.approx(
+        float(S.check_file(easy).scenario.obstacle_radius))
+    s = json.loads((out / "summary.json").read_text())
+    assert s["flown_with_plan"] == 1 and "flown with a plan: 1 of 2" in p.stdout
