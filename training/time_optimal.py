@@ -255,15 +255,21 @@ def _newton_euler_bias(bodies, coms, inertias, axes, twist, qd):
 class ArmModel:
     """The URDF's free-floating arm in CasADi. State x = [q (6), qd (6), base quaternion (4, w first)]."""
 
-    def __init__(self, urdf: Path = URDF, rate_scale: float = 1.0):
+    def __init__(self, urdf: Path = URDF, rate_scale: float = 1.0, torque_scale: float = 1.0):
         """rate_scale: the joint-rate bound of the problem is the URDF's limit times this (0 < s <= 1). At 1
         the minimum on 000 spins the wrist at its 10 rad/s as a momentum wheel (docs/time_optimal.md); a
-        smaller one is the reference for controllers that move smoothly."""
+        smaller one is the reference for controllers that move smoothly. torque_scale: the torque bound of the
+        problem is the URDF's effort limit times this (0 < s <= 1): below 1 a plan leaves the tracker's
+        feedback that share of the actuators (a plan at the full bounds has none; docs/time_optimal.md)."""
         import casadi as ca
         if not (0.0 < rate_scale <= 1.0):
             raise TimeOptimalError(f"rate_scale: must be in (0, 1], got {rate_scale}")
+        if not (0.0 < torque_scale <= 1.0):
+            raise TimeOptimalError(f"torque_scale: must be in (0, 1], got {torque_scale}")
         self.bodies, self.joints, (tcp_xyz, tcp_rot) = parse_urdf(urdf)
         self.effort = np.array([j.effort for j in self.joints])
+        self.torque_scale = float(torque_scale)
+        self.torque_limit = self.effort * self.torque_scale
         self.rate_scale = float(rate_scale)
         self.velocity = np.array([j.velocity for j in self.joints]) * self.rate_scale
         q, qd = ca.SX.sym("q", 6), ca.SX.sym("qd", 6)
@@ -660,7 +666,7 @@ def _solve(model: ArmModel, pb: Problem, n1: int, n2: int, h1: float, h2: float,
     x0 = np.concatenate([pb.q0, np.zeros(6), [1, 0, 0, 0]])
     opti.subject_to(X[:, 0] == x0)
     opti.subject_to(X[:, 1:] == F.map(N)(X[:, :-1], U, hs))
-    lim = model.effort
+    lim = model.torque_limit
     opti.subject_to(opti.bounded(np.tile(-lim[:, None], (1, N)), U, np.tile(lim[:, None], (1, N))))
     vlim = np.tile(model.velocity[:, None], (1, N + 1))
     opti.subject_to(opti.bounded(-vlim, X[6:12, :], vlim))       # the URDF's joint rates, at every node
@@ -1054,9 +1060,11 @@ def handed_over(r_zero: dict, r_hold: dict, n_torque_steps: int, period: float =
     return float(r_hold["strict_time_to_capture_s"]) <= n_torque_steps * period + 1e-9
 
 
-def method_name(guess: str, obstacle: str, homotopy: bool, hessian: str, rate_scale: float = 1.0) -> str:
+def method_name(guess: str, obstacle: str, homotopy: bool, hessian: str, rate_scale: float = 1.0,
+                torque_scale: float = 1.0) -> str:
     """The CSV's method column: what produced the row (--resume keeps only rows of the same method)."""
-    rate = "joint-rate bound" + ("" if rate_scale == 1.0 else f" x {rate_scale:g}")
+    rate = "joint-rate bound" + ("" if rate_scale == 1.0 else f" x {rate_scale:g}") + \
+        ("" if torque_scale == 1.0 else f"; torque bound x {torque_scale:g}")
     return f"{guess} guess; {obstacle} obstacle{'; homotopy' if homotopy else ''}; {hessian} Hessian; {rate}; self-collision planes"
 
 
@@ -1074,7 +1082,7 @@ def run_one(model: ArmModel, path: Path, kin=None, quiet: bool = True, guess: st
     (0: no retry); the status says so."""
     t0 = time.process_time()
     pb = load_problem(path, kin)
-    method = method_name(guess, obstacle, homotopy, hessian, model.rate_scale)
+    method = method_name(guess, obstacle, homotopy, hessian, model.rate_scale, model.torque_scale)
     row = {}
     for between in (0, retry_between) if retry_between > 0 and obstacle != "none" else (0,):
         cache = None
@@ -1218,6 +1226,8 @@ def main(argv=None) -> int:
     ap.add_argument("--max-iter", type=int, default=150, help="IPOPT iteration limit per solve (default 150)")
     ap.add_argument("--joint-rate-scale", type=float, default=1.0, help="the joint-rate bound is the URDF's limit "
                     "times this, in (0, 1] (default 1; the method column says so): a reference for smooth controllers")
+    ap.add_argument("--torque-scale", type=float, default=1.0, help="the torque bound is the URDF's effort limit "
+                    "times this, in (0, 1] (default 1): a plan below 1 leaves its tracker's feedback the rest")
     ap.add_argument("--resume", action="store_true", help="keep the verified rows --out already has for the "
                     "selected scenarios (same method column) and optimise only the others: how a stopped run goes on")
     ap.add_argument("--cache", type=Path, default=REPO / "runs" / "time-optimal-cache",
@@ -1253,6 +1263,8 @@ def main(argv=None) -> int:
             raise TimeOptimalError(f"--retry-between: must be in 0..20, got {a.retry_between}")
         if not (0.0 < a.joint_rate_scale <= 1.0):
             raise TimeOptimalError(f"--joint-rate-scale: must be in (0, 1], got {a.joint_rate_scale}")
+        if not (0.0 < a.torque_scale <= 1.0):
+            raise TimeOptimalError(f"--torque-scale: must be in (0, 1], got {a.torque_scale}")
         files = list(a.scenarios) if a.scenarios else select(a.set, a.every, a.limit)
         from ffm.training import scenarios
         kin = scenarios.Kinematics()
@@ -1262,7 +1274,7 @@ def main(argv=None) -> int:
             import casadi  # noqa: F401
         except ImportError:
             raise TimeOptimalError("casadi: not installed (make deps installs it)") from None
-        method = method_name(a.guess, a.obstacle, not a.no_homotopy, a.hessian, a.joint_rate_scale)
+        method = method_name(a.guess, a.obstacle, not a.no_homotopy, a.hessian, a.joint_rate_scale, a.torque_scale)
         done = {}
         if a.resume and a.out.exists():
             done = kept_rows(read_csv(a.out), method)
@@ -1272,7 +1284,7 @@ def main(argv=None) -> int:
         print(f"error: {e}", file=sys.stderr)
         return 2
     from tqdm import tqdm
-    model = ArmModel(rate_scale=a.joint_rate_scale)
+    model = ArmModel(rate_scale=a.joint_rate_scale, torque_scale=a.torque_scale)
     if not a.no_compile and len(done) < len(files):
         try:
             compile_dynamics(model)
