@@ -183,3 +183,12 @@ def test_the_plan_controller_flies_each_scenarios_plan_and_hold_avoid_where_it_h
         float(S.check_file(easy).scenario.obstacle_radius))
     s = json.loads((out / "summary.json").read_text())
     assert s["flown_with_plan"] == 1 and "flown with a plan: 1 of 2" in p.stdout
+
+
+def test_against_reference_pairs_each_flight_with_its_reference_and_a_miss_is_infinitely_slow():
+    from ffm.training import against_reference as A
+    rows = [{"scenario": "sim_ode/scenarios/benchmark/000.scenario", "strict_success": 1, "strict_time_to_capture_s": 5.0},
+            {"scenario": "sim_ode/scenarios/benchmark/010.scenario", "strict_success": 0, "strict_time_to_capture_s": None},
+            {"scenario": "sim_ode/scenarios/benchmark/001.scenario", "strict_success": 1, "strict_time_to_capture_s": 4.0}]
+    got = A.pairs(rows, {"000.scenario": 4.0, "010.scenario": 4.5})
+    assert got == [("000.scenario", 4.0, 5.0), ("010.scenario", 4.5, float("inf"))]     # 001 has no reference
