@@ -444,6 +444,9 @@ def keep_derivatives(model: ArmModel) -> int:
     return len(keep)
 
 
+PLAN_MAX_ESTIMATE_S = 9.0     # s: the 10 s episode less the 1 s hold
+
+
 def load_problem(path: Path, kin=None) -> Problem:
     """A scenario file, validated by the one check (training/scenarios.py check_file); the start's world COM
     from the simulator itself (base and links at the reset)."""
@@ -451,7 +454,9 @@ def load_problem(path: Path, kin=None) -> Problem:
     from ffm.training import scenarios
     kin = kin or scenarios.Kinematics()
     try:
-        d = scenarios.check_file(path, kin=kin)
+        # the distribution's rules, but any torque-limited estimate that leaves the 1 s hold in the 10 s episode:
+        # the benchmark keeps <= 7 s for margin; a mission's target (the paper's: 7.47 s) may be planned beyond it
+        d = scenarios.check_file(path, cfg=scenarios.TaskConfig(max_capture_time_s=PLAN_MAX_ESTIMATE_S), kin=kin)
     except scenarios.ScenarioError as e:
         raise TimeOptimalError(str(e)) from None
     sc = d.scenario
@@ -1291,8 +1296,9 @@ def main(argv=None) -> int:
         except TimeOptimalError as e:
             print(f"error: {e}", file=sys.stderr)
             return 2
-        print("time-optimal: the dynamics and their derivatives are compiled by gcc in the first solve "
-              "(once per process: 20-30 min on a busy 2-core machine; --no-compile to skip)", file=sys.stderr)
+        print("time-optimal: the dynamics and their derivatives are compiled by gcc as the first solves ask for them "
+              "(20-30 min on a busy 2-core machine the first time; kept in the jit cache for later runs, "
+              "training/jit_cache.py; --no-compile to skip)", file=sys.stderr)
     rows = []
     bar = tqdm(files, desc="time-optimal", unit="scenario", file=sys.stderr, disable=a.no_progress)
     for f in bar:

@@ -439,3 +439,11 @@ def test_a_replay_through_the_obstacle_is_optimised_again_with_rows_between_the_
                     plans_dir=tmp_path)
     assert calls == expect_calls and row["status"] == expect_status
     assert plans == ([2 * 3 + 1 * 2] if T.is_verified(expect_status) else [])   # a plan for verified rows only
+
+
+def test_a_mission_target_beyond_the_benchmarks_7_s_is_planned_but_not_beyond_the_episode(tmp_path):
+    """load_problem takes the distribution's rules with the estimate's cap at PLAN_MAX_ESTIMATE_S (9 s: the 10 s
+    episode less the 1 s hold): the paper's own target (7.47 s) can be planned; the benchmark's cap is 7 s."""
+    pb = T.load_problem(T.REPO / "sim_ode" / "scenarios" / "paper.scenario")
+    assert 7.0 < pb.time_estimate_s < T.PLAN_MAX_ESTIMATE_S
+    assert T.PLAN_MAX_ESTIMATE_S == 9.0
