@@ -32,8 +32,14 @@ without the obstacle first, then with it, warm-started (the homotopy; --no-homot
 whole 25 ms control steps (_grid), at least the stage-1 time, warm-started from stage 1, a feasibility solve
 (one step more if it fails, up to 2); its torques repeated per step (zoh) are exactly a 25 ms zero-order
 hold. Margins: the optimiser aims inside d <= 0.04 m, theta <= 4 deg and keeps 0.01 m of obstacle clearance;
-the reported time is never the optimiser's: it is the simulator's. Status (docs/time_optimal.md): 000 verified
-at 4.925 s (session 10); the rest of the 20 in progress.
+the reported time is never the optimiser's: it is the simulator's. Status (docs/time_optimal.md): 18 of the 20
+verified (session 14). Where a replay collides with the obstacle, the whole optimisation once more with rows
+between the nodes (run_one, --retry-between).
+
+Plans (--plans DIR, make plan SCENARIO=file): a verified row's torques and the simulator's replay states as a plan
+file (training/plan_file.py) that ffm-flight --controller plan flies. A plan at the full bounds flies as verified
+but leaves its tracker no authority (2 ms of plant delay: half of them aborted, docs/time_optimal.md "Plans"); the
+plans flown are made with --joint-rate-scale 0.1 --torque-scale 0.85.
 
 Verification: the stage-2 torques replayed by ffm.sim.Simulator at the flight's default substep (zero-order
 hold, 25 ms), zero torque after them, 400 steps (the 10 s episode); the verdict is
