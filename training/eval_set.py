@@ -65,9 +65,10 @@ COLUMNS = ["index", "scenario", "controller", "noise", "seed", "exit_status", "v
            "final_orientation_error_deg", "min_obstacle_clearance_m", "min_self_clearance_m",
            "min_target_clearance_m", "peak_joint_speed_sq", "self_collisions", "obstacle_collisions",
            "time_estimate_s", "obstacle_radius", "time_optimal_s", "strict_over_optimal", "wall_s", "error",
-           "run_dir", "plan"]
+           "run_dir", "plan", "plan_outcome"]
 # columns a file of an earlier version may lack (--rejoin reads them as empty)
-OPTIONAL_COLUMNS = {"plan"}
+OPTIONAL_COLUMNS = {"plan", "plan_outcome"}
+PLAN_OUTCOMES = ("completed", "refused", "aborted")
 DEFAULT_REFERENCE = REPO / "docs" / "data" / "time_optimal.csv"
 
 
@@ -158,7 +159,7 @@ def join_reference(row: dict, t_opt: float | None) -> dict:
 
 _BOOLS = ("paper_success", "strict_success", "collision")
 _INTS = ("index", "noise", "seed", "exit_status", "self_collisions", "obstacle_collisions")
-_TEXT = ("scenario", "controller", "verdict", "error", "run_dir", "plan")
+_TEXT = ("scenario", "controller", "verdict", "error", "run_dir", "plan", "plan_outcome")
 
 
 def read_episodes(path: Path) -> list[dict]:
@@ -220,7 +221,7 @@ def rejoin(out: Path, reference: str) -> int:
     atomic_write_text(out / "episodes.csv", _episodes_csv(rows))
     s = summarize(rows)
     for k in ("set", "controller", "policy", "obstacle_radius", "noise", "actuation_delay_ms", "out", "plans",
-              "flown_with_plan"):
+              "flown_with_plan", *(f"plans_{o}" for o in PLAN_OUTCOMES)):
         if k in old:
             s[k] = old[k]
     atomic_write_json(out / "summary.json", {k: (None if isinstance(v, float) and not math.isfinite(v) else v)
@@ -280,6 +281,19 @@ def plan_for(plans: Path, scenario: Path) -> Path | None:
     return f if f.is_file() else None
 
 
+def plan_outcome(runtime_out: Path) -> str:
+    """How the runtime's plan ended, from its phase lines (docs/baselines.md, plan): completed (the whole plan
+    flown, then hold-avoid), refused (at the start: another situation), aborted (tracking or target), or ""
+    when it says none (it never started, or the file is missing)."""
+    import re
+    try:
+        text = runtime_out.read_text(errors="replace")
+    except OSError:
+        return ""
+    ends = re.findall(r"plan: (completed|refused|aborted) at", text)
+    return ends[-1] if ends else ""
+
+
 def fly_one(i: int, path: Path, args, out: Path, bin_dir: Path, crc: str | None, draw) -> dict:
     from ffm.flight.launcher import LaunchError, node_verdict
     from ffm.logtools import flightlog
@@ -304,6 +318,8 @@ def fly_one(i: int, path: Path, args, out: Path, bin_dir: Path, crc: str | None,
            "error": "", "plan": plan}
     rd.mkdir(parents=True, exist_ok=True)
     (rd / "launcher.out").write_text(p.stdout + p.stderr)
+    if plan:
+        row["plan_outcome"] = plan_outcome(rd / "runtime.out")
     if p.returncode not in (0, 1):
         row["error"] = (p.stderr.strip().splitlines() or ["launcher exit %d" % p.returncode])[-1]
         return row
@@ -392,7 +408,8 @@ def report(s: dict) -> str:
     ]
     if s.get("flown_with_plan") is not None:
         lines.append(f"flown with a plan: {s['flown_with_plan']} of {s['scenarios']} (the others: hold-avoid, "
-                     f"told the scenario's obstacle radius)")
+                     f"told the scenario's obstacle radius); the plans: "
+                     + ", ".join(f"{o} {s.get('plans_' + o, 0)}" for o in PLAN_OUTCOMES))
     if s.get("reference_scenarios"):
         lines.append(f"against the time-optimal reference ({s['reference_scenarios']} scenarios where it is computed): "
                      f"strict {s['reference_strict']} of {s['reference_scenarios']}, strict entry / optimal: median "
@@ -544,7 +561,8 @@ def main(argv=None) -> int:
     s = summarize(rows)
     s.update({"set": a.set if not a.scenarios else "files", "controller": a.controller, "policy": a.policy or "shipped",
               "obstacle_radius": a.obstacle_radius or "default",
-              **({"plans": str(a.plans), "flown_with_plan": sum(1 for r in rows if r.get("plan"))}
+              **({"plans": str(a.plans), "flown_with_plan": sum(1 for r in rows if r.get("plan")),
+                  **{f"plans_{o}": sum(1 for r in rows if r.get("plan_outcome") == o) for o in PLAN_OUTCOMES}}
                  if a.controller == "plan" else {}),
               "noise": int(a.noise), "actuation_delay_ms": float(a.actuation_delay_ms), "out": str(out)})
     atomic_write_json(out / "summary.json", {k: (None if isinstance(v, float) and not math.isfinite(v) else v)

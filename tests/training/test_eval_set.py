@@ -176,6 +176,7 @@ def test_the_plan_controller_flies_each_scenarios_plan_and_hold_avoid_where_it_h
     assert p.returncode == 0, p.stdout + p.stderr
     rows = list(csv.DictReader(open(out / "episodes.csv")))
     assert [(r["controller"], r["plan"]) for r in rows] == [("plan", "000.plan"), ("hold-avoid", "")]
+    assert [r["plan_outcome"] for r in rows] == ["completed", ""]          # its 20 steps, then hold-avoid
     runtime = (out / "flights" / "000" / "runtime.out").read_text()
     assert "plan: started at seq 0 (20 steps" in runtime
     argv = json.loads((out / "flights" / "001" / "verdict.json").read_text())["children"]["runtime"]["argv"]
@@ -183,6 +184,18 @@ def test_the_plan_controller_flies_each_scenarios_plan_and_hold_avoid_where_it_h
         float(S.check_file(easy).scenario.obstacle_radius))
     s = json.loads((out / "summary.json").read_text())
     assert s["flown_with_plan"] == 1 and "flown with a plan: 1 of 2" in p.stdout
+    assert (s["plans_completed"], s["plans_refused"], s["plans_aborted"]) == (1, 0, 0)
+    assert "the plans: completed 1, refused 0, aborted 0" in p.stdout
+
+
+def test_a_plans_end_is_read_from_the_runtimes_phase_lines(tmp_path):
+    out = tmp_path / "runtime.out"
+    assert eval_set.plan_outcome(out) == ""                                # no file: none
+    out.write_text("ffm-flight: plan: started at seq 0 (238 steps, crc f99d86ba)\n"
+                   "ffm-flight: plan: aborted at step 39 (seq 39): joint 4 tracking error 0.105 rad (at most 0.1)\n")
+    assert eval_set.plan_outcome(out) == "aborted"
+    out.write_text("ffm-flight: plan: refused at start (seq 0): joint 6 is 0.041 rad from the plan's start\n")
+    assert eval_set.plan_outcome(out) == "refused"
 
 
 def test_against_reference_pairs_each_flight_with_its_reference_and_a_miss_is_infinitely_slow():
