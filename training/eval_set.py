@@ -277,7 +277,8 @@ def build_policy(policy: Path, out: Path, bin_dir: Path) -> tuple[Path, str]:
 
 def plan_for(plans: Path, scenario: Path) -> Path | None:
     """--controller plan: the scenario's plan file in the --plans folder (<stem>.plan), or None."""
-    f = Path(plans) / (Path(scenario).stem + ".plan")
+    from ffm.training.time_optimal import plan_path
+    f = plan_path(plans, Path(scenario).name)
     return f if f.is_file() else None
 
 
@@ -495,12 +496,11 @@ def main(argv=None) -> int:
                 raise EvalError(str(e)) from None
         if a.noise not in ("0", "1"):
             raise _bad("--noise", f"{a.noise!r}: expected 0 or 1")
+        from ffm.flight.launcher import LaunchError, actuation_delay
         try:
-            delay = float(a.actuation_delay_ms)
-        except ValueError:
-            raise _bad("--actuation-delay-ms", f"{a.actuation_delay_ms!r}: expected milliseconds") from None
-        if not (math.isfinite(delay) and 0.0 <= delay < 25.0):
-            raise _bad("--actuation-delay-ms", f"{a.actuation_delay_ms!r}: expected 0 <= MS < 25")
+            a.actuation_delay_ms = actuation_delay(a.actuation_delay_ms, "lockstep")   # the launcher's one rule
+        except LaunchError as e:
+            raise EvalError(str(e)) from None
         if a.policy and a.controller != "mlp":
             raise _bad("--policy", f"applies to --controller mlp only, not {a.controller!r}")
         if a.plans is not None and a.controller != "plan":

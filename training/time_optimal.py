@@ -1053,12 +1053,13 @@ def write_plan(plans_dir: Path, pb: Problem, torques: np.ndarray) -> Path:
     from ffm import sim as ffsim
     from ffm.training import plan_file
     q, qd = replay_states(pb, torques)
-    return plan_file.write_plan(Path(plans_dir) / (Path(pb.name).stem + ".plan"), torques, q, qd,
+    return plan_file.write_plan(plan_path(plans_dir, pb.name), torques, q, qd,
                                 start_joint_pos=pb.q0, target_pos=pb.target_pos, target_quat=pb.target_quat,
                                 obstacle_radius_m=pb.obstacle_radius, effort_limits=ffsim.Simulator().effort_limits())
 
 
 def plan_path(plans_dir: Path, scenario_name: str) -> Path:
+    """The one naming rule of plan files: DIR/<scenario stem>.plan (write_plan, --resume, eval-set --plans)."""
     return Path(plans_dir) / (Path(scenario_name).stem + ".plan")
 
 

@@ -214,6 +214,22 @@ def check_scenario(path: str, bin_dir: Path) -> None:
         raise _bad("--scenario", str(e)) from None
 
 
+def actuation_delay(text: str, mode: str) -> str:
+    """--actuation-delay-ms: milliseconds 0 <= MS < 25 (the node's plant delay model), returned as repr(float), or
+    'measured' (real time only)."""
+    if text == "measured":
+        if mode != "realtime":
+            raise _bad("--actuation-delay-ms", "'measured' needs --mode realtime (lockstep has no latency to measure)")
+        return text
+    try:
+        delay = float(text)
+    except ValueError:
+        raise _bad("--actuation-delay-ms", f"{text!r}: expected milliseconds or 'measured'") from None
+    if not (math.isfinite(delay) and 0.0 <= delay < 25.0):
+        raise _bad("--actuation-delay-ms", f"{text!r}: expected 0 <= MS < 25 or 'measured'")
+    return repr(delay)
+
+
 def obstacle_radius(text: str, scenario: str | None) -> float:
     """--obstacle-radius: metres in [0, 10], or 'scenario' (the scenario file's radius; the paper's without one)."""
     if text == "scenario":
@@ -275,18 +291,7 @@ def validate(args: argparse.Namespace) -> Plan:
         raise _bad("--compute-budget-ms", f"{args.compute_budget_ms!r}: expected milliseconds") from None
     if not (math.isfinite(plan.compute_budget_ms) and 0.0 < plan.compute_budget_ms < 25.0):
         raise _bad("--compute-budget-ms", f"{args.compute_budget_ms!r}: expected 0 < MS < 25 (the control period)")
-    if args.actuation_delay_ms == "measured":
-        if plan.mode != "realtime":
-            raise _bad("--actuation-delay-ms", "'measured' needs --mode realtime (lockstep has no latency to measure)")
-    else:
-        try:
-            delay = float(args.actuation_delay_ms)
-        except ValueError:
-            raise _bad("--actuation-delay-ms", f"{args.actuation_delay_ms!r}: expected milliseconds or 'measured'") from None
-        if not (math.isfinite(delay) and 0.0 <= delay < 25.0):
-            raise _bad("--actuation-delay-ms", f"{args.actuation_delay_ms!r}: expected 0 <= MS < 25 or 'measured'")
-        args.actuation_delay_ms = repr(delay)
-    plan.actuation_delay = args.actuation_delay_ms
+    plan.actuation_delay = actuation_delay(args.actuation_delay_ms, plan.mode)
     if not re.fullmatch(r"[0-9]+", args.steps) or not 1 <= int(args.steps) <= 1_000_000:
         raise _bad("--steps", f"{args.steps!r}: expected an integer 1..1000000")
     plan.steps = int(args.steps)
