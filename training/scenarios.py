@@ -4,6 +4,7 @@
     python -m ffm.training.scenarios generate --set validation --count 50 --out sim_ode/scenarios/validation
     python -m ffm.training.scenarios check FILE.scenario [...]       # the same validation on any file
     python -m ffm.training.scenarios sample --seed 3 [--count 5]     # training draws, printed
+    python -m ffm.training.scenarios sample --seed 0 --count 400 --out DIR   # ... as DIR/train-<seed>.scenario
 
 A draw (TaskSampler.draw, parameters in TaskConfig = the config's [task] section):
 
@@ -47,6 +48,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ffm.fileio import atomic_write_text, ensure_dir
 from ffm.training.reward import pose_error, target_contact_clearance
 
 
@@ -448,8 +450,7 @@ def generate(set_name: str, count: int, out: Path, seed: int | None = None, cfg:
     seed = SET_SEEDS[set_name] if seed is None else seed
     cfg = (cfg or TaskConfig()).check()
     sampler = TaskSampler(cfg)
-    out = Path(out)
-    out.mkdir(parents=True, exist_ok=True)
+    out = ensure_dir(Path(out))
     paths = []
     for i in range(count):
         d = sampler.draw(rng_for(domain, seed, i))
@@ -457,11 +458,31 @@ def generate(set_name: str, count: int, out: Path, seed: int | None = None, cfg:
                f"--count {count} --seed {seed} (SeedSequence({seed}, spawn_key=({domain}, {i})))",
                f"torque-limited time estimate {d.time_estimate_s:.2f} s, target {d.target_distance:.2f} m from the "
                f"start EE, obstacle radius {float(d.scenario.obstacle_radius):.3f} m"]
-        p = out / f"{i:03d}.scenario"
-        p.write_text(format_scenario(d.scenario, hdr, d.goal_joint_pos))
-        paths.append(p)
+        paths.append(atomic_write_text(out / f"{i:03d}.scenario", format_scenario(d.scenario, hdr, d.goal_joint_pos)))
         if progress:
             print(f"\r{set_name}: {i + 1}/{count}", end="", file=sys.stderr, flush=True)
+    if progress:
+        print(file=sys.stderr)
+    return paths
+
+
+def write_training_draws(seed: int, count: int, out: Path, cfg: TaskConfig | None = None,
+                         progress: bool = True) -> list[Path]:
+    """Training draws (the sampler's own stream: seed, seed + 1, ...) as files out/train-<seed>.scenario: the
+    scenarios a teacher is run on (plans, time_optimal --scenarios) are training draws, never held-out ones."""
+    sampler = TaskSampler(cfg)
+    out = ensure_dir(Path(out))
+    paths = []
+    for k in range(count):
+        d = sampler.sample(seed + k)
+        hdr = [f"training draw, seed {seed + k}: python -m ffm.training.scenarios sample --seed {seed} --count {count} "
+               f"--out DIR (SeedSequence({seed + k}, spawn_key=({TRAINING},)))",
+               f"torque-limited time estimate {d.time_estimate_s:.2f} s, target {d.target_distance:.2f} m from the "
+               f"start EE, obstacle radius {float(d.scenario.obstacle_radius):.3f} m"]
+        paths.append(atomic_write_text(out / f"train-{seed + k}.scenario",
+                                       format_scenario(d.scenario, hdr, d.goal_joint_pos)))
+        if progress:
+            print(f"\rtraining draws: {k + 1}/{count}", end="", file=sys.stderr, flush=True)
     if progress:
         print(file=sys.stderr)
     return paths
@@ -494,6 +515,7 @@ def main(argv=None) -> int:
     s.add_argument("--seed", type=int, default=0)
     s.add_argument("--count", type=int, default=1)
     s.add_argument("--config", default=None)
+    s.add_argument("--out", type=Path, default=None, help="write them as DIR/train-<seed>.scenario instead of printing")
     a = ap.parse_args(argv)
     try:
         cfg = task_config_from(a.config)
@@ -512,6 +534,11 @@ def main(argv=None) -> int:
                     bad += 1
                     print(f"error: {e}", file=sys.stderr)
             return 1 if bad else 0
+        elif a.out is not None:
+            if a.count < 1:
+                raise ScenarioError("--count", f"must be >= 1, got {a.count}")
+            paths = write_training_draws(a.seed, a.count, a.out, cfg)
+            print(f"{len(paths)} training draws in {a.out}")
         else:
             sampler = TaskSampler(cfg)
             for k in range(a.count):

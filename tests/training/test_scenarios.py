@@ -208,3 +208,20 @@ def test_reaching_into_the_target_is_not_a_contact(case1):
     from ffm.training.reward import target_contact_clearance
     assert target_contact_clearance([0.5, 0.4, 0.3, -0.01, 0.2, -0.5, -0.6]) == pytest.approx(-0.01)
     assert target_contact_clearance([0.5, 0.4, 0.3, 0.2, 0.2, -0.5, -0.6]) == pytest.approx(0.2)
+
+
+def test_training_draws_written_to_files_are_the_samplers_and_pass_the_file_check(tmp_path):
+    """`scenarios sample --out DIR` (the scenarios a teacher plans on) writes the training sampler's own draws:
+    each file loads to the draw of its seed, passes check_file, and is none of the held-out scenarios."""
+    assert S.main(["sample", "--seed", "40", "--count", "3", "--out", str(tmp_path / "t")]) == 0
+    files = sorted((tmp_path / "t").glob("*.scenario"))
+    assert [f.name for f in files] == ["train-40.scenario", "train-41.scenario", "train-42.scenario"]
+    sampler, kin = S.TaskSampler(), S.Kinematics()
+    held = {S.scenario_key(ffsim.load_scenario_file(f)) for n in ("benchmark", "validation") for f in S.set_files(n)}
+    for seed, f in zip((40, 41, 42), files):
+        d = S.check_file(f, kin=kin)
+        assert S.scenario_key(d.scenario, 6) == S.scenario_key(sampler.sample(seed).scenario, 6)
+        assert S.scenario_key(d.scenario) not in held
+        assert f"SeedSequence({seed}, spawn_key=({S.TRAINING},))" in f.read_text()
+    assert S.main(["sample", "--count", "0", "--out", str(tmp_path / "u")]) == 2
+    assert not (tmp_path / "u").exists()
