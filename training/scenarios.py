@@ -48,7 +48,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ffm.fileio import atomic_write_text, ensure_dir
+from ffm.fileio import WriteError, atomic_write_text, ensure_dir
 from ffm.training.reward import pose_error, target_contact_clearance
 
 
@@ -545,7 +545,7 @@ def main(argv=None) -> int:
                 d = sampler.sample(a.seed + k)
                 print(format_scenario(d.scenario, [f"training draw, seed {a.seed + k}, estimate "
                                                    f"{d.time_estimate_s:.2f} s"], d.goal_joint_pos))
-    except ScenarioError as e:
+    except (ScenarioError, WriteError) as e:
         print(f"error: {e}", file=sys.stderr)
         return 2
     return 0

@@ -225,3 +225,9 @@ def test_training_draws_written_to_files_are_the_samplers_and_pass_the_file_chec
         assert f"SeedSequence({seed}, spawn_key=({S.TRAINING},))" in f.read_text()
     assert S.main(["sample", "--count", "0", "--out", str(tmp_path / "u")]) == 2
     assert not (tmp_path / "u").exists()
+
+
+def test_sample_out_onto_a_file_is_refused_with_the_path(tmp_path, capsys):
+    (tmp_path / "f").write_text("x")
+    assert S.main(["sample", "--count", "1", "--out", str(tmp_path / "f")]) == 2
+    assert "not a directory" in capsys.readouterr().err and (tmp_path / "f").read_text() == "x"
