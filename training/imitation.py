@@ -14,6 +14,10 @@ exports to the flight header. (Fine-tuning it with DDPG, warm-starting the actor
 --teacher hold-avoid (training/baselines.py HoldAvoid, issue 15) is the teacher that holds and goes around the
 obstacle; with a distribution config (training/configs/random.toml) --paper-fraction keeps the paper scenario
 in the mix.
+
+--teacher plan --plans DIR --scenarios DIR (training/plan_teacher.py, issue 15: plans as a teacher) labels with the
+C plan tracker's law on ground-computed plans of training draws (`scenarios sample --out DIR`, then
+`time_optimal --scenarios ... --plans DIR`); every episode flies one of the planned scenarios.
 """
 from __future__ import annotations
 
@@ -138,10 +142,16 @@ def main(argv=None):
     ap.add_argument("--delay-fraction", type=float, default=0.0,
                     help="share of episodes whose actions act one step late, like a real-time loop out of phase (default 0)")
     ap.add_argument("--substep", type=float, default=5e-4, help="collection substep, s (evaluation: the flight default)")
-    ap.add_argument("--teacher", choices=sorted(TEACHERS), default="resolved-rate",
+    ap.add_argument("--teacher", choices=sorted(TEACHERS) + ["plan"], default="resolved-rate",
                     help="the privileged teacher (training/baselines.py): resolved-rate (ResolvedRate, the shipped "
                          "policy's) or hold-avoid (HoldAvoid: braking-aware, full-inertia joint loop, obstacle and "
-                         "self-clearance dampers); default resolved-rate")
+                         "self-clearance dampers), or plan (training/plan_teacher.py: the C plan tracker's law on "
+                         "ground-computed plans, --plans and --scenarios); default resolved-rate")
+    ap.add_argument("--plans", type=Path, default=None,
+                    help="with --teacher plan: the plan files (time_optimal --plans) of the scenarios in --scenarios")
+    ap.add_argument("--scenarios", type=Path, default=None,
+                    help="with --teacher plan: the folder of training-draw scenario files (scenarios sample --out) the "
+                         "plans were made for; each episode flies one that has a plan")
     ap.add_argument("--paper-fraction", type=float, default=0.0,
                     help="with a distribution config: share of episodes that fly the paper scenario instead of a "
                          "draw (default 0)")
@@ -165,6 +175,11 @@ def main(argv=None):
                             ("--fit-steps", args.fit_steps, 1, 10_000_000), ("--seed", args.seed, 0, 2**32 - 1)):
         if not (math.isfinite(v) and lo <= v <= hi):
             ap.error(f"{name} must be a finite number in [{lo:g}, {hi:g}], got {v}")
+    if (args.teacher == "plan") != (args.plans is not None and args.scenarios is not None) or \
+            (args.teacher != "plan" and (args.plans is not None or args.scenarios is not None)):
+        ap.error("--teacher plan needs --plans DIR and --scenarios DIR, and they mean nothing to another teacher")
+    if args.teacher == "plan" and args.config is not None:
+        ap.error("--teacher plan flies the planned scenarios of --scenarios: --config's scenarios do not apply")
     try:
         ensure_dir(args.out)
         return _imitate(args)
@@ -176,10 +191,22 @@ def _imitate(args):
     torch.set_num_threads(1)
     torch.manual_seed(args.seed)
     rng = np.random.default_rng(args.seed)
-    teacher = TEACHERS[args.teacher]()
     lay = obs_layout()
     t0 = time.time()
     scenario_fn, task = None, None
+    if args.teacher == "plan":
+        from ffm.training.plan_teacher import PlanTeacher, PlanTeacherError, load_planned
+        try:
+            planned, plans = load_planned(args.scenarios, args.plans)
+        except (OSError, PlanTeacherError) as e:
+            sys.exit(f"imitation: {e}")
+        teacher = PlanTeacher(plans)
+        print(f"imitation: {len(plans)} planned scenarios of {args.scenarios}", file=sys.stderr)
+
+        def scenario_fn(seed):
+            return planned[int(np.random.default_rng([seed, 11]).integers(len(planned)))]
+    else:
+        teacher = TEACHERS[args.teacher]()
     if args.config is not None:
         from ffm.training import config as config_mod
         try:
@@ -220,7 +247,9 @@ def _imitate(args):
                "self_collisions": ev["self_collisions"]}
         history.append(row)
         bar.set_postfix(loss=f"{loss:.4f}", min_d=f"{row['min_d']:.3f}", hold=f"{row['hold']:.2f}")
-        config = {"algo": "dagger", "teacher": {"name": args.teacher, **dataclasses.asdict(teacher)}, "args": {k: str(v) for k, v in vars(args).items()},
+        teacher_cfg = ({"name": "plan", "plans": len(teacher.plans), "wn": teacher.wn, "zeta": teacher.zeta}
+                       if args.teacher == "plan" else {"name": args.teacher, **dataclasses.asdict(teacher)})
+        config = {"algo": "dagger", "teacher": teacher_cfg, "args": {k: str(v) for k, v in vars(args).items()},
                   "iteration": it, "task": dataclasses.asdict(task) if task is not None else None}
         ck = ffm_checkpoint.make(actor.mlp_state_dict(), actor.obs_mean, actor.obs_std, lay.version, lay.hash,
                                  config=config, provenance={"source": "training.imitation"})
