@@ -55,6 +55,7 @@ import os
 import sys
 import time
 import xml.etree.ElementTree as ET
+import dataclasses
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -776,7 +777,9 @@ def fly_teacher(pb: Problem, steps: int = EPISODE_STEPS, substep: float = 5e-4) 
     from ffm.training.baselines import HoldAvoid
     sim = ffsim.Simulator(max_substep=substep)
     sim.reset(pb.scenario, 0)
-    teacher = HoldAvoid()
+    # the obstacle as the problem has it (with_plan_radius may have made it larger than the file's)
+    teacher = HoldAvoid(assumed_radius=None if pb.obstacle_radius == float(pb.scenario.obstacle_radius)
+                        else pb.obstacle_radius)
     xs, us, d, th = [], [], [], []
     for _ in range(steps + 1):
         st = sim.state()
@@ -1073,11 +1076,26 @@ def handed_over(r_zero: dict, r_hold: dict, n_torque_steps: int, period: float =
 
 
 def method_name(guess: str, obstacle: str, homotopy: bool, hessian: str, rate_scale: float = 1.0,
-                torque_scale: float = 1.0) -> str:
+                torque_scale: float = 1.0, plan_radius: float | None = None) -> str:
     """The CSV's method column: what produced the row (--resume keeps only rows of the same method)."""
     rate = "joint-rate bound" + ("" if rate_scale == 1.0 else f" x {rate_scale:g}") + \
         ("" if torque_scale == 1.0 else f"; torque bound x {torque_scale:g}")
-    return f"{guess} guess; {obstacle} obstacle{'; homotopy' if homotopy else ''}; {hessian} Hessian; {rate}; self-collision planes"
+    radius = "" if plan_radius is None else f"; obstacle planned as radius {plan_radius:g} m"
+    return (f"{guess} guess; {obstacle} obstacle{'; homotopy' if homotopy else ''}; {hessian} Hessian; {rate}; "
+            f"self-collision planes{radius}")
+
+
+def with_plan_radius(pb: Problem, radius: float | None) -> Problem:
+    """The problem with the obstacle optimised as a sphere of radius (m) about the same centre: a plan whose route
+    is a function of what the flight observation carries (the obstacle's centre; it carries no radius), for a
+    student to learn. Never smaller than the file's radius: the replay (verify) flies the file's scenario, so the
+    plan is judged against the true obstacle, with the difference as extra margin."""
+    if radius is None:
+        return pb
+    if not (math.isfinite(radius) and radius >= pb.obstacle_radius - 1e-12):
+        raise TimeOptimalError(f"{pb.name}: --plan-obstacle-radius {radius:g} m is smaller than its obstacle's "
+                               f"{pb.obstacle_radius:g} m: a plan must not assume less obstacle than there is")
+    return dataclasses.replace(pb, obstacle_radius=float(radius))
 
 
 # where the replay collides with the obstacle, the retry's obstacle rows at this many points between the nodes
@@ -1087,14 +1105,14 @@ OB_RETRY_BETWEEN = 3
 def run_one(model: ArmModel, path: Path, kin=None, quiet: bool = True, guess: str = "flown",
             homotopy: bool = True, obstacle: str = "smooth", max_iter: int = 150, hessian: str = "exact",
             log=None, cache_dir: Path | None = None, plans_dir: Path | None = None,
-            retry_between: int = OB_RETRY_BETWEEN) -> dict:
+            retry_between: int = OB_RETRY_BETWEEN, plan_radius: float | None = None) -> dict:
     """One scenario's row; with plans_dir, a verified row's plan file is written there too (write_plan).
     Where the replay collides with the obstacle (a link through it between two nodes, where the rows do not
     look), the whole optimisation once more with obstacle rows at retry_between points between the nodes
     (0: no retry); the status says so."""
     t0 = time.process_time()
-    pb = load_problem(path, kin)
-    method = method_name(guess, obstacle, homotopy, hessian, model.rate_scale, model.torque_scale)
+    pb = with_plan_radius(load_problem(path, kin), plan_radius)
+    method = method_name(guess, obstacle, homotopy, hessian, model.rate_scale, model.torque_scale, plan_radius)
     row = {}
     for between in (0, retry_between) if retry_between > 0 and obstacle != "none" else (0,):
         cache = None
@@ -1254,6 +1272,10 @@ def main(argv=None) -> int:
     ap.add_argument("--retry-between", type=int, default=OB_RETRY_BETWEEN, metavar="N",
                     help="where the replay collides with the obstacle, optimise once more with obstacle rows at N "
                     f"points between the nodes (default {OB_RETRY_BETWEEN}; 0: no retry)")
+    ap.add_argument("--plan-obstacle-radius", type=float, default=None, metavar="R",
+                    help="optimise with the obstacle as a sphere of R m about its centre (at least each file's "
+                    "radius; verified against the file's): plans whose route depends only on what the flight "
+                    "observation carries, for a student (training/plan_teacher.py); the plan's hold assumes R too")
     ap.add_argument("--verbose", action="store_true", help="IPOPT's output and each stage's line")
     a = ap.parse_args(argv)
     try:
@@ -1281,12 +1303,13 @@ def main(argv=None) -> int:
         from ffm.training import scenarios
         kin = scenarios.Kinematics()
         for f in files:          # every file checked before any optimisation
-            load_problem(f, kin)
+            with_plan_radius(load_problem(f, kin), a.plan_obstacle_radius)
         try:
             import casadi  # noqa: F401
         except ImportError:
             raise TimeOptimalError("casadi: not installed (make deps installs it)") from None
-        method = method_name(a.guess, a.obstacle, not a.no_homotopy, a.hessian, a.joint_rate_scale, a.torque_scale)
+        method = method_name(a.guess, a.obstacle, not a.no_homotopy, a.hessian, a.joint_rate_scale, a.torque_scale,
+                             a.plan_obstacle_radius)
         done = {}
         if a.resume and a.out.exists():
             done = kept_rows(read_csv(a.out), method)
@@ -1316,7 +1339,7 @@ def main(argv=None) -> int:
         rows.append(run_one(model, f, kin, quiet=not a.verbose, guess=a.guess, homotopy=not a.no_homotopy,
                             obstacle=a.obstacle, max_iter=a.max_iter, hessian=a.hessian,
                             cache_dir=None if a.no_cache else a.cache, plans_dir=a.plans,
-                            retry_between=a.retry_between,
+                            retry_between=a.retry_between, plan_radius=a.plan_obstacle_radius,
                             log=(lambda m: bar.write(f"{f.name}: {m}")) if a.verbose else None))
         bar.set_postfix_str(f"{rows[-1]['scenario']}: {rows[-1]['status']} {rows[-1]['time_to_capture_s']}")
         write_csv(a.out, rows)            # after every scenario: a stopped run keeps what it had

@@ -447,3 +447,35 @@ def test_a_mission_target_beyond_the_benchmarks_7_s_is_planned_but_not_beyond_th
     pb = T.load_problem(T.REPO / "sim_ode" / "scenarios" / "paper.scenario")
     assert 7.0 < pb.time_estimate_s < T.PLAN_MAX_ESTIMATE_S
     assert T.PLAN_MAX_ESTIMATE_S == 9.0
+
+
+def test_a_plan_radius_is_the_obstacle_the_optimiser_and_the_guess_see_never_less_than_the_files(model):
+    """--plan-obstacle-radius R: the optimisation's obstacle is R about the same centre (a route that depends
+    only on what the flight observation carries), the replay still flies the file's scenario, the method
+    column says so (another cache key, another --resume method), and R below the file's radius is refused."""
+    pb = T.load_problem(S.set_files("benchmark")[0])
+    assert pb.obstacle_radius < 0.2
+    big = T.with_plan_radius(pb, 0.2)
+    assert big.obstacle_radius == 0.2 and big.scenario is pb.scenario and float(big.scenario.obstacle_radius) < 0.2
+    assert T.with_plan_radius(pb, None) is pb
+    m = T.method_name("flown", "smooth", True, "exact", 0.1, 0.85, 0.2)
+    assert m.endswith("obstacle planned as radius 0.2 m") and m != T.method_name("flown", "smooth", True, "exact", 0.1, 0.85)
+    with pytest.raises(T.TimeOptimalError, match="smaller than its obstacle"):
+        T.with_plan_radius(pb, pb.obstacle_radius - 0.01)
+    # the flown guess avoids the larger sphere: its nodes clear R (not just the file's radius)
+    n1, n2 = 16, 4
+    Xg, _, _, _, fl = T.flown_guess(big, n1, n2)
+    assert fl["result"]["collision"] is False
+    _, _, _, c0, c1 = (np.array(v) for v in model.world.map(n1 + n2 + 1)(Xg, np.tile(big.com0[:, None], (1, n1 + n2 + 1))))
+    nc = len(model.capsule_radii)
+    worst = min(math.sqrt(T.sampled_min_sq_dist(c0[:, k * nc + i], c1[:, k * nc + i], big.obstacle_pos,
+                                                T.capsule_samples(model.capsule_lengths[i])))
+                - model.capsule_radii[i] for k in range(n1 + n2 + 1) for i in range(nc))
+    assert worst >= 0.2, worst
+
+
+def test_a_plan_radius_below_a_files_is_named_before_any_optimisation(tmp_path):
+    out = tmp_path / "t.csv"
+    p = _cli("--scenarios", S.set_files("benchmark")[0], "--plan-obstacle-radius", "0.01", "--out", out, "--no-progress")
+    assert p.returncode == 2 and "--plan-obstacle-radius 0.01 m is smaller" in p.stderr, p.stderr
+    assert not out.exists()
