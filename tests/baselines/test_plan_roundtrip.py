@@ -10,6 +10,7 @@ import numpy as np
 import pytest
 
 from ffm.training import plan_file
+from ffm.training.plan_teacher import PlanTeacherError, baselines_lib
 
 REPO = Path(__file__).resolve().parents[2]
 LIB_PATH = Path(os.environ.get("FFM_BASELINES_LIB") or REPO / "build" / "lib" / "libffm_baselines.so")
@@ -17,18 +18,10 @@ LIMITS = np.array([6, 6, 6, 3, 3, 3], float)
 
 
 def _lib():
-    if not LIB_PATH.exists():
-        pytest.skip(f"{LIB_PATH} not built (make)")
-    lib = C.CDLL(str(LIB_PATH))
-    d = np.ctypeslib.ndpointer(dtype=np.float64, flags="C_CONTIGUOUS")
-    lib.ffm_plan_size.restype = C.c_size_t
-    lib.ffm_plan_parse.restype = C.c_uint32
-    lib.ffm_plan_parse.argtypes = [C.c_void_p, C.c_char_p, C.c_size_t, C.c_char_p, C.c_size_t]
-    lib.ffm_plan_steps.restype = C.c_int
-    lib.ffm_plan_steps.argtypes = [C.c_void_p]
-    lib.ffm_plan_step.restype = C.c_uint32
-    lib.ffm_plan_step.argtypes = [C.c_void_p, C.c_int, d, d, d]
-    return lib
+    try:
+        return baselines_lib(LIB_PATH)   # the plan parser's one ctypes binding (training/plan_teacher.py)
+    except PlanTeacherError as e:
+        pytest.skip(str(e))
 
 
 def _parse(lib, data: bytes):
