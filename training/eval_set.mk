@@ -1,5 +1,5 @@
 # make eval-set: fly every scenario of a held-out set through the C flight loop (training/eval_set.py).
-#   make eval-set [SET=benchmark|validation] [CONTROLLER=mlp|pd-ik|resolved-rate|hold-avoid|plan] [POLICY=file.h|file.pt]
+#   make eval-set [SET=benchmark|validation] [CONTROLLER=mlp|pd-ik|resolved-rate|hold-avoid|plan|mlp-hold] [POLICY=file.h|file.pt]
 #                 [PLANS=dir] (CONTROLLER=plan: dir/<scenario>.plan, time_optimal --plans; hold-avoid where none)
 #                 [NOISE=0|1] [JOBS=2] [LIMIT=N] [OUT=dir] [ARGS=...]  (ARGS="--obstacle-radius scenario": hold-avoid;
 #                 ARGS="--reference none": without the time-optimal column, default docs/data/time_optimal.csv)

@@ -1,6 +1,6 @@
 """eval-set: fly every scenario of a held-out set through the C flight loop and tabulate the simulator's verdicts.
 
-    python -m ffm.training.eval_set [--set benchmark|validation] [--controller mlp|pd-ik|resolved-rate|hold-avoid|plan]
+    python -m ffm.training.eval_set [--set benchmark|validation] [--controller mlp|pd-ik|resolved-rate|hold-avoid|plan|mlp-hold]
                                     [--policy FILE.h|FILE.pt] [--obstacle-radius M|scenario] [--noise 0|1]
                                     [--jobs 2] [--out DIR]
     make eval-set [SET=benchmark] [CONTROLLER=mlp] [POLICY=...] [NOISE=0] [JOBS=2] [OUT=dir] [ARGS=...]
@@ -56,7 +56,7 @@ from pathlib import Path
 import numpy as np
 
 from ffm import REPO
-from ffm.flight.launcher import CONTROLLERS
+from ffm.flight.launcher import CONTROLLERS, POLICY_CONTROLLERS, RADIUS_CONTROLLERS
 from ffm.training.time_optimal import is_verified
 
 COLUMNS = ["index", "scenario", "controller", "noise", "seed", "exit_status", "verdict", "paper_success",
@@ -455,9 +455,9 @@ def main(argv=None) -> int:
     ap.add_argument("--limit", type=int, default=0, help="only the first N scenarios (default all)")
     ap.add_argument("--controller", default="mlp", help="mlp (default) | " + " | ".join(CONTROLLERS[1:]))
     ap.add_argument("--obstacle-radius", default="", metavar="M|scenario",
-                    help="hold-avoid only: the radius it keeps clear of (m), or 'scenario' for each file's own "
+                    help="hold-avoid and mlp-hold only: the radius they keep clear of (m), or 'scenario' for each file's own "
                          "(mission knowledge: the bus carries the centre only); default its 0.2 m")
-    ap.add_argument("--policy", default="", help="mlp only: a checkpoint (.pt) or header (.h); default the shipped one")
+    ap.add_argument("--policy", default="", help="mlp and mlp-hold only: a checkpoint (.pt) or header (.h); default the shipped one")
     ap.add_argument("--plans", type=Path, default=None, metavar="DIR",
                     help="plan only (and required by it): the folder of plan files, DIR/<scenario stem>.plan "
                          "(python -m ffm.training.time_optimal --plans DIR writes them); a scenario without one "
@@ -486,8 +486,9 @@ def main(argv=None) -> int:
     try:
         if a.controller not in CONTROLLERS:
             raise _bad("--controller", f"{a.controller!r}: expected one of {', '.join(CONTROLLERS)}")
-        if a.obstacle_radius and a.controller != "hold-avoid":
-            raise _bad("--obstacle-radius", f"applies to --controller hold-avoid only, not {a.controller!r}")
+        if a.obstacle_radius and a.controller not in RADIUS_CONTROLLERS:
+            raise _bad("--obstacle-radius", f"applies to --controller {' or '.join(RADIUS_CONTROLLERS)} only, "
+                                            f"not {a.controller!r}")
         if a.obstacle_radius and a.obstacle_radius != "scenario":
             from ffm.flight.launcher import LaunchError, obstacle_radius
             try:
@@ -501,8 +502,8 @@ def main(argv=None) -> int:
             a.actuation_delay_ms = actuation_delay(a.actuation_delay_ms, "lockstep")   # the launcher's one rule
         except LaunchError as e:
             raise EvalError(str(e)) from None
-        if a.policy and a.controller != "mlp":
-            raise _bad("--policy", f"applies to --controller mlp only, not {a.controller!r}")
+        if a.policy and a.controller not in POLICY_CONTROLLERS:
+            raise _bad("--policy", f"applies to --controller {' or '.join(POLICY_CONTROLLERS)} only, not {a.controller!r}")
         if a.plans is not None and a.controller != "plan":
             raise _bad("--plans", f"applies to --controller plan only, not {a.controller!r}")
         if a.controller == "plan":

@@ -9,6 +9,7 @@ static const flight_controller *const table[] = {
     &flight_controller_resolved_rate,
     &flight_controller_hold_avoid,
     &flight_controller_plan,
+    &flight_controller_mlp_hold,
 };
 
 int flight_controller_count(void)

@@ -30,7 +30,7 @@ static const char usage_head[] =
 static const char usage_tail[] =
     "                            the start event names it; health's policy_hash is then the controller's\n"
     "                            CRC-32 (name, gains, URDF)\n"
-    "  --obstacle-radius M       the obstacle's radius in m, for hold-avoid (the bus carries its centre only;\n"
+    "  --obstacle-radius M       the obstacle's radius in m, for hold-avoid and mlp-hold (the bus carries its centre only;\n"
     "                            default 0.2, the task distribution's largest); refused for another controller\n"
     "                            (plan's hold-avoid takes the radius its plan file was made with)\n"
     "  --plan FILE               the plan file --controller plan flies (and needs; refused for another\n"
@@ -278,6 +278,9 @@ int main(int argc, char **argv)
     if (faults != 0) {
         if (f.opt.controller == &flight_controller_mlp)
             fprintf(stderr, "ffm-flight: the compiled-in policy fails its start-up checks (faults 0x%04x): refusing to fly\n", (unsigned)faults);
+        else if (f.opt.controller == &flight_controller_mlp_hold)
+            fprintf(stderr, "ffm-flight: controller mlp-hold fails its start-up checks (the compiled-in policy or hold-avoid; "
+                            "faults 0x%04x): refusing to fly\n", (unsigned)faults);
         else
             fprintf(stderr, "ffm-flight: controller %s fails its start-up checks (faults 0x%04x): refusing to fly\n",
                     f.opt.controller->name, (unsigned)faults);

@@ -12,6 +12,11 @@ $(BIN)/tests/test_plan: $(BLT_DIR)/test_plan.c $(BL_OBJS) $(BL_CORE_OBJS) $(BL_H
 	@mkdir -p $(dir $@)
 	$(CC) $(CFLAGS) -std=c99 $(WARN) $(BL_INC) $(LDFLAGS) $< $(BL_OBJS) $(BL_CORE_OBJS) -o $@ -lcmocka -lm
 
+# The hand-over rule of mlp-hold (runtime/baselines/ffm_handover.h); run by test-flight like the above.
+$(BIN)/tests/test_handover: $(BLT_DIR)/test_handover.c $(BL_OBJS) $(BL_CORE_OBJS) $(BL_HDRS)
+	@mkdir -p $(dir $@)
+	$(CC) $(CFLAGS) -std=c99 $(WARN) $(BL_INC) $(LDFLAGS) $< $(BL_OBJS) $(BL_CORE_OBJS) -o $@ -lcmocka -lm
+
 # No allocation on any path, only libc/libm: the same rule as the core's (tests/runtime/tests.mk). sincos is
 # what gcc makes of a sin and a cos of one angle. memcmp strtod snprintf: the plan file's parser
 # (ffm_plan.c), which runs once at start-up; nothing on a per-tick path calls them.

@@ -436,6 +436,42 @@ def test_a_plan_flies_from_its_start_to_its_end_then_hold_avoid_holds(tmp_path):
     assert np.abs(np.array(states[24].joint_pos) - s.state().joint_pos).max() < 1e-9   # it flew the plan's torques
 
 
+def test_mlp_hold_flies_the_policy_until_the_hand_over_then_hold_avoid(tmp_path):
+    """--controller mlp-hold on the paper scenario with the shipped policy: until the hand-over its commands are
+    controller mlp's, bit for bit (lockstep, no noise: the same states); the hand-over comes at the first state
+    within 0.1 m and 10 deg (runtime/baselines/ffm_handover.h) and from there on the commands are hold-avoid's, not
+    the policy's."""
+    import numpy as np
+    from ffm.logtools import flightlog
+    runs = {}
+    for controller in ("mlp", "mlp-hold"):
+        rd = tmp_path / controller
+        p = fly("--mode", "lockstep", "--controller", controller, "--run-dir", rd)
+        assert p.returncode in (0, 1), p.stderr
+        log = flightlog.read(str(rd / "flight.lcmlog"))
+        runs[controller] = ({m.state_seq: np.array(m.torque) for m in log.messages("FFM_COMMAND")},
+                            {m.seq: m for m in log.messages("FFM_STATE")}, (rd / "runtime.out").read_text())
+    out = runs["mlp-hold"][2]
+    m = re.search(r"mlp-hold: hold-avoid holds from seq (\d+) \(d ([0-9.]+) m, theta ([0-9.]+) deg\)", out)
+    assert m, out
+    n, d, theta = int(m.group(1)), float(m.group(2)), float(m.group(3))
+    assert d <= 0.1 and theta <= 10.0 and 0 < n < 400
+    cmd_mlp, _, _ = runs["mlp"]
+    cmd_mh, states, _ = runs["mlp-hold"]
+
+    def err(st):
+        from ffm import sim as ffsim
+        e = np.linalg.norm(np.array(st.target_pos) - np.array(st.ee_pos))
+        r = np.degrees(np.linalg.norm(ffsim.rotation_error(np.array(st.target_quat), np.array(st.ee_quat))))
+        return e, r
+
+    assert all(np.array_equal(cmd_mh[k], cmd_mlp[k]) for k in range(n))          # the policy, until then
+    before = err(states[n - 1])
+    assert before[0] > 0.1 or before[1] > 10.0                                    # the first state within both
+    assert abs(err(states[n])[0] - d) <= 5e-4 and abs(err(states[n])[1] - theta) <= 5e-3   # as printed
+    assert sum(not np.allclose(cmd_mh[k], cmd_mlp[k]) for k in range(n, n + 20)) >= 15   # hold-avoid's, after
+
+
 def test_the_timing_options_reach_both_programs(tmp_path):
     # issue 16: the node's compute budget (and the runtime's deadline with it) and the plant delay model are
     # the launcher's options too; the node's END record says what it flew with

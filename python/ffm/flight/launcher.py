@@ -68,7 +68,9 @@ LOGGER_LCM_URL = LCM_URL + "&recv_buf_size=4194304"
 PROBE_CHANNEL = "LCM_SELF_TEST"
 MODES = ("realtime", "lockstep")
 # who can fly: ffm-flight's table (runtime/flight/controller.c); every Python tool takes its list from here
-CONTROLLERS = ("mlp", "pd-ik", "resolved-rate", "hold-avoid", "plan")
+CONTROLLERS = ("mlp", "pd-ik", "resolved-rate", "hold-avoid", "plan", "mlp-hold")
+POLICY_CONTROLLERS = ("mlp", "mlp-hold")          # fly the compiled-in policy: --policy applies
+RADIUS_CONTROLLERS = ("hold-avoid", "mlp-hold")   # take --obstacle-radius
 NOISE_FRAMES = ("ee", "inertial")
 DEFAULT_TIMEOUT_S = 600.0
 STOP_GRACE_S = 5.0                # TERM, then KILL after this
@@ -138,7 +140,7 @@ def build_parser() -> argparse.ArgumentParser:
     ap.add_argument("--seed", default="0", help="simulator noise seed, 0 <= N < 2^62 (default 0)")
     ap.add_argument("--controller", default="mlp", help="mlp (the compiled-in policy, default) | " + " | ".join(CONTROLLERS[1:]))
     ap.add_argument("--obstacle-radius", default="", metavar="M|scenario",
-                    help="hold-avoid only: the obstacle radius it keeps clear of, in m, or 'scenario' for the scenario "
+                    help="hold-avoid and mlp-hold only: the obstacle radius they keep clear of, in m, or 'scenario' for the scenario "
                          "file's (what mission planning knows; the bus carries the centre only). Default: its own "
                          "0.2 m, the task distribution's largest")
     ap.add_argument("--plan", default="", metavar="FILE",
@@ -146,7 +148,7 @@ def build_parser() -> argparse.ArgumentParser:
                          "ffm.training.time_optimal --plans DIR writes them; docs/baselines.md, plan), checked by "
                          "ffm-flight before anything flies")
     ap.add_argument("--policy", default="", metavar="FILE.h|FILE.pt",
-                    help="mlp only: a checkpoint (.pt), exported into RUN_DIR/policy.h, or an exported header "
+                    help="mlp and mlp-hold only: a checkpoint (.pt), exported into RUN_DIR/policy.h, or an exported header "
                          "(.h). A header is C code compiled into ffm-flight: give only one you vouch for "
                          "(default: the shipped policy)")
     ap.add_argument("--scenario", default="", metavar="FILE",
@@ -264,8 +266,9 @@ def validate(args: argparse.Namespace) -> Plan:
         raise _bad("--controller", f"{args.controller!r}: expected {', '.join(CONTROLLERS[:-1])} or {CONTROLLERS[-1]}")
     plan.controller = args.controller
     if args.policy:
-        if plan.controller != "mlp":
-            raise _bad("--policy", f"a policy file applies to --controller mlp only, not {plan.controller!r}")
+        if plan.controller not in POLICY_CONTROLLERS:
+            raise _bad("--policy", f"a policy file applies to --controller {' or '.join(POLICY_CONTROLLERS)} only, "
+                                   f"not {plan.controller!r}")
         if Path(args.policy).suffix not in (".h", ".pt"):
             raise _bad("--policy", f"{args.policy}: expected an exported header (.h) or a checkpoint (.pt)")
         plan.policy = str(_regular_file("--policy", args.policy))
@@ -278,8 +281,9 @@ def validate(args: argparse.Namespace) -> Plan:
             raise _bad("--plan", "--controller plan needs a plan file (--plan FILE)")
         plan.plan_file = str(_regular_file("--plan", args.plan))
     if args.obstacle_radius:
-        if plan.controller != "hold-avoid":
-            raise _bad("--obstacle-radius", f"applies to --controller hold-avoid only, not {plan.controller!r}")
+        if plan.controller not in RADIUS_CONTROLLERS:
+            raise _bad("--obstacle-radius", f"applies to --controller {' or '.join(RADIUS_CONTROLLERS)} only, "
+                                            f"not {plan.controller!r}")
         if args.obstacle_radius != "scenario":
             plan.obstacle_radius = obstacle_radius(args.obstacle_radius, None)
     if not re.fullmatch(r"[0-9]+", args.rt_priority) or not (int(args.rt_priority) == 0 or 6 <= int(args.rt_priority) <= 99):

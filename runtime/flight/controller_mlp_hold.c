@@ -1,0 +1,121 @@
+/* Controller mlp-hold: the compiled-in exported policy reaches, hold-avoid holds. The hand-over rule is
+ * runtime/baselines/ffm_handover.h (once the measured EE is within 0.1 m and 10 deg of the target, hold-avoid flies
+ * to the end of the stream), hold-avoid keeps clear of the obstacle at --obstacle-radius (default 0.2 m, the
+ * distribution's largest: the bus carries the centre only). The policy flies through the core's ffm_act, whole,
+ * as controller mlp does; every act of either goes through its own input guards. */
+#include "controller_baseline.h"
+
+#include <stdio.h>
+#include <string.h>
+
+#include "ffm_crc32.h"
+#include "ffm_handover.h"
+#include "ffm_policy.h"
+
+typedef struct {
+    ffm_runtime rt;             /* the exported policy */
+    ffm_baseline hold;          /* hold-avoid */
+    ffm_handover ho;
+    uint32_t policy_crc;
+    int64_t reported;           /* ho.handovers already reported on stderr */
+    int64_t seq;                /* the seq of the last act (for the report) */
+} flight_mlp_hold_state;
+
+FLIGHT_STATIC_ASSERT(sizeof(flight_mlp_hold_state) <= sizeof(flight_controller_storage), mlp_hold_state_fits);
+FLIGHT_STATIC_ASSERT(FFM_ACT_DIM == FLIGHT_TORQUE_DIM, mlp_hold_torque_dim);
+
+static flight_mlp_hold_state *mh_state(flight_controller_storage *st) { return (flight_mlp_hold_state *)(void *)st->bytes; }
+
+/* health's policy_hash: the policy's CRC, hold-avoid's identity (gains, radius, URDF) and the hand-over's
+ * thresholds, so that a change of any of them shows */
+static uint32_t mh_identity(const flight_mlp_hold_state *s)
+{
+    const char name[] = "mlp-hold";
+    uint32_t crc = ffm_crc32_bytes(0, (const unsigned char *)name, sizeof name - 1);
+    uint32_t ha = ffm_baseline_identity(&s->hold);
+    unsigned char b[8];
+    crc = ffm_crc32_bytes(crc, (const unsigned char *)&s->policy_crc, sizeof s->policy_crc);
+    crc = ffm_crc32_bytes(crc, (const unsigned char *)&ha, sizeof ha);
+    memcpy(b, &s->ho.d_m, sizeof b);
+    crc = ffm_crc32_bytes(crc, b, sizeof b);
+    memcpy(b, &s->ho.theta_rad, sizeof b);
+    return ffm_crc32_bytes(crc, b, sizeof b);
+}
+
+static uint32_t mh_init(flight_controller_storage *st, uint32_t *identity)
+{
+    flight_mlp_hold_state *s = mh_state(st);
+    uint32_t faults;
+    memset(s, 0, sizeof *s);
+    faults = ffm_runtime_init(&s->rt, ffm_policy_compiled());
+    faults |= ffm_baseline_init(&s->hold, FFM_CONTROLLER_HOLD_AVOID, ffm_robot_model_urdf());
+    faults |= ffm_handover_init(&s->ho);
+    s->policy_crc = faults == 0 ? s->rt.policy->crc32 : 0;
+    *identity = faults == 0 ? mh_identity(s) : 0;
+    return faults;
+}
+
+static void mh_reset(flight_controller_storage *st)
+{
+    flight_mlp_hold_state *s = mh_state(st);
+    ffm_baseline_new_episode(&s->hold);
+    ffm_handover_reset(&s->ho);   /* a new stream: the policy reaches again */
+}
+
+static uint32_t mh_act(flight_controller_storage *st, double torque[FLIGHT_TORQUE_DIM], const flight_controller_input *in)
+{
+    flight_mlp_hold_state *s = mh_state(st);
+    ffm_baseline_input bin, checked;
+    uint32_t faults;
+    int k;
+    flight_baseline_input_from_state(&bin, in->msg);
+    s->seq = in->msg->seq;
+    faults = ffm_baseline_check_input(&checked, &bin);   /* the hand-over reads only checked numbers */
+    if (faults == 0 && ffm_handover_update(&s->ho, &checked) == FFM_HANDOVER_HOLD)
+        return ffm_baseline_act(torque, &s->hold, &bin);
+    if (faults != 0) {
+        for (k = 0; k < FLIGHT_TORQUE_DIM; k++) torque[k] = 0.0;
+        return faults;
+    }
+    {
+        float u[FFM_ACT_DIM];
+        faults = ffm_act(u, &s->rt, in->state);
+        for (k = 0; k < FFM_ACT_DIM; k++) torque[k] = (double)u[k];
+    }
+    return faults;
+}
+
+static void mh_report(flight_controller_storage *st, const ffm_robot_state_t *m, int quiet)
+{
+    flight_mlp_hold_state *s = mh_state(st);
+    (void)m;
+    if (s->ho.handovers == s->reported) return;
+    s->reported = s->ho.handovers;
+    if (quiet) return;
+    fprintf(stderr, "ffm-flight: mlp-hold: hold-avoid holds from seq %lld (d %.3f m, theta %.2f deg)\n",
+            (long long)s->seq, s->ho.d, s->ho.theta * 180.0 / FFM_PI);
+}
+
+static void mh_describe(const flight_controller_storage *st, uint32_t identity, char *out, size_t cap)
+{
+    const flight_mlp_hold_state *s = (const flight_mlp_hold_state *)(const void *)st->bytes;
+    snprintf(out, cap, "mlp-hold, policy crc32 0x%08lx (%d-%d-%d-%d), then hold-avoid r=%g m within %g m and %g deg; "
+             "crc32 0x%08lx (policy, hold-avoid, hand-over)", (unsigned long)s->policy_crc, s->rt.policy->mlp.n_in,
+             s->rt.policy->mlp.n_h1, s->rt.policy->mlp.n_h2, s->rt.policy->mlp.n_out, s->hold.ha.obstacle_radius,
+             s->ho.d_m, s->ho.theta_rad * 180.0 / FFM_PI, (unsigned long)identity);
+}
+
+static uint32_t mh_set_obstacle_radius(flight_controller_storage *st, double radius_m, uint32_t *identity)
+{
+    flight_mlp_hold_state *s = mh_state(st);
+    uint32_t faults = ffm_hold_avoid_set_obstacle_radius(&s->hold, radius_m);
+    if (faults == 0) *identity = mh_identity(s);
+    return faults;
+}
+
+const flight_controller flight_controller_mlp_hold = {
+    "mlp-hold",
+    "                              mlp-hold       the compiled-in policy reaches; within 0.1 m and 10 deg of\n"
+    "                                             the target hold-avoid takes over and holds (--obstacle-radius)\n",
+    mh_init, mh_reset, mh_act, mh_report, mh_describe, mh_set_obstacle_radius, NULL,
+};
