@@ -8,7 +8,6 @@
 #include <stdio.h>
 #include <string.h>
 
-#include "ffm_crc32.h"
 #include "ffm_handover.h"
 #include "ffm_policy.h"
 
@@ -26,22 +25,6 @@ FLIGHT_STATIC_ASSERT(FFM_ACT_DIM == FLIGHT_TORQUE_DIM, mlp_hold_torque_dim);
 
 static flight_mlp_hold_state *mh_state(flight_controller_storage *st) { return (flight_mlp_hold_state *)(void *)st->bytes; }
 
-/* health's policy_hash: the policy's CRC, hold-avoid's identity (gains, radius, URDF) and the hand-over's
- * thresholds, so that a change of any of them shows */
-static uint32_t mh_identity(const flight_mlp_hold_state *s)
-{
-    const char name[] = "mlp-hold";
-    uint32_t crc = ffm_crc32_bytes(0, (const unsigned char *)name, sizeof name - 1);
-    uint32_t ha = ffm_baseline_identity(&s->hold);
-    unsigned char b[8];
-    crc = ffm_crc32_bytes(crc, (const unsigned char *)&s->policy_crc, sizeof s->policy_crc);
-    crc = ffm_crc32_bytes(crc, (const unsigned char *)&ha, sizeof ha);
-    memcpy(b, &s->ho.d_m, sizeof b);
-    crc = ffm_crc32_bytes(crc, b, sizeof b);
-    memcpy(b, &s->ho.theta_rad, sizeof b);
-    return ffm_crc32_bytes(crc, b, sizeof b);
-}
-
 static uint32_t mh_init(flight_controller_storage *st, uint32_t *identity)
 {
     flight_mlp_hold_state *s = mh_state(st);
@@ -51,7 +34,10 @@ static uint32_t mh_init(flight_controller_storage *st, uint32_t *identity)
     faults |= ffm_baseline_init(&s->hold, FFM_CONTROLLER_HOLD_AVOID, ffm_robot_model_urdf());
     faults |= ffm_handover_init(&s->ho);
     s->policy_crc = faults == 0 ? s->rt.policy->crc32 : 0;
-    *identity = faults == 0 ? mh_identity(s) : 0;
+    /* health's policy_hash is the compiled-in policy's CRC, as for mlp: what the launcher, eval-set and ffm-act hold
+     * to the exported header. Hold-avoid's settings are the build's and --obstacle-radius, which the start event's
+     * description names. */
+    *identity = s->policy_crc;
     return faults;
 }
 
@@ -100,17 +86,17 @@ static void mh_describe(const flight_controller_storage *st, uint32_t identity, 
 {
     const flight_mlp_hold_state *s = (const flight_mlp_hold_state *)(const void *)st->bytes;
     snprintf(out, cap, "mlp-hold, policy crc32 0x%08lx (%d-%d-%d-%d), then hold-avoid r=%g m within %g m and %g deg; "
-             "crc32 0x%08lx (policy, hold-avoid, hand-over)", (unsigned long)s->policy_crc, s->rt.policy->mlp.n_in,
+             "hold-avoid crc32 0x%08lx", (unsigned long)s->policy_crc, s->rt.policy->mlp.n_in,
              s->rt.policy->mlp.n_h1, s->rt.policy->mlp.n_h2, s->rt.policy->mlp.n_out, s->hold.ha.obstacle_radius,
-             s->ho.d_m, s->ho.theta_rad * 180.0 / FFM_PI, (unsigned long)identity);
+             s->ho.d_m, s->ho.theta_rad * 180.0 / FFM_PI, (unsigned long)ffm_baseline_identity(&s->hold));
+    (void)identity;
 }
 
 static uint32_t mh_set_obstacle_radius(flight_controller_storage *st, double radius_m, uint32_t *identity)
 {
     flight_mlp_hold_state *s = mh_state(st);
-    uint32_t faults = ffm_hold_avoid_set_obstacle_radius(&s->hold, radius_m);
-    if (faults == 0) *identity = mh_identity(s);
-    return faults;
+    (void)identity;   /* the policy's CRC: the radius does not change it (the description names the radius) */
+    return ffm_hold_avoid_set_obstacle_radius(&s->hold, radius_m);
 }
 
 const flight_controller flight_controller_mlp_hold = {
