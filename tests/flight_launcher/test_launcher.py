@@ -440,13 +440,13 @@ def test_mlp_hold_flies_the_policy_until_the_hand_over_then_hold_avoid(tmp_path)
     """--controller mlp-hold on the paper scenario with the shipped policy: until the hand-over its commands are
     controller mlp's, bit for bit (lockstep, no noise: the same states); the hand-over comes at the first state
     within 0.1 m and 10 deg (runtime/baselines/ffm_handover.h) and from there on the commands are hold-avoid's, not
-    the policy's."""
+    the policy's. With --policy: the runtime's policy_hash is the header's (the launcher refuses the run if not)."""
     import numpy as np
     from ffm.logtools import flightlog
     runs = {}
-    for controller in ("mlp", "mlp-hold"):
+    for controller, policy in (("mlp", []), ("mlp-hold", ["--policy", SHIPPED_PT])):   # --policy: the CRC check too
         rd = tmp_path / controller
-        p = fly("--mode", "lockstep", "--controller", controller, "--run-dir", rd)
+        p = fly("--mode", "lockstep", "--controller", controller, "--run-dir", rd, *policy)
         assert p.returncode in (0, 1), p.stderr
         log = flightlog.read(str(rd / "flight.lcmlog"))
         runs[controller] = ({m.state_seq: np.array(m.torque) for m in log.messages("FFM_COMMAND")},
