@@ -77,7 +77,7 @@ all: $(ALL)
 
 # The README's first command: one flight of the paper's scenario with the shipped policy, over LCM in a
 # private network namespace, by the flight launcher (python -m ffm.flight.launcher --help). MODE=realtime|lockstep
-# NOISE=0|1 NOISE_FRAME=ee|inertial SEED=N CONTROLLER=mlp|pd-ik|resolved-rate|hold-avoid|plan|mlp-hold POLICY=file.h|file.pt
+# NOISE=0|1 NOISE_FRAME=ee|inertial SEED=N CONTROLLER=mlp|pd-ik|resolved-rate|hold-avoid|plan|mlp-hold|mlp-rate POLICY=file.h|file.pt
 # SCENARIO=file RUN_DIR=dir TIMEOUT=s RT_PRIORITY=N COMPUTE_BUDGET_MS=ms (real time: the node's wait for each
 # command) ACTUATION_DELAY_MS=ms|measured (the node's plant delay model) OBSTACLE_RADIUS=m|scenario (hold-avoid)
 # PLAN=file (CONTROLLER=plan: a plan file of time_optimal --plans for SCENARIO).

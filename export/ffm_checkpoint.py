@@ -22,6 +22,14 @@ DEFAULT_HIDDEN = (400, 300)
 ACT_DIM = 6
 # Torque bounds (SPEC section 4): the action scale of every policy flown on this arm.
 DEFAULT_ACTION_SCALE = (6.0, 6.0, 6.0, 3.0, 3.0, 3.0)
+# What the six outputs command (the header's FFM_POLICY_ACTION, runtime/core/ffm_policy.h): joint torques (Nm, the
+# paper's) or a joint-rate reference (rad/s) that the C rate loop executes (training/rate_loop.py, ffm-flight
+# --controller mlp-rate). A checkpoint without the key is a torque one (every checkpoint before the key existed).
+ACTIONS = {"torque": 0, "joint_rate": 1}
+
+
+def action_of(ck) -> str:
+    return ck.get("action", "torque")
 
 
 class CheckpointError(ValueError):
@@ -65,7 +73,7 @@ def _f32(x, name):
 
 
 def make(actor_state, obs_mean, obs_std, layout_version, layout_hash, config=None, action_scale=DEFAULT_ACTION_SCALE,
-         provenance=None, training_state=None):
+         provenance=None, training_state=None, action="torque"):
     """Assemble (and validate) a checkpoint dict. provenance may override git_commit, date, source."""
     sd = {k: torch.as_tensor(actor_state[k], dtype=torch.float32).detach().clone().contiguous()
           for k in ACTOR_KEYS if k in actor_state}
@@ -85,6 +93,7 @@ def make(actor_state, obs_mean, obs_std, layout_version, layout_hash, config=Non
         "obs_mean": _f32(obs_mean, "obs_mean"),
         "obs_std": _f32(obs_std, "obs_std"),
         "action_scale": _f32(action_scale, "action_scale"),
+        "action": action,
         # JSON round trip: only plain types survive, which is what weights_only loading accepts.
         "config": json.loads(json.dumps(config or {}, sort_keys=True)),
         "provenance": {k: str(v) for k, v in prov.items()},
@@ -162,6 +171,8 @@ def validate(ck, expect_layout=None, expect_hidden=None, expect_dims=None):
         if isinstance(t, torch.Tensor) and t.dtype == torch.float32 and bool(torch.isfinite(t).all()) \
                 and not bool((t > 0).all()):
             errs.append(f"{k} must be > 0 everywhere")
+    if action_of(ck) not in ACTIONS:
+        errs.append(f"action is {ck.get('action')!r}, expected one of {sorted(ACTIONS)}")
     extra = set(actor) - set(ACTOR_KEYS)
     if extra:
         errs.append(f"actor has unexpected keys {sorted(extra)}")

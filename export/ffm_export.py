@@ -49,15 +49,24 @@ def export_arrays(ck):
         ("b3", f32(a["l3.bias"]), "[act_dim]"),
         ("obs_mean", f32(ck["obs_mean"]), "[obs_dim], x_norm = (obs - mean) / std"),
         ("obs_std", f32(ck["obs_std"]), "[obs_dim]"),
-        ("action_scale", f32(ck["action_scale"]), "[act_dim], torque (Nm) = action * scale"),
+        ("action_scale", f32(ck["action_scale"]), "[act_dim], command = action * scale (Nm, or rad/s: FFM_POLICY_ACTION)"),
     ]
 
 
-def crc32_of(arrays):
+def crc32_of(arrays, action="torque"):
     c = 0
     for _, arr, _ in arrays:
         c = zlib.crc32(np.ascontiguousarray(arr, dtype="<f4").tobytes(), c)
-    return c & 0xFFFFFFFF
+    return with_action(c, action)
+
+
+def with_action(crc, action):
+    """The CRC with the action kind after the arrays (ffm_policy_crc32): a joint-rate policy's covers its kind as 4
+    little-endian bytes; a torque policy's is the arrays' alone (what every header before the kind existed had)."""
+    kind = ffm_checkpoint.ACTIONS[action]
+    if kind != 0:
+        crc = zlib.crc32(int(kind).to_bytes(4, "little"), crc)
+    return crc & 0xFFFFFFFF
 
 
 # Untrusted text (provenance, config: whatever the checkpoint holds) reaches the header in exactly two forms,
@@ -95,11 +104,11 @@ def render_header(ck, source_sha256, int8=False):
     FFM_POLICY_Q8_VERSION, which the core checks at compile time and at start-up."""
     if int8:
         arrays = ffm_quant.int8_arrays(ck)
-        crc = ffm_quant.crc32_of(arrays)
+        crc = with_action(ffm_quant.crc32_of(arrays), ffm_checkpoint.action_of(ck))
         fmt = ffm_quant.HEADER_FORMAT_INT8
     else:
         arrays = [(name, arr, "float", doc) for name, arr, doc in export_arrays(ck)]
-        crc = crc32_of(export_arrays(ck))
+        crc = crc32_of(export_arrays(ck), ffm_checkpoint.action_of(ck))
         fmt = HEADER_FORMAT_VERSION
     prov = ck["provenance"]
     cfg = json.dumps(ck["config"], sort_keys=True, indent=2, ensure_ascii=True)
@@ -135,6 +144,8 @@ def render_header(ck, source_sha256, int8=False):
     w("#define FFM_POLICY_HIDDEN1 %d" % h1)
     w("#define FFM_POLICY_HIDDEN2 %d" % h2)
     w("#define FFM_POLICY_ACT_DIM %d" % ck["act_dim"])
+    w("/* What the outputs command: 0 joint torques (Nm), 1 a joint-rate reference (rad/s) for ffm-flight's mlp-rate. */")
+    w("#define FFM_POLICY_ACTION %d" % ffm_checkpoint.ACTIONS[ffm_checkpoint.action_of(ck)])
     if int8:
         w("/* CRC-32 (zlib) over the bytes of the arrays below, in this order: int8 arrays as they are, float")
         w(" * arrays as little-endian IEEE-754. */")

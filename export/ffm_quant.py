@@ -42,7 +42,7 @@ def int8_arrays(ck):
         ("b3", f32(a["l3.bias"]), "float", "[act_dim]"),
         ("obs_mean", f32(ck["obs_mean"]), "float", "[obs_dim], x_norm = (obs - mean) / std"),
         ("obs_std", f32(ck["obs_std"]), "float", "[obs_dim]"),
-        ("action_scale", f32(ck["action_scale"]), "float", "[act_dim], torque (Nm) = action * scale"),
+        ("action_scale", f32(ck["action_scale"]), "float", "[act_dim], command = action * scale (Nm, or rad/s: FFM_POLICY_ACTION)"),
     ]
 
 

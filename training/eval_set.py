@@ -1,6 +1,6 @@
 """eval-set: fly every scenario of a held-out set through the C flight loop and tabulate the simulator's verdicts.
 
-    python -m ffm.training.eval_set [--set benchmark|validation] [--controller mlp|pd-ik|resolved-rate|hold-avoid|plan|mlp-hold]
+    python -m ffm.training.eval_set [--set benchmark|validation] [--controller mlp|pd-ik|resolved-rate|hold-avoid|plan|mlp-hold|mlp-rate]
                                     [--policy FILE.h|FILE.pt] [--obstacle-radius M|scenario] [--noise 0|1]
                                     [--jobs 2] [--out DIR]
     make eval-set [SET=benchmark] [CONTROLLER=mlp] [POLICY=...] [NOISE=0] [JOBS=2] [OUT=dir] [ARGS=...]
@@ -455,9 +455,9 @@ def main(argv=None) -> int:
     ap.add_argument("--limit", type=int, default=0, help="only the first N scenarios (default all)")
     ap.add_argument("--controller", default="mlp", help="mlp (default) | " + " | ".join(CONTROLLERS[1:]))
     ap.add_argument("--obstacle-radius", default="", metavar="M|scenario",
-                    help="hold-avoid and mlp-hold only: the radius they keep clear of (m), or 'scenario' for each file's own "
+                    help="hold-avoid, mlp-hold and mlp-rate only: the radius they keep clear of (m), or 'scenario' for each file's own "
                          "(mission knowledge: the bus carries the centre only); default its 0.2 m")
-    ap.add_argument("--policy", default="", help="mlp and mlp-hold only: a checkpoint (.pt) or header (.h); default the shipped one")
+    ap.add_argument("--policy", default="", help="mlp, mlp-hold and mlp-rate only: a checkpoint (.pt) or header (.h); default the shipped one")
     ap.add_argument("--plans", type=Path, default=None, metavar="DIR",
                     help="plan only (and required by it): the folder of plan files, DIR/<scenario stem>.plan "
                          "(python -m ffm.training.time_optimal --plans DIR writes them); a scenario without one "

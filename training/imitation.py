@@ -57,13 +57,35 @@ class Rollouts:
         return obs, faults, meas
 
 
-def collect(student, teacher, n_episodes, rng, beta, action_noise, max_substep, noise_fraction, steps=400, batch=4,
-            delay_fraction=0.0, scenario_fn=None):
+class TorqueActuator:
+    """The paper's action: normalized joint torques, torque = action * TORQUE_BOUNDS; the teacher's torque is the label."""
+    kind = "torque"
+    scale = TORQUE_BOUNDS
+
+    def __init__(self, teacher):
+        self.teacher = teacher
+
+    def reset(self):
+        pass
+
+    def label(self, sim, measured):
+        return self.teacher.torque(sim, measured) / TORQUE_BOUNDS
+
+    def torques(self, measured, actions, faults):
+        u = np.asarray(actions, float) * TORQUE_BOUNDS
+        u[faults != 0] = 0.0       # the runtime's safe action, as in flight
+        return u
+
+
+def collect(student, actuator, n_episodes, rng, beta, action_noise, max_substep, noise_fraction, steps=400, batch=4,
+            delay_fraction=0.0, scenario_fn=None, actuator_fn=None):
     """Roll out (teacher with probability beta per episode, else the student), label every visited state
     with the teacher's action. Returns observations (N, 43) and normalized actions (N, 6). In a
     delay_fraction of the episodes the executed action is the previous step's, as when the real-time
     runtime's tick falls just before the node publishes: the student then sees that latency too.
-    scenario_fn(seed) -> ffsim.Scenario gives each episode's scenario (None: the paper's)."""
+    scenario_fn(seed) -> ffsim.Scenario gives each episode's scenario (None: the paper's). actuator labels states and
+    turns actions into torques (TorqueActuator, or training/rate_loop.py RateActuator); actuator_fn(n) makes one for a
+    batch of n simulators when it keeps per-simulator state (the rate loop's hand-over)."""
     obs_all, act_all = [], []
     for start in range(0, n_episodes, batch):
         n = min(batch, n_episodes - start)
@@ -75,9 +97,11 @@ def collect(student, teacher, n_episodes, rng, beta, action_noise, max_substep, 
         use_teacher = rng.random(n) < beta
         delayed = rng.random(n) < delay_fraction
         previous = np.zeros((n, 6))
+        act_for = actuator_fn(n) if actuator_fn else actuator
+        act_for.reset()
         for _ in range(steps):
             obs, faults, meas = ro.observe()
-            label = np.stack([teacher.torque(s, m) for s, m in zip(ro.sims, meas)]) / TORQUE_BOUNDS
+            label = np.stack([act_for.label(s, m) for s, m in zip(ro.sims, meas)])
             obs_all.append(obs)
             act_all.append(label)
             if student is None:
@@ -90,7 +114,7 @@ def collect(student, teacher, n_episodes, rng, beta, action_noise, max_substep, 
             act[faults != 0] = 0.0        # the runtime's safe action, as in flight
             executed = np.where(delayed[:, None], previous, act)
             previous = act
-            ffsim.step_many(ro.sims, executed * TORQUE_BOUNDS, 2)
+            ffsim.step_many(ro.sims, act_for.torques(meas, executed, faults), 2)
     return np.concatenate(obs_all).astype(np.float32), np.clip(np.concatenate(act_all), -1, 1).astype(np.float32)
 
 
@@ -108,18 +132,21 @@ def fit(actor, obs, act, steps, lr, batch, rng):
     return float(np.mean(losses[-100:]))
 
 
-def evaluate(actor, seeds, noise_on, max_substep=None, scenario_fn=None):
-    """Greedy episodes at the flight-default substep (unless given): the simulator's own episode result."""
+def evaluate(actor, seeds, noise_on, max_substep=None, scenario_fn=None, actuator_fn=None):
+    """Greedy episodes at the flight-default substep (unless given): the simulator's own episode result.
+    actuator_fn(n): how actions fly (default: torques, as controller mlp; rate_loop.RateActuator as mlp-rate)."""
     out = []
     ro = Rollouts(len(seeds), max_substep or ffsim.default_substep(), noise_on)
     for s, seed in zip(ro.sims, seeds):
         s.reset(scenario_fn(seed) if scenario_fn else None, seed=seed)
+    actuator = actuator_fn(len(seeds)) if actuator_fn else TorqueActuator(None)
+    actuator.reset()
     for _ in range(400):
-        obs, faults, _ = ro.observe()
+        obs, faults, meas = ro.observe()
         with torch.no_grad():
             act = actor(torch.from_numpy(obs)).numpy().astype(np.float64)
         act[faults != 0] = 0.0
-        ffsim.step_many(ro.sims, act * TORQUE_BOUNDS, 2)
+        ffsim.step_many(ro.sims, actuator.torques(meas, act, faults), 2)
     for s in ro.sims:
         out.append(s.episode_result().as_dict())
     return out
@@ -155,6 +182,14 @@ def main(argv=None):
     ap.add_argument("--paper-fraction", type=float, default=0.0,
                     help="with a distribution config: share of episodes that fly the paper scenario instead of a "
                          "draw (default 0)")
+    ap.add_argument("--action", choices=["torque", "joint-rate"], default="torque",
+                    help="what the actor commands: torque (the paper's; flown by ffm-flight --controller mlp) or "
+                         "joint-rate (training/rate_loop.py: a joint-rate reference that C's hold-avoid execution keeps "
+                         "clear and turns into torques, hold-avoid holding within 0.1 m and 10 deg; flown by "
+                         "--controller mlp-rate; needs --teacher hold-avoid, whose C task rates are the labels)")
+    ap.add_argument("--obstacle-radius", type=float, default=0.2,
+                    help="with --action joint-rate: the obstacle radius the C execution assumes, m (default 0.2, "
+                         "ffm-flight's default: the bus carries the centre only)")
     ap.add_argument("--seed", type=int, default=0)
     args = ap.parse_args(argv)
     if args.noise_fraction is None:
@@ -171,6 +206,7 @@ def main(argv=None):
                             ("--delay-fraction", args.delay_fraction, 0.0, 1.0),
                             ("--action-noise", args.action_noise, 0.0, 10.0),
                             ("--substep", args.substep, 1e-6, 1e-3),
+                            ("--obstacle-radius", args.obstacle_radius, 0.0, 10.0),
                             ("--iterations", args.iterations, 0, 1000), ("--episodes", args.episodes, 1, 100_000),
                             ("--fit-steps", args.fit_steps, 1, 10_000_000), ("--seed", args.seed, 0, 2**32 - 1)):
         if not (math.isfinite(v) and lo <= v <= hi):
@@ -178,6 +214,8 @@ def main(argv=None):
     if (args.teacher == "plan") != (args.plans is not None and args.scenarios is not None) or \
             (args.teacher != "plan" and (args.plans is not None or args.scenarios is not None)):
         ap.error("--teacher plan needs --plans DIR and --scenarios DIR, and they mean nothing to another teacher")
+    if args.action == "joint-rate" and args.teacher != "hold-avoid":
+        ap.error("--action joint-rate imitates hold-avoid's task rates: it needs --teacher hold-avoid")
     if args.teacher == "plan" and args.config is not None:
         ap.error("--teacher plan flies the planned scenarios of --scenarios: --config's scenarios do not apply")
     try:
@@ -224,8 +262,16 @@ def _imitate(args):
                 return sampler.sample(seed).scenario
         elif cfg.env.scenario != "paper":
             sys.exit(f"imitation: [env].scenario = {cfg.env.scenario!r}: only \"paper\" and \"distribution\"")
-    obs, act = collect(None, teacher, args.episodes, rng, 1.0, args.action_noise, args.substep, args.noise_fraction,
-                       delay_fraction=args.delay_fraction, scenario_fn=scenario_fn)
+    if args.action == "joint-rate":
+        from ffm.training.rate_loop import RateActuator
+
+        def actuator_fn(n):
+            return RateActuator(n, obstacle_radius=args.obstacle_radius)
+        actuator, action_scale = None, RateActuator.scale
+    else:
+        actuator_fn, actuator, action_scale = None, TorqueActuator(teacher), TORQUE_BOUNDS
+    obs, act = collect(None, actuator, args.episodes, rng, 1.0, args.action_noise, args.substep, args.noise_fraction,
+                       delay_fraction=args.delay_fraction, scenario_fn=scenario_fn, actuator_fn=actuator_fn)
     mean = obs.mean(axis=0)
     std = np.maximum(obs.std(axis=0), 0.05)   # constant features (the fixed target) must not blow up noise
     actor = ffm_checkpoint.Actor(lay.dim)
@@ -236,27 +282,29 @@ def _imitate(args):
     for it in bar:
         if it > 0:
             beta = 0.5 ** it
-            o, a = collect(actor, teacher, args.episodes, rng, beta, args.action_noise * 0.5, args.substep, args.noise_fraction,
-                           delay_fraction=args.delay_fraction, scenario_fn=scenario_fn)
+            o, a = collect(actor, actuator, args.episodes, rng, beta, args.action_noise * 0.5, args.substep, args.noise_fraction,
+                           delay_fraction=args.delay_fraction, scenario_fn=scenario_fn, actuator_fn=actuator_fn)
             obs, act = np.concatenate([obs, o]), np.concatenate([act, a])
         loss = fit(actor, obs, act, args.fit_steps, 1e-3 if it < 3 else 3e-4, 256, rng)
-        ev = evaluate(actor, [1000 + it], noise_on=False, max_substep=args.substep, scenario_fn=scenario_fn)[0]
+        ev = evaluate(actor, [1000 + it], noise_on=False, max_substep=args.substep, scenario_fn=scenario_fn,
+                      actuator_fn=actuator_fn)[0]
         row = {"iteration": it, "samples": len(obs), "loss": loss, "wall_s": time.time() - t0,
                "min_d": ev["min_distance_m"], "min_theta_deg": ev["min_orientation_error_deg"],
                "time_to_capture_s": ev["time_to_capture_s"], "hold": ev["capture_hold_fraction"],
                "self_collisions": ev["self_collisions"]}
         history.append(row)
-        bar.set_postfix(loss=f"{loss:.4f}", min_d=f"{row['min_d']:.3f}", hold=f"{row['hold']:.2f}")
+        bar.set_postfix(loss=f"{loss:.3g}", min_d=f"{row['min_d']:.3f}", hold=f"{row['hold']:.2f}")
         teacher_cfg = ({"name": "plan", "plans": len(teacher.plans), "wn": teacher.wn, "zeta": teacher.zeta}
                        if args.teacher == "plan" else {"name": args.teacher, **dataclasses.asdict(teacher)})
-        config = {"algo": "dagger", "teacher": teacher_cfg, "args": {k: str(v) for k, v in vars(args).items()},
+        config = {"algo": "dagger", "action": actuator_fn(1).kind if actuator_fn else "torque", "teacher": teacher_cfg, "args": {k: str(v) for k, v in vars(args).items()},
                   "iteration": it, "task": dataclasses.asdict(task) if task is not None else None}
         ck = ffm_checkpoint.make(actor.mlp_state_dict(), actor.obs_mean, actor.obs_std, lay.version, lay.hash,
-                                 config=config, provenance={"source": "training.imitation"})
+                                 config=config, action_scale=action_scale, action=config["action"],
+                                 provenance={"source": "training.imitation"})
         ffm_checkpoint.save(args.out / "checkpoint.pt", ck)
         atomic_write_json(args.out / "history.json", _json_safe(history))
-    final = {"noise_off": evaluate(actor, [1, 2, 3], noise_on=False, scenario_fn=scenario_fn),
-             "noise_on": evaluate(actor, [1, 2, 3], noise_on=True, scenario_fn=scenario_fn)}
+    final = {"noise_off": evaluate(actor, [1, 2, 3], noise_on=False, scenario_fn=scenario_fn, actuator_fn=actuator_fn),
+             "noise_on": evaluate(actor, [1, 2, 3], noise_on=True, scenario_fn=scenario_fn, actuator_fn=actuator_fn)}
     atomic_write_json(args.out / "evaluation.json", _json_safe(final))
     for k, rs in final.items():
         for r in rs:

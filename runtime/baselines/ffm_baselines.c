@@ -281,29 +281,25 @@ static double dot6(const double a[NJ], const double b[NJ])
     return s;
 }
 
-static uint32_t hold_avoid(double torque[NJ], const ffm_baseline *c, const ffm_baseline_input *in)
+/* hold-avoid's task: the coordinated twist through J_g, braking-limited (no dampers yet: those are the execution's). */
+static uint32_t hold_avoid_task_rates(double qd[NJ], const ffm_baseline *c, const ffm_baseline_input *in,
+                                      const ffm_free_floating_dyn *d)
 {
     const ffm_hold_avoid_gains *g = &c->ha;
     const ffm_robot_model *m = c->model;
-    double e[6], twist[6], qd[NJ], u[NJ], scale = 1.0;
-    double c_ob[NJ], g_ob[NJ][NJ], c_self, g_self[NJ];
-    double rows[NJ + 1][NJ], lows[NJ + 1];
-    int n_rows = 0, i, j, it;
-    ffm_fk fk;
-    ffm_free_floating_dyn d;
+    double e[6], twist[6];
     (void)pose_error(e, in->ee_pos, in->ee_quat, in->target_pos, in->target_quat);
     coordinated_twist(twist, g, e);
-    ffm_forward_kinematics(&fk, m, in->base_pos, in->base_quat, in->joint_pos);
-    if (ffm_free_floating(&d, m, &fk) != 0) return FFM_FAULT_BASELINE_NUMERIC;
-    if (damped_least_squares(qd, &d.jg, twist, g->damping) != 0) return FFM_FAULT_BASELINE_NUMERIC;
+    if (damped_least_squares(qd, &d->jg, twist, g->damping) != 0) return FFM_FAULT_BASELINE_NUMERIC;
     if (g->brake > 0.0) {
+        int j;
         /* no faster than the torque bounds can stop before the goal: |qd_j| <= sqrt(2 share a_j |dq_j|), dq the
          * joint motion left (J_g^+ e), a_j = u_max_j / H*_jj; the whole vector scaled, so the EE keeps its way */
         double ratio = INFINITY, dq[NJ];
-        if (damped_least_squares(dq, &d.jg, e, g->damping) != 0) return FFM_FAULT_BASELINE_NUMERIC;
+        if (damped_least_squares(dq, &d->jg, e, g->damping) != 0) return FFM_FAULT_BASELINE_NUMERIC;
         for (j = 0; j < NJ; j++) {
             const double share = j < 3 ? g->brake : g->brake_wrist;
-            const double a = m->effort_limit[j] / d.h_free.m[j][j];
+            const double a = m->effort_limit[j] / d->h_free.m[j][j];
             if (fabs(qd[j]) > 0.0) {                   /* qd_j = 0: no limit from joint j (Python: inf, skipped) */
                 const double r = sqrt(2.0 * share * a * fabs(dq[j])) / fabs(qd[j]);
                 if (r < ratio) ratio = r;
@@ -312,8 +308,22 @@ static uint32_t hold_avoid(double torque[NJ], const ffm_baseline *c, const ffm_b
         if (ratio < 1.0)
             for (j = 0; j < NJ; j++) qd[j] *= ratio;
     }
+    return 0;
+}
+
+/* hold-avoid's execution of a joint-rate reference: the velocity dampers, then the joint-rate loop through H*. */
+static uint32_t hold_avoid_execute(double torque[NJ], const ffm_baseline *c, const ffm_baseline_input *in,
+                                   const ffm_fk *fk, const ffm_free_floating_dyn *d, const double qd_ref[NJ])
+{
+    const ffm_hold_avoid_gains *g = &c->ha;
+    const ffm_robot_model *m = c->model;
+    double qd[NJ], u[NJ], scale = 1.0;
+    double c_ob[NJ], g_ob[NJ][NJ], c_self, g_self[NJ];
+    double rows[NJ + 1][NJ], lows[NJ + 1];
+    int n_rows = 0, i, j, it;
+    memcpy(qd, qd_ref, sizeof qd);
     /* velocity dampers (Faverjon-Tournassoud): dc/dt >= -xi (c - c_safe) / (c_act - c_safe) near a clearance */
-    clearance_gradients(c_ob, g_ob, &c_self, g_self, m, &fk, &d.base_twist, in->joint_pos, in->obstacle_pos,
+    clearance_gradients(c_ob, g_ob, &c_self, g_self, m, fk, &d->base_twist, in->joint_pos, in->obstacle_pos,
                         g->obstacle_radius);
     for (i = 0; i < NJ; i++)
         if (c_ob[i] < g->c_act && sqrt(dot6(g_ob[i], g_ob[i])) > 1e-6) {
@@ -339,7 +349,7 @@ static uint32_t hold_avoid(double torque[NJ], const ffm_baseline *c, const ffm_b
     /* the joint-rate loop through the full H*, the whole vector scaled into the bounds (its direction kept) */
     for (i = 0; i < NJ; i++) {
         double s = 0.0;
-        for (j = 0; j < NJ; j++) s += d.h_free.m[i][j] * (qd[j] - in->joint_vel[j]);
+        for (j = 0; j < NJ; j++) s += d->h_free.m[i][j] * (qd[j] - in->joint_vel[j]);
         u[i] = g->k_vel * s;
         if (fabs(u[i]) / m->effort_limit[i] > scale) scale = fabs(u[i]) / m->effort_limit[i];
     }
@@ -347,6 +357,18 @@ static uint32_t hold_avoid(double torque[NJ], const ffm_baseline *c, const ffm_b
     /* a division that rounded up past the bound by an ulp is still within it after the clamp */
     for (i = 0; i < NJ; i++) torque[i] = clamp(torque[i], m->effort_limit[i]);
     return 0;
+}
+
+static uint32_t hold_avoid(double torque[NJ], const ffm_baseline *c, const ffm_baseline_input *in)
+{
+    double qd[NJ];
+    ffm_fk fk;
+    ffm_free_floating_dyn d;
+    uint32_t faults;
+    ffm_forward_kinematics(&fk, c->model, in->base_pos, in->base_quat, in->joint_pos);
+    if (ffm_free_floating(&d, c->model, &fk) != 0) return FFM_FAULT_BASELINE_NUMERIC;
+    faults = hold_avoid_task_rates(qd, c, in, &d);
+    return faults != 0 ? faults : hold_avoid_execute(torque, c, in, &fk, &d, qd);
 }
 
 uint32_t ffm_hold_avoid_set_obstacle_radius(ffm_baseline *c, double radius)
@@ -427,6 +449,57 @@ uint32_t ffm_baseline_act(double torque[NJ], ffm_baseline *c, const ffm_baseline
     else if (c->kind == FFM_CONTROLLER_HOLD_AVOID) faults = hold_avoid(torque, c, &x);
     else faults = FFM_FAULT_POLICY_SHAPE;
     /* the output check: what leaves is finite and within the bounds, or it does not leave */
+    for (j = 0; j < NJ && faults == 0; j++) {
+        if (!isfinite(torque[j])) faults |= FFM_FAULT_OUTPUT_NONFINITE;
+        else if (fabs(torque[j]) > c->model->effort_limit[j]) faults |= FFM_FAULT_OUTPUT_RANGE;
+    }
+    if (faults != 0)
+        for (j = 0; j < NJ; j++) torque[j] = 0.0;
+    return faults;
+}
+
+uint32_t ffm_hold_avoid_rates(double qd[NJ], const ffm_baseline *c, const ffm_baseline_input *in)
+{
+    ffm_baseline_input x;
+    ffm_fk fk;
+    ffm_free_floating_dyn d;
+    uint32_t faults;
+    int j;
+    if (qd == NULL) return FFM_FAULT_NULL_ARG;
+    for (j = 0; j < NJ; j++) qd[j] = 0.0;
+    if (c == NULL || in == NULL || c->model == NULL) return FFM_FAULT_NULL_ARG;
+    if (c->kind != FFM_CONTROLLER_HOLD_AVOID) return FFM_FAULT_POLICY_SHAPE;
+    faults = ffm_baseline_check_input(&x, in);
+    if (faults != 0) return faults;
+    ffm_forward_kinematics(&fk, c->model, x.base_pos, x.base_quat, x.joint_pos);
+    if (ffm_free_floating(&d, c->model, &fk) != 0) return FFM_FAULT_BASELINE_NUMERIC;
+    faults = hold_avoid_task_rates(qd, c, &x, &d);
+    for (j = 0; j < NJ && faults == 0; j++)
+        if (!isfinite(qd[j])) faults |= FFM_FAULT_OUTPUT_NONFINITE;
+    if (faults != 0)
+        for (j = 0; j < NJ; j++) qd[j] = 0.0;
+    return faults;
+}
+
+uint32_t ffm_hold_avoid_execute(double torque[NJ], const ffm_baseline *c, const ffm_baseline_input *in,
+                                const double qd_ref[NJ])
+{
+    ffm_baseline_input x;
+    ffm_fk fk;
+    ffm_free_floating_dyn d;
+    uint32_t faults;
+    int j;
+    if (torque == NULL) return FFM_FAULT_NULL_ARG;
+    for (j = 0; j < NJ; j++) torque[j] = 0.0;
+    if (c == NULL || in == NULL || qd_ref == NULL || c->model == NULL) return FFM_FAULT_NULL_ARG;
+    if (c->kind != FFM_CONTROLLER_HOLD_AVOID) return FFM_FAULT_POLICY_SHAPE;
+    for (j = 0; j < NJ; j++)   /* the reference is a command from outside this file: checked like a measurement */
+        if (!(isfinite(qd_ref[j]) && fabs(qd_ref[j]) <= FFM_RATE_REF_MAX)) return FFM_FAULT_INPUT_RANGE;
+    faults = ffm_baseline_check_input(&x, in);
+    if (faults != 0) return faults;
+    ffm_forward_kinematics(&fk, c->model, x.base_pos, x.base_quat, x.joint_pos);
+    if (ffm_free_floating(&d, c->model, &fk) != 0) return FFM_FAULT_BASELINE_NUMERIC;
+    faults = hold_avoid_execute(torque, c, &x, &fk, &d, qd_ref);
     for (j = 0; j < NJ && faults == 0; j++) {
         if (!isfinite(torque[j])) faults |= FFM_FAULT_OUTPUT_NONFINITE;
         else if (fabs(torque[j]) > c->model->effort_limit[j]) faults |= FFM_FAULT_OUTPUT_RANGE;

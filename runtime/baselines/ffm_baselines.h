@@ -110,6 +110,20 @@ uint32_t ffm_baseline_act(double torque[FFM_NUM_JOINTS], ffm_baseline *c, const 
  * Returns 0, or FFM_FAULT_NULL_ARG, or FFM_FAULT_INPUT_RANGE (and the radius is unchanged). */
 uint32_t ffm_hold_avoid_set_obstacle_radius(ffm_baseline *c, double radius);
 
+/* hold-avoid in its two halves, for a policy that commands joint rates instead of torques (ffm-flight --controller
+ * mlp-rate): the learned part chooses the rates, C keeps them clear of the obstacle and of the arm itself and turns
+ * them into torques within the bounds.
+ *   ffm_hold_avoid_rates    the rates hold-avoid's own task asks for at this state (rad/s: the coordinated twist
+ *                           through J_g, braking-limited), before its dampers: the label a rate policy imitates.
+ *   ffm_hold_avoid_execute  any joint-rate reference qd_ref (rad/s, each finite and |qd_ref_j| <= FFM_RATE_REF_MAX,
+ *                           else FFM_FAULT_INPUT_RANGE) through the velocity dampers (obstacle at the set radius,
+ *                           self clearance) and the joint-rate loop through H*, scaled into the bounds -> torque (Nm).
+ * ffm_baseline_act(hold-avoid) is exactly execute(rates). Both check the input as ffm_baseline_act does; kind must
+ * be FFM_CONTROLLER_HOLD_AVOID (else FFM_FAULT_POLICY_SHAPE). On any fault the output is all zero. */
+#define FFM_RATE_REF_MAX 20.0   /* rad/s: the core's plausible joint rate (ffm_obs_layout.h), twice the URDF's limit */
+uint32_t ffm_hold_avoid_rates(double qd[FFM_NUM_JOINTS], const ffm_baseline *c, const ffm_baseline_input *in);
+uint32_t ffm_hold_avoid_execute(double torque[FFM_NUM_JOINTS], const ffm_baseline *c, const ffm_baseline_input *in,
+                                const double qd_ref[FFM_NUM_JOINTS]);
 /* pd-ik's loop gains (wn in rad/s, zeta), for studies (runtime/baselines/pd_ik_sweep.py); the next goal solve
  * uses them. Returns 0, or FFM_FAULT_NULL_ARG, or FFM_FAULT_INPUT_RANGE when either is not finite and positive. */
 uint32_t ffm_pd_ik_set_gains(ffm_baseline *c, double wn, double zeta);

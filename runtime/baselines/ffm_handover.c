@@ -51,3 +51,4 @@ int ffm_handover_update(ffm_handover *h, const ffm_baseline_input *in)
     }
     return h->phase;
 }
+size_t ffm_handover_size(void) { return sizeof(ffm_handover); }

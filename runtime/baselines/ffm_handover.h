@@ -41,6 +41,7 @@ uint32_t ffm_handover_init(ffm_handover *h);
 uint32_t ffm_handover_set(ffm_handover *h, double d_m, double theta_rad);
 /* A new stream: REACH again. */
 void ffm_handover_reset(ffm_handover *h);
+size_t ffm_handover_size(void);   /* sizeof(ffm_handover), for ctypes */
 /* One tick: the phase after this state (FFM_HANDOVER_REACH or _HOLD); -1 when h or in is NULL. */
 int ffm_handover_update(ffm_handover *h, const ffm_baseline_input *in);
 

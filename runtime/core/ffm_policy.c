@@ -54,6 +54,13 @@ uint32_t ffm_policy_crc32(const ffm_policy *p)
     } else {
         /* no policy: 0 */
     }
+    if ((p != NULL) && (p->action != FFM_ACTION_TORQUE)) {
+        /* the kind, after the arrays, as 4 little-endian bytes (a torque policy's CRC is the arrays' alone) */
+        const uint32_t a = (uint32_t)p->action;
+        const unsigned char le[4] = {(unsigned char)(a & 0xffu), (unsigned char)((a >> 8) & 0xffu),
+                                     (unsigned char)((a >> 16) & 0xffu), (unsigned char)((a >> 24) & 0xffu)};
+        c = ffm_crc32_bytes(c, le, sizeof le);
+    }
     return c;
 }
 
@@ -122,8 +129,9 @@ uint32_t ffm_policy_check(const ffm_policy *p)
     } else if (any_pointer_missing(p) != 0) {
         faults = FFM_FAULT_NULL_ARG;      /* nothing below may read through a NULL pointer */
     } else if ((p->mlp.n_in != FFM_OBS_DIM) || (p->mlp.n_h1 != FFM_HIDDEN1) || (p->mlp.n_h2 != FFM_HIDDEN2) ||
-               (p->mlp.n_out != FFM_ACT_DIM)) {
-        faults = FFM_FAULT_POLICY_SHAPE; /* nothing below may index by these dims */
+               (p->mlp.n_out != FFM_ACT_DIM) ||
+               ((p->action != FFM_ACTION_TORQUE) && (p->action != FFM_ACTION_JOINT_RATE))) {
+        faults = FFM_FAULT_POLICY_SHAPE; /* nothing below may index by these dims; or a command this core does not know */
     } else {
         const ffm_mlp *m = &p->mlp;
         int i;

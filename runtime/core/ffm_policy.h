@@ -20,6 +20,12 @@
 #define FFM_WEIGHTS_FP32 0     /* every layer fp32: mlp alone */
 #define FFM_WEIGHTS_INT8 1     /* int8 layer 2 in q8 (mlp.w2 is NULL), fp32 layers 1 and 3 in mlp */
 
+/* What the actor's six outputs command (FFM_POLICY_ACTION of a header; docs/checkpoint_format.md): ffm_act writes
+ * action * action_scale either way, and the flight controller that flies it must be the one for its kind
+ * (ffm-flight: mlp and mlp-hold fly torque policies, mlp-rate joint-rate ones, each refusing the other kind). */
+#define FFM_ACTION_TORQUE 0        /* joint torques, Nm (the paper's): action_scale the effort limits */
+#define FFM_ACTION_JOINT_RATE 1    /* a joint-rate reference, rad/s, that the C rate loop executes */
+
 /* What an exported header describes (see docs/checkpoint_format.md, "header format"). */
 typedef struct {
     ffm_mlp mlp;
@@ -30,6 +36,9 @@ typedef struct {
     int weights;               /* FFM_WEIGHTS_FP32 (0, what a zeroed struct means) or FFM_WEIGHTS_INT8 */
     ffm_mlp_q8 q8;             /* FFM_WEIGHTS_INT8 only; the CRC then covers w1 b1 w2q w2_scale b2 w3 b3
                                 * obs_mean obs_std action_scale */
+    int action;                /* FFM_ACTION_TORQUE (0, what a zeroed struct means) or FFM_ACTION_JOINT_RATE; the
+                                * CRC of a joint-rate policy also covers it (4 bytes, little-endian, after the
+                                * arrays), so a header cannot change its kind without failing its CRC */
 } ffm_policy;
 
 typedef struct {
@@ -45,7 +54,8 @@ uint32_t ffm_policy_check(const ffm_policy *p);
 uint32_t ffm_policy_crc32(const ffm_policy *p);
 uint32_t ffm_runtime_init(ffm_runtime *rt, const ffm_policy *p);
 
-/* state -> torque[6] (Nm). Returns fault bits; on any fault torque is the safe action (all zero). */
+/* state -> torque[6] (Nm; for a FFM_ACTION_JOINT_RATE policy the joint-rate reference, rad/s). Returns fault
+ * bits; on any fault the output is the safe action (all zero). */
 uint32_t ffm_act(float *torque, ffm_runtime *rt, const ffm_state *state);
 /* The same from a built observation vector obs[FFM_OBS_DIM] (ffm-act, parity tests). */
 uint32_t ffm_act_obs(float *torque, ffm_runtime *rt, const float *obs);

@@ -16,6 +16,10 @@
 #error "policy header dimensions differ from the core's 43-400-300-6"
 #endif
 
+#if !defined(FFM_POLICY_ACTION) || (FFM_POLICY_ACTION != FFM_ACTION_TORQUE && FFM_POLICY_ACTION != FFM_ACTION_JOINT_RATE)
+#error "policy header has no FFM_POLICY_ACTION 0 (torque) or 1 (joint rate): re-export it"
+#endif
+
 #if !defined(FFM_POLICY_HEADER_FORMAT)
 #error "policy header has no FFM_POLICY_HEADER_FORMAT: not an exported header"
 #elif FFM_POLICY_HEADER_FORMAT == 1
@@ -29,6 +33,7 @@ static const ffm_policy compiled = {
     FFM_POLICY_SOURCE_SHA256,
     FFM_WEIGHTS_FP32,
     {0, NULL, NULL},
+    FFM_POLICY_ACTION,
 };
 #elif FFM_POLICY_HEADER_FORMAT == 2
 #if !defined(FFM_POLICY_Q8_VERSION) || FFM_POLICY_Q8_VERSION != FFM_MLP_Q8_VERSION
@@ -44,6 +49,7 @@ static const ffm_policy compiled = {
     FFM_POLICY_SOURCE_SHA256,
     FFM_WEIGHTS_INT8,
     {FFM_POLICY_Q8_VERSION, ffm_policy_w2q, ffm_policy_w2_scale},
+    FFM_POLICY_ACTION,
 };
 #else
 #error "policy header format (FFM_POLICY_HEADER_FORMAT) is neither 1 (fp32) nor 2 (int8): not for this core"

@@ -10,6 +10,7 @@ static const flight_controller *const table[] = {
     &flight_controller_hold_avoid,
     &flight_controller_plan,
     &flight_controller_mlp_hold,
+    &flight_controller_mlp_rate,
 };
 
 int flight_controller_count(void)

@@ -1,5 +1,5 @@
 /* The one controller interface of the flight loop. Whoever flies (the exported MLP, pd-ik, resolved-rate, hold-avoid, plan,
- * mlp-hold)
+ * mlp-hold, mlp-rate)
  * is a flight_controller: the loop calls init once, reset when a new stream (episode or restarted
  * simulator) gives its first valid state, and act on every fresh state that passed the core's guard on
  * the whole state (ffm_obs_build: a corrupt message is corrupt even in a field this controller does not
@@ -64,6 +64,7 @@ extern const flight_controller flight_controller_resolved_rate;
 extern const flight_controller flight_controller_hold_avoid;
 extern const flight_controller flight_controller_plan;
 extern const flight_controller flight_controller_mlp_hold;
+extern const flight_controller flight_controller_mlp_rate;
 
 const flight_controller *flight_controller_find(const char *name);   /* NULL when unknown */
 int flight_controller_count(void);

@@ -12,6 +12,7 @@ static uint32_t mlp_init(flight_controller_storage *st, uint32_t *identity)
 {
     ffm_runtime *rt = (ffm_runtime *)(void *)st->bytes;
     uint32_t faults = ffm_runtime_init(rt, ffm_policy_compiled());
+    if (faults == 0 && rt->policy->action != FFM_ACTION_TORQUE) faults = FFM_FAULT_POLICY_SHAPE;   /* rad/s, not Nm */
     *identity = faults == 0 ? rt->policy->crc32 : 0;
     return faults;
 }

@@ -33,6 +33,7 @@ static uint32_t mh_init(flight_controller_storage *st, uint32_t *identity)
     faults = ffm_runtime_init(&s->rt, ffm_policy_compiled());
     faults |= ffm_baseline_init(&s->hold, FFM_CONTROLLER_HOLD_AVOID, ffm_robot_model_urdf());
     faults |= ffm_handover_init(&s->ho);
+    if (faults == 0 && s->rt.policy->action != FFM_ACTION_TORQUE) faults |= FFM_FAULT_POLICY_SHAPE;   /* rad/s: mlp-rate */
     s->policy_crc = faults == 0 ? s->rt.policy->crc32 : 0;
     /* health's policy_hash is the compiled-in policy's CRC, as for mlp: what the launcher, eval-set and ffm-act hold
      * to the exported header. Hold-avoid's settings are the build's and --obstacle-radius, which the start event's

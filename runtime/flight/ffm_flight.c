@@ -25,13 +25,15 @@ static const char usage_head[] =
     "FFM_COMMAND, FFM_HEALTH and FFM_RUNTIME_EVENT over LCM.\n"
     "\n"
     "options:\n"
-    "  --controller NAME         who flies (default mlp; docs/baselines.md):\n";
+    "  --controller NAME         who flies (default: the compiled-in policy, mlp, or mlp-rate when it commands\n"
+    "                            joint rates; docs/baselines.md):\n";
 
 static const char usage_tail[] =
     "                            the start event names it; health's policy_hash is then the controller's\n"
     "                            CRC-32 (name, gains, URDF)\n"
-    "  --obstacle-radius M       the obstacle's radius in m, for hold-avoid and mlp-hold (the bus carries its centre only;\n"
-    "                            default 0.2, the task distribution's largest); refused for another controller\n"
+    "  --obstacle-radius M       the obstacle's radius in m, for hold-avoid, mlp-hold and mlp-rate (the bus carries\n"
+    "                            its centre only; default 0.2, the task distribution's largest); refused for another\n"
+    "                            controller\n"
     "                            (plan's hold-avoid takes the radius its plan file was made with)\n"
     "  --plan FILE               the plan file --controller plan flies (and needs; refused for another\n"
     "                            controller): checked whole before anything starts (runtime/baselines/ffm_plan.h)\n"
@@ -96,7 +98,7 @@ static flight_options parse_options(int argc, char **argv, int *check_only)
 {
     flight_options o;
     int i;
-    o.realtime = 0; o.controller = flight_controller_at(0); o.rate_hz = 40.0; o.health_hz = 4.0; o.stale_ticks = 2; o.episodes = 0;
+    o.realtime = 0; o.controller = NULL; o.rate_hz = 40.0; o.health_hz = 4.0; o.stale_ticks = 2; o.episodes = 0;
     o.url = "udpm://239.255.76.67:7667?ttl=0"; o.quiet = 0;
     o.state_channel = "FFM_STATE"; o.command_channel = "FFM_COMMAND"; o.rt_priority = 0;
     o.compute_budget_ms = 5.0; o.watchdog_margin_ms = 10.0; o.obstacle_radius_m = -1.0; o.plan_path = NULL;
@@ -136,6 +138,9 @@ static flight_options parse_options(int argc, char **argv, int *check_only)
         else if (!strcmp(a, "--command-channel")) o.command_channel = v;
         else die("unknown option (see --help): ", a);
     }
+    if (o.controller == NULL)   /* the compiled-in policy flies, by the controller for what it commands */
+        o.controller = ffm_policy_compiled()->action == FFM_ACTION_JOINT_RATE ? &flight_controller_mlp_rate
+                                                                             : &flight_controller_mlp;
     {
         char why[128];
         if (ffm_lcm_url_check(o.url, NULL, why, sizeof why) != 0) {
@@ -276,7 +281,17 @@ int main(int argc, char **argv)
     if (check_compiled_policy() != 0) return 3;
     faults = f.opt.controller->init(&f.ctl, &f.controller_hash);
     if (faults != 0) {
-        if (f.opt.controller == &flight_controller_mlp)
+        const int rate_policy = ffm_policy_compiled()->action == FFM_ACTION_JOINT_RATE;
+        if ((f.opt.controller == &flight_controller_mlp || f.opt.controller == &flight_controller_mlp_hold) && rate_policy)
+            fprintf(stderr, "ffm-flight: the compiled-in policy commands joint rates (FFM_POLICY_ACTION 1), not torques: "
+                            "fly it with --controller mlp-rate\n");
+        else if (f.opt.controller == &flight_controller_mlp_rate && !rate_policy)
+            fprintf(stderr, "ffm-flight: controller mlp-rate flies joint-rate policies; the compiled-in one commands torques "
+                            "(FFM_POLICY_ACTION 0): fly it with --controller mlp or mlp-hold\n");
+        else if (f.opt.controller == &flight_controller_mlp_rate)
+            fprintf(stderr, "ffm-flight: controller mlp-rate fails its start-up checks (the compiled-in policy, its rate "
+                            "scale or hold-avoid; faults 0x%04x): refusing to fly\n", (unsigned)faults);
+        else if (f.opt.controller == &flight_controller_mlp)
             fprintf(stderr, "ffm-flight: the compiled-in policy fails its start-up checks (faults 0x%04x): refusing to fly\n", (unsigned)faults);
         else if (f.opt.controller == &flight_controller_mlp_hold)
             fprintf(stderr, "ffm-flight: controller mlp-hold fails its start-up checks (the compiled-in policy or hold-avoid; "

@@ -367,6 +367,75 @@ static void test_torques_stay_within_the_bounds_on_random_states(void **unused)
     assert_true(saturated > 100 && inside > 100);   /* both the clamp and the linear region were exercised */
 }
 
+/* hold-avoid in halves (mlp-rate flies a policy's rates through the second): the whole is exactly the halves. */
+static void test_hold_avoid_is_its_task_rates_executed(void **unused)
+{
+    const ffm_robot_model *m = ffm_robot_model_urdf();
+    uint64_t s = 29;
+    int n, j, moved = 0;
+    (void)unused;
+    for (n = 0; n < 300; n++) {
+        ffm_baseline c;
+        ffm_baseline_input in = random_input(&s);
+        double whole[NJ], qd[NJ], halves[NJ];
+        assert_int_equal(ffm_baseline_init(&c, FFM_CONTROLLER_HOLD_AVOID, m), 0);
+        assert_int_equal(ffm_baseline_act(whole, &c, &in), 0);
+        assert_int_equal(ffm_hold_avoid_rates(qd, &c, &in), 0);
+        assert_int_equal(ffm_hold_avoid_execute(halves, &c, &in, qd), 0);
+        assert_memory_equal(whole, halves, sizeof whole);
+        for (j = 0; j < NJ; j++) if (qd[j] != 0.0) moved++;
+    }
+    assert_true(moved > 1000);   /* the rates were not trivially zero */
+}
+
+/* The reference is a command from outside the file: every component finite and within FFM_RATE_REF_MAX, else no
+ * torque; the state is checked as ffm_baseline_act checks it; only hold-avoid has halves. */
+static void test_rate_execution_refuses_bad_references_and_states(void **unused)
+{
+    const ffm_robot_model *m = ffm_robot_model_urdf();
+    const double bad[] = {NAN, INFINITY, -INFINITY, FFM_RATE_REF_MAX * 1.0001, -FFM_RATE_REF_MAX - 1.0, 1e300};
+    ffm_baseline c, rr;
+    ffm_baseline_input in = paper_start();
+    double torque[NJ], qd[NJ] = {0.1, -0.2, 0.3, -0.4, 0.5, -0.6};
+    size_t b;
+    int j;
+    (void)unused;
+    assert_int_equal(ffm_baseline_init(&c, FFM_CONTROLLER_HOLD_AVOID, m), 0);
+    assert_int_equal(ffm_baseline_init(&rr, FFM_CONTROLLER_RESOLVED_RATE, m), 0);
+    assert_int_equal(ffm_hold_avoid_execute(torque, &c, &in, qd), 0);
+    for (j = 0; j < NJ; j++) assert_true(fabs(torque[j]) > 0.0);   /* a reference the arm is not at: it moves */
+    for (b = 0; b < sizeof bad / sizeof bad[0]; b++)
+        for (j = 0; j < NJ; j++) {
+            double q2[NJ];
+            int k;
+            memcpy(q2, qd, sizeof q2);
+            q2[j] = bad[b];
+            assert_int_equal(ffm_hold_avoid_execute(torque, &c, &in, q2), FFM_FAULT_INPUT_RANGE);
+            for (k = 0; k < NJ; k++) assert_true(torque[k] == 0.0);
+        }
+    {   /* the bound itself is a reference it flies, within the torque bounds */
+        double edge[NJ];
+        for (j = 0; j < NJ; j++) edge[j] = j % 2 ? -FFM_RATE_REF_MAX : FFM_RATE_REF_MAX;
+        assert_int_equal(ffm_hold_avoid_execute(torque, &c, &in, edge), 0);
+        for (j = 0; j < NJ; j++) assert_true(fabs(torque[j]) <= m->effort_limit[j]);
+    }
+    in.joint_vel[2] = NAN;
+    assert_int_not_equal(ffm_hold_avoid_execute(torque, &c, &in, qd), 0);
+    for (j = 0; j < NJ; j++) assert_true(torque[j] == 0.0);
+    assert_int_not_equal(ffm_hold_avoid_rates(qd, &c, &in), 0);
+    for (j = 0; j < NJ; j++) assert_true(qd[j] == 0.0);
+    in = paper_start();
+    qd[0] = 0.1;
+    assert_int_equal(ffm_hold_avoid_execute(torque, &rr, &in, qd), FFM_FAULT_POLICY_SHAPE);
+    assert_int_equal(ffm_hold_avoid_rates(qd, &rr, &in), FFM_FAULT_POLICY_SHAPE);
+    assert_int_equal(ffm_hold_avoid_execute(torque, NULL, &in, qd), FFM_FAULT_NULL_ARG);
+    assert_int_equal(ffm_hold_avoid_execute(torque, &c, NULL, qd), FFM_FAULT_NULL_ARG);
+    assert_int_equal(ffm_hold_avoid_execute(torque, &c, &in, NULL), FFM_FAULT_NULL_ARG);
+    assert_int_equal(ffm_hold_avoid_execute(NULL, &c, &in, qd), FFM_FAULT_NULL_ARG);
+    assert_int_equal(ffm_hold_avoid_rates(NULL, &c, &in), FFM_FAULT_NULL_ARG);
+    assert_int_equal(ffm_hold_avoid_rates(qd, &c, NULL), FFM_FAULT_NULL_ARG);
+}
+
 /* On the target, at rest: nothing to do, so no torque; moving on the target: the rate loop brakes, against
  * the motion. Leaves in at the target, at rest. */
 static void check_on_target_commands_nothing(ffm_baseline *c, ffm_baseline_input *in)
@@ -665,6 +734,8 @@ int main(void)
         cmocka_unit_test(test_ik_from_the_papers_start_finds_the_reachability_solution),
         cmocka_unit_test(test_pd_ik_solves_its_goal_once_per_episode),
         cmocka_unit_test(test_names_and_identities),
+        cmocka_unit_test(test_hold_avoid_is_its_task_rates_executed),
+        cmocka_unit_test(test_rate_execution_refuses_bad_references_and_states),
     };
     return cmocka_run_group_tests(tests, NULL, NULL);
 }

@@ -3,6 +3,7 @@ import hashlib
 import shutil
 import subprocess
 import sys
+import zlib
 from pathlib import Path
 
 import numpy as np
@@ -99,6 +100,7 @@ def test_header_contents_match_checkpoint(ckpt, tmp_path):
     ("inconsistent", "actor.l2.weight has shape (300, 399), expected (300, 400)"),
     ("layout", "observation layout mismatch: checkpoint has version {version} hash 0x12345678"),
     ("version", "checkpoint has version {other}"),
+    ("action", "action is 'velocity', expected one of ['joint_rate', 'torque']"),
 ])
 def test_wrong_checkpoint_refused_and_output_kept(tmp_path, lay, case, needle):
     if case == "obs42":
@@ -109,6 +111,9 @@ def test_wrong_checkpoint_refused_and_output_kept(tmp_path, lay, case, needle):
         ck = make_ckpt(lay, hash=0x12345678)
     elif case == "version":
         ck = make_ckpt(lay, version=lay.version + 1)
+    elif case == "action":
+        ck = make_ckpt(lay)
+        ck["action"] = "velocity"
     else:
         ck = make_ckpt(lay)
         ck["actor"]["l2.weight"] = torch.zeros(300, 399)
@@ -122,6 +127,25 @@ def test_wrong_checkpoint_refused_and_output_kept(tmp_path, lay, case, needle):
     assert needle in r.stderr, r.stderr
     assert out.read_text() == "previous good header\n"
     assert sorted(x.name for x in tmp_path.iterdir()) == ["bad.pt", "existing.h"]  # no temp file left
+
+
+@pytest.mark.parametrize("action,kind", [(None, 0), ("torque", 0), ("joint_rate", 1)])
+def test_header_says_what_the_outputs_command(tmp_path, lay, action, kind):
+    """FFM_POLICY_ACTION is the checkpoint's action (absent: torque, every checkpoint before the key); a joint-rate
+    header's CRC covers its kind (4 little-endian bytes after the arrays), a torque header's is the arrays' alone."""
+    ck = make_ckpt(lay, action_scale=(1.0,) * 6)
+    if action is None:
+        del ck["action"]
+    else:
+        ck["action"] = action
+    p, out = tmp_path / "ck.pt", tmp_path / "p.h"
+    ffm_checkpoint.save(p, ck)
+    assert export(p, "-o", out).returncode == 0
+    text = out.read_text()
+    assert "#define FFM_POLICY_ACTION %d\n" % kind in text
+    crc = int(text.split("#define FFM_POLICY_CRC32 ")[1].split()[0].rstrip("u"), 16)
+    arrays = ffm_export.crc32_of(ffm_export.export_arrays(ck))
+    assert crc == (arrays if kind == 0 else zlib.crc32(b"\x01\x00\x00\x00", arrays))
 
 
 def test_save_refuses_invalid(tmp_path, lay):

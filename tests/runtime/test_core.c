@@ -360,6 +360,31 @@ static void test_layout_mismatch(void **unused)
     assert_int_equal(ffm_policy_check(&p), FFM_FAULT_POLICY_SHAPE);
 }
 
+/* What the outputs command is part of the header: a kind the core does not know is refused, and a joint-rate
+ * policy's CRC covers its kind, so flipping a torque header into a rate one (or back) fails the CRC. */
+static void test_action_kind(void **unused)
+{
+    ffm_policy p = *ffm_policy_compiled();
+    uint32_t rate_crc;
+    (void)unused;
+    assert_int_equal(p.action, FFM_ACTION_TORQUE);   /* the shipped policy commands torques */
+    p.action = 2;
+    assert_int_equal(ffm_policy_check(&p), FFM_FAULT_POLICY_SHAPE);
+    p.action = -1;
+    assert_int_equal(ffm_policy_check(&p), FFM_FAULT_POLICY_SHAPE);
+    p.action = FFM_ACTION_JOINT_RATE;                /* the kind flipped, the CRC the torque header's */
+    assert_int_equal(ffm_policy_check(&p), FFM_FAULT_POLICY_CRC);
+    rate_crc = ffm_policy_crc32(&p);
+    assert_int_not_equal(rate_crc, p.crc32);
+    /* the 4 little-endian bytes of the kind after the arrays */
+    {
+        const unsigned char le[4] = {1u, 0u, 0u, 0u};
+        assert_int_equal(rate_crc, ffm_crc32_bytes(p.crc32, le, sizeof le));
+    }
+    p.crc32 = rate_crc;                              /* a consistent rate header passes */
+    assert_int_equal(ffm_policy_check(&p), 0);
+}
+
 static float w3_nan[FFM_HIDDEN2 * FFM_ACT_DIM];
 
 static void test_output_guard(void **unused)
@@ -419,6 +444,7 @@ int main(void)
         cmocka_unit_test(test_guard_null),
         cmocka_unit_test(test_checksum_mismatch),
         cmocka_unit_test(test_layout_mismatch),
+        cmocka_unit_test(test_action_kind),
         cmocka_unit_test(test_output_guard),
         cmocka_unit_test(test_reentrant),
     };

@@ -68,9 +68,9 @@ LOGGER_LCM_URL = LCM_URL + "&recv_buf_size=4194304"
 PROBE_CHANNEL = "LCM_SELF_TEST"
 MODES = ("realtime", "lockstep")
 # who can fly: ffm-flight's table (runtime/flight/controller.c); every Python tool takes its list from here
-CONTROLLERS = ("mlp", "pd-ik", "resolved-rate", "hold-avoid", "plan", "mlp-hold")
-POLICY_CONTROLLERS = ("mlp", "mlp-hold")          # fly the compiled-in policy: --policy applies
-RADIUS_CONTROLLERS = ("hold-avoid", "mlp-hold")   # take --obstacle-radius
+CONTROLLERS = ("mlp", "pd-ik", "resolved-rate", "hold-avoid", "plan", "mlp-hold", "mlp-rate")
+POLICY_CONTROLLERS = ("mlp", "mlp-hold", "mlp-rate")          # fly the compiled-in policy: --policy applies
+RADIUS_CONTROLLERS = ("hold-avoid", "mlp-hold", "mlp-rate")   # take --obstacle-radius
 NOISE_FRAMES = ("ee", "inertial")
 DEFAULT_TIMEOUT_S = 600.0
 STOP_GRACE_S = 5.0                # TERM, then KILL after this
