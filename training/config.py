@@ -80,6 +80,10 @@ class EnvConfig:
     """"paper" (Table 5, the simulator's default), "file" (scenario_file) or "random" ([random_scenario])."""
     scenario_file: str = ""
     """A sim_ode scenario file (key = values), used when scenario = "file"."""
+    action: str = "torque"
+    """What the actor commands: "torque" (the paper's: action * the effort limits, flown by ffm-flight --controller
+    mlp) or "joint_rate" (training/rate_loop.py: action * RATE_SCALE rad/s, executed by C's hold-avoid execution with
+    its obstacle and self dampers, hold-avoid holding within 0.2 m and 30 deg; flown by --controller mlp-rate)."""
 
 
 @dataclass
@@ -231,6 +235,8 @@ def from_dict(raw: dict, source: str = "<dict>") -> Config:
     if run.n_envs < 1 or run.total_steps < 1 or run.checkpoint_every_episodes < 1:
         raise ConfigError(f"{source} [run]: n_envs, total_steps and checkpoint_every_episodes must be >= 1")
     env = parts["env"]
+    if env.action not in ("torque", "joint_rate"):
+        raise ConfigError(f"{source} [env].action = {env.action!r}: must be \"torque\" or \"joint_rate\"")
     if env.scenario not in ("paper", "file", "random", "distribution"):
         raise ConfigError(f"{source} [env].scenario = {env.scenario!r}: must be \"paper\", \"file\", \"random\" "
                           f"or \"distribution\"")

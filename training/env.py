@@ -123,6 +123,10 @@ class FFMBatchEnv:
         self.truth = np.zeros((n, ffsim.STATE_SIZE))
         self.timers = None  # bench: set to a dict to accumulate seconds per phase of step()
         self.measured = np.zeros((n, ffsim.STATE_SIZE))
+        self.rate = None    # [env].action = "joint_rate": mlp-rate's C execution and hand-over, per simulator
+        if getattr(env_cfg, "action", "torque") == "joint_rate":
+            from ffm.training.rate_loop import RateActuator
+            self.rate = RateActuator(n)
 
     @classmethod
     def from_config(cls, cfg: Config, n: int = 1, **kw) -> "FFMBatchEnv":
@@ -163,6 +167,8 @@ class FFMBatchEnv:
             elif self.task_sampler is not None:   # seed domain TRAINING only (scenarios.training_rng)
                 self.scenarios[i] = self.task_sampler.sample(seed).scenario
             s.reset(self.scenarios[i], seed)
+        if self.rate is not None:
+            self.rate.reset()
         self.t = 0
         self._read()
         d, th = self._pose_error()
@@ -189,7 +195,11 @@ class FFMBatchEnv:
         a = np.clip(np.asarray(actions, dtype=np.float64).reshape(self.n, 6), -1.0, 1.0)
         safe = (self.faults != 0) if self.cfg.safe_action_on_fault else np.zeros(self.n, bool)
         a[safe] = 0.0  # the runtime's safe action on an observation fault (ffm_faults.h)
-        torque = a * self.torque_bounds
+        if self.rate is None:
+            torque = a * self.torque_bounds
+        else:              # the rates through C, as mlp-rate flies them (a faulted observation: zero torque)
+            torque = self.rate.torques([ffsim.State(m) for m in self.measured], a,
+                                       safe.astype(np.uint32) if self.cfg.safe_action_on_fault else np.zeros(self.n))
         ffsim.step_many(self.sims, torque, self.sim_threads)
         self.t += 1
         if tm is not None:

@@ -8,7 +8,8 @@ flies (libffm_baselines.so):
 
     ffm_hold_avoid_execute   qd_ref through hold-avoid's velocity dampers (obstacle at the assumed radius, self
                              clearance) and its joint-rate loop through H*, scaled into the torque bounds
-    ffm_handover_update      once within 0.1 m and 10 deg of the target, hold-avoid itself holds (sticky)
+    ffm_handover_update      once within 0.2 m and 30 deg of the target (the paper's capture region), hold-avoid
+                             itself approaches and holds (sticky)
 
 The teacher's label is what hold-avoid's own task asks for at the true state (ffm_hold_avoid_rates: the
 coordinated twist through J_g, braking-limited), so a student that learned it exactly would fly hold-avoid.
@@ -46,7 +47,7 @@ def rate_lib(path=None):
         "ffm_hold_avoid_rates": (C.c_uint32, [d, C.c_void_p, d]),
         "ffm_hold_avoid_execute": (C.c_uint32, [d, C.c_void_p, d, d]),
         "ffm_handover_size": (C.c_size_t, []),
-        "ffm_handover_init": (C.c_uint32, [C.c_void_p]),
+        "ffm_handover_init_rate": (C.c_uint32, [C.c_void_p]),
         "ffm_handover_reset": (None, [C.c_void_p]),
         "ffm_handover_update": (C.c_int, [C.c_void_p, d]),
     }
@@ -92,13 +93,14 @@ class RateLoop:
 
 
 class Handover:
-    """ffm_handover.h's rule (C): REACH until the measured EE is within 0.1 m and 10 deg, then HOLD to the end."""
+    """ffm_handover.h's rule (C) at mlp-rate's thresholds: REACH until the measured EE is within the paper's capture
+    region (0.2 m, 30 deg: FFM_HANDOVER_RATE_*), then HOLD to the end."""
 
     def __init__(self, lib=None):
         self.lib = lib or rate_lib()
         self.mem = (C.c_double * ((self.lib.ffm_handover_size() + 7) // 8))()
-        if self.lib.ffm_handover_init(self.mem) != 0:
-            raise RuntimeError("ffm_handover_init refused")
+        if self.lib.ffm_handover_init_rate(self.mem) != 0:
+            raise RuntimeError("ffm_handover_init_rate refused")
 
     def reset(self):
         self.lib.ffm_handover_reset(self.mem)

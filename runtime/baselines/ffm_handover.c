@@ -17,6 +17,12 @@ uint32_t ffm_handover_init(ffm_handover *h)
     return 0;
 }
 
+uint32_t ffm_handover_init_rate(ffm_handover *h)
+{
+    const uint32_t faults = ffm_handover_init(h);
+    return faults != 0 ? faults : ffm_handover_set(h, FFM_HANDOVER_RATE_D_M, FFM_HANDOVER_RATE_THETA_RAD);
+}
+
 uint32_t ffm_handover_set(ffm_handover *h, double d_m, double theta_rad)
 {
     if (h == NULL) return FFM_FAULT_NULL_ARG;

@@ -24,6 +24,13 @@
 #define FFM_HANDOVER_D_M 0.1             /* m */
 #define FFM_HANDOVER_THETA_RAD 0.17453292519943295   /* 10 deg */
 
+/* mlp-rate's thresholds: the paper's capture region (0.2 m, 30 deg). A rate policy reaches that far; hold-avoid's own
+ * final approach is better than its student's (measured on the 50 validation scenarios with the first rate student,
+ * in-process: hand-over at 0.05 m / 5 deg 12 % strict, 0.1 m / 10 deg 36 %, 0.2 m / 30 deg 62 %, 0.3 m / 45 deg 64 %;
+ * capture 78-82 % at each, no collision at any), so the student reaches and hold-avoid approaches and holds. */
+#define FFM_HANDOVER_RATE_D_M 0.2
+#define FFM_HANDOVER_RATE_THETA_RAD 0.52359877559829882   /* 30 deg */
+
 enum { FFM_HANDOVER_REACH = 0, FFM_HANDOVER_HOLD = 1 };
 
 typedef struct {
@@ -37,6 +44,8 @@ typedef struct {
 
 /* Defaults, phase REACH. Returns 0 or FFM_FAULT_NULL_ARG. */
 uint32_t ffm_handover_init(ffm_handover *h);
+/* mlp-rate's: ffm_handover_init, then FFM_HANDOVER_RATE_D_M and _THETA_RAD (training/rate_loop.py calls this too). */
+uint32_t ffm_handover_init_rate(ffm_handover *h);
 /* Thresholds: d_m in (0, 1] m, theta_rad in (0, pi]; else FFM_FAULT_INPUT_RANGE and nothing changes. */
 uint32_t ffm_handover_set(ffm_handover *h, double d_m, double theta_rad);
 /* A new stream: REACH again. */

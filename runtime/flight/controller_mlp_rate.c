@@ -3,8 +3,8 @@
  * The policy (a FFM_ACTION_JOINT_RATE header: its outputs times action_scale are a joint-rate reference, rad/s) chooses
  * how the arm moves; hold-avoid's execution (ffm_hold_avoid_execute) keeps that reference clear of the obstacle (at
  * --obstacle-radius, default 0.2 m) and of the arm itself, and turns it into torques within the bounds through the
- * free-floating joint inertia; once the measured EE is within 0.1 m and 10 deg of the target, hold-avoid itself holds
- * to the end of the stream (ffm_handover.h, as mlp-hold). What the network outputs never reaches the motors
+ * free-floating joint inertia; once the measured EE is within the paper's capture region of the target (0.2 m and
+ * 30 deg, ffm_handover.h: FFM_HANDOVER_RATE_*), hold-avoid itself approaches and holds to the end of the stream. What the network outputs never reaches the motors
  * unfiltered: a policy that asks for anything (every rate at its scale) is still slowed near the obstacle and near
  * self-contact, and saturates within the bounds. Training flies exactly these C functions through ctypes.
  * A torque policy is refused at start-up (its numbers are Nm, not rad/s), as mlp and mlp-hold refuse a rate one. */
@@ -38,7 +38,7 @@ static uint32_t mr_init(flight_controller_storage *st, uint32_t *identity)
     memset(s, 0, sizeof *s);
     faults = ffm_runtime_init(&s->rt, ffm_policy_compiled());
     faults |= ffm_baseline_init(&s->hold, FFM_CONTROLLER_HOLD_AVOID, ffm_robot_model_urdf());
-    faults |= ffm_handover_init(&s->ho);
+    faults |= ffm_handover_init_rate(&s->ho);
     if (faults == 0 && s->rt.policy->action != FFM_ACTION_JOINT_RATE) faults |= FFM_FAULT_POLICY_SHAPE;
     for (k = 0; k < FFM_ACT_DIM && faults == 0; k++)   /* a scale the execution would refuse on every tick */
         if (!((double)s->rt.policy->mlp.action_scale[k] <= FFM_RATE_REF_MAX)) faults |= FFM_FAULT_POLICY_SHAPE;
@@ -107,7 +107,7 @@ static uint32_t mr_set_obstacle_radius(flight_controller_storage *st, double rad
 const flight_controller flight_controller_mlp_rate = {
     "mlp-rate",
     "                              mlp-rate       the compiled-in joint-rate policy; C keeps its rates clear of\n"
-    "                                             the obstacle and the arm and makes the torques; within 0.1 m\n"
-    "                                             and 10 deg hold-avoid holds (--obstacle-radius)\n",
+    "                                             the obstacle and the arm and makes the torques; within 0.2 m\n"
+    "                                             and 30 deg hold-avoid holds (--obstacle-radius)\n",
     mr_init, mr_reset, mr_act, mr_report, mr_describe, mr_set_obstacle_radius, NULL,
 };

@@ -1,0 +1,105 @@
+"""ffm-flight --controller mlp-rate: a policy that commands joint rates, flown by C (issue 15; training/rate_loop.py).
+
+What must hold: the header's kind (FFM_POLICY_ACTION) decides who may fly it (mlp and mlp-hold refuse a rate policy,
+mlp-rate a torque one, each before anything starts, naming the kind); ffm-flight's default controller is the one for
+the compiled-in kind; and through the C loop a rate policy flies what training flew in-process (the same C functions,
+through ctypes), so the numbers measured in training are the flight's.
+"""
+from __future__ import annotations
+
+import os
+import re
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from ffm.flight import launcher
+
+REPO = launcher.REPO
+BIN = Path(os.environ.get("FFM_BIN", REPO / "build" / "bin"))
+RATE_PT = REPO / "runtime" / "policy" / "rate_policy.pt"
+SHIPPED_PT = REPO / "runtime" / "policy" / "default_policy.pt"
+SAFETY_S = 600
+
+
+@pytest.fixture(scope="module", autouse=True)
+def built():
+    for exe in ("ffsim-node", "ffm-flight"):
+        if not (BIN / exe).exists():
+            pytest.fail(f"{BIN / exe} missing: run `make` first (make test-launcher builds it)")
+    if shutil.which("lcm-logger") is None:
+        pytest.fail("lcm-logger missing: make deps")
+
+
+@pytest.fixture(scope="module")
+def rate_flight(tmp_path_factory) -> Path:
+    """An ffm-flight with the committed rate policy compiled in (make flight-policy, as the launcher builds one)."""
+    d = tmp_path_factory.mktemp("rate")
+    header = d / "rate_policy.h"
+    r = subprocess.run([sys.executable, str(REPO / "export" / "ffm_export.py"), str(RATE_PT), "-o", str(header)],
+                       cwd=REPO, capture_output=True, text=True)
+    assert r.returncode == 0, r.stderr
+    assert "#define FFM_POLICY_ACTION 1\n" in header.read_text()
+    r = subprocess.run(["make", "-s", "--no-print-directory", "flight-policy", f"POLICY_HEADER={header}",
+                        f"FLIGHT_POLICY_DIR={d / 'build'}"], cwd=REPO, capture_output=True, text=True)
+    assert r.returncode == 0, r.stdout + r.stderr        # its --check passed: the default controller, mlp-rate
+    return d / "build" / "ffm-flight"
+
+
+def check(exe, *args):
+    return subprocess.run([str(exe), *args, "--check"], capture_output=True, text=True, timeout=60)
+
+
+def test_the_headers_kind_decides_who_flies_it(rate_flight):
+    r = check(rate_flight)
+    assert r.returncode == 0 and "controller mlp-rate and the compiled-in policy pass" in r.stdout, r.stdout + r.stderr
+    for controller in ("mlp", "mlp-hold"):
+        r = check(rate_flight, "--controller", controller)
+        assert r.returncode == 3, r.stdout + r.stderr
+        assert "commands joint rates (FFM_POLICY_ACTION 1), not torques: fly it with --controller mlp-rate" in r.stderr
+    for controller in ("hold-avoid", "resolved-rate"):          # who does not fly the policy is not concerned
+        assert check(rate_flight, "--controller", controller).returncode == 0
+    shipped = BIN / "ffm-flight"                                 # the shipped torque policy
+    r = check(shipped, "--controller", "mlp-rate")
+    assert r.returncode == 3 and "the compiled-in one commands torques (FFM_POLICY_ACTION 0)" in r.stderr, r.stderr
+    r = check(shipped)
+    assert r.returncode == 0 and "controller mlp " in r.stdout, r.stdout
+
+
+def test_mlp_rate_flies_what_training_flew_in_process(tmp_path):
+    """The paper scenario, lockstep, no noise: the C flight's episode (the node's verdict) against the same policy
+    flown in-process through training/rate_loop.py (imitation.evaluate, the flight substep). The two run the same C
+    (libffm_baselines.so's sources) on the same observations; the MLP differs only in float rounding order (C's
+    ffm_act against torch), so the episodes agree to a few millimetres, not bit for bit."""
+    from ffm.export import ffm_checkpoint
+    from ffm.logtools import flightlog
+    from ffm.training import imitation
+    from ffm.training.rate_loop import RateActuator
+    rd = tmp_path / "run"
+    p = subprocess.run([sys.executable, "-m", "ffm.flight.launcher", "--bin", str(BIN), "--mode", "lockstep",
+                        "--controller", "mlp-rate", "--policy", str(RATE_PT), "--run-dir", str(rd)],
+                       cwd=REPO, capture_output=True, text=True, timeout=SAFETY_S)
+    assert p.returncode in (0, 1), p.stderr
+    out = (rd / "runtime.out").read_text()
+    m = re.search(r"mlp-rate: hold-avoid holds from seq (\d+) \(d ([0-9.]+) m, theta ([0-9.]+) deg\)", out)
+    assert m, out
+    assert float(m.group(2)) <= 0.2 and float(m.group(3)) <= 30.0
+    import json
+    flown = json.loads((rd / "result.json").read_text())
+    ck = ffm_checkpoint.load(RATE_PT)
+    assert ffm_checkpoint.action_of(ck) == "joint_rate"
+    actor = ffm_checkpoint.actor_from_checkpoint(ck)
+    ref = imitation.evaluate(actor, [0], noise_on=False, scenario_fn=lambda s: None,
+                             actuator_fn=lambda n: RateActuator(n))[0]
+    (res,) = flown                                               # the node's END record of its one episode
+    for k in ("strict_success", "paper_success", "collision"):
+        assert int(res[k]) == int(ref[k]), (k, res, ref)
+    assert abs(res["min_distance_m"] - ref["min_distance_m"]) <= 5e-3, (res, ref)
+    assert abs(res["time_to_capture_s"] - ref["time_to_capture_s"]) <= 0.1, (res, ref)
+    log = flightlog.read(str(rd / "flight.lcmlog"))
+    torques = np.array([c.torque for c in log.messages("FFM_COMMAND")])
+    assert len(torques) >= 390 and np.all(np.abs(torques) <= np.array([6, 6, 6, 3, 3, 3]) + 1e-9)
