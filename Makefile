@@ -77,7 +77,8 @@ all: $(ALL)
 
 # The README's first command: one flight of the paper's scenario with the shipped policy, over LCM in a
 # private network namespace, by the flight launcher (python -m ffm.flight.launcher --help). MODE=realtime|lockstep
-# NOISE=0|1 NOISE_FRAME=ee|inertial SEED=N CONTROLLER=mlp|pd-ik|resolved-rate|hold-avoid|plan|mlp-hold|mlp-rate POLICY=file.h|file.pt
+# NOISE=0|1 NOISE_FRAME=ee|inertial SEED=N CONTROLLER=mlp|pd-ik|resolved-rate|hold-avoid|plan|mlp-hold|mlp-rate (default: the
+# policy's own: mlp for a torque policy, mlp-rate for a joint-rate one) POLICY=file.h|file.pt
 # SCENARIO=file RUN_DIR=dir TIMEOUT=s RT_PRIORITY=N COMPUTE_BUDGET_MS=ms (real time: the node's wait for each
 # command) ACTUATION_DELAY_MS=ms|measured (the node's plant delay model) OBSTACLE_RADIUS=m|scenario (hold-avoid)
 # PLAN=file (CONTROLLER=plan: a plan file of time_optimal --plans for SCENARIO).
@@ -87,7 +88,7 @@ run: export FFM_RUN_ARGS_MODE := $(or $(MODE),realtime)
 run: export FFM_RUN_ARGS_NOISE := $(or $(NOISE),0)
 run: export FFM_RUN_ARGS_NOISE_FRAME := $(or $(NOISE_FRAME),ee)
 run: export FFM_RUN_ARGS_SEED := $(or $(SEED),0)
-run: export FFM_RUN_ARGS_CONTROLLER := $(or $(CONTROLLER),mlp)
+run: export FFM_RUN_ARGS_CONTROLLER := $(CONTROLLER)
 run: export FFM_RUN_ARGS_POLICY := $(POLICY)
 run: export FFM_RUN_ARGS_SCENARIO := $(SCENARIO)
 run: export FFM_RUN_ARGS_RUN_DIR := $(RUN_DIR)

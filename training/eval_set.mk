@@ -1,5 +1,6 @@
 # make eval-set: fly every scenario of a held-out set through the C flight loop (training/eval_set.py).
-#   make eval-set [SET=benchmark|validation] [CONTROLLER=mlp|pd-ik|resolved-rate|hold-avoid|plan|mlp-hold] [POLICY=file.h|file.pt]
+#   make eval-set [SET=benchmark|validation] [CONTROLLER=mlp|pd-ik|resolved-rate|hold-avoid|plan|mlp-hold|mlp-rate] [POLICY=file.h|file.pt]
+#                 (CONTROLLER by default: the policy's own, mlp for a torque policy, mlp-rate for a joint-rate one)
 #                 [PLANS=dir] (CONTROLLER=plan: dir/<scenario>.plan, time_optimal --plans; hold-avoid where none)
 #                 [NOISE=0|1] [JOBS=2] [LIMIT=N] [OUT=dir] [ARGS=...]  (ARGS="--obstacle-radius scenario": hold-avoid;
 #                 ARGS="--reference none": without the time-optimal column, default docs/data/time_optimal.csv)
@@ -8,7 +9,7 @@
 # The values reach the command through the environment, never re-parsed by the shell.
 .PHONY: eval-set
 eval-set: export FFM_EVAL_SET := $(or $(SET),benchmark)
-eval-set: export FFM_EVAL_CONTROLLER := $(or $(CONTROLLER),mlp)
+eval-set: export FFM_EVAL_CONTROLLER := $(CONTROLLER)
 eval-set: export FFM_EVAL_POLICY := $(POLICY)
 eval-set: export FFM_EVAL_NOISE := $(or $(NOISE),0)
 eval-set: export FFM_EVAL_JOBS := $(or $(JOBS),2)

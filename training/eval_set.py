@@ -453,7 +453,9 @@ def main(argv=None) -> int:
     ap.add_argument("--set", default="benchmark", help="benchmark (default) | validation")
     ap.add_argument("--scenarios", nargs="+", default=None, metavar="FILE", help="fly these files instead of a set")
     ap.add_argument("--limit", type=int, default=0, help="only the first N scenarios (default all)")
-    ap.add_argument("--controller", default="mlp", help="mlp (default) | " + " | ".join(CONTROLLERS[1:]))
+    ap.add_argument("--controller", default="",
+                    help="mlp | " + " | ".join(CONTROLLERS[1:]) + " (default: the policy's own, mlp for a torque "
+                         "policy and mlp-rate for a joint-rate one)")
     ap.add_argument("--obstacle-radius", default="", metavar="M|scenario",
                     help="hold-avoid, mlp-hold and mlp-rate only: the radius they keep clear of (m), or 'scenario' for each file's own "
                          "(mission knowledge: the bus carries the centre only); default its 0.2 m")
@@ -484,6 +486,9 @@ def main(argv=None) -> int:
     if a.rejoin is not None:
         return rejoin(a.rejoin.resolve(), a.reference)
     try:
+        if not a.controller:
+            from ffm.flight.launcher import policy_controller
+            a.controller = policy_controller(a.policy) if a.policy else "mlp"
         if a.controller not in CONTROLLERS:
             raise _bad("--controller", f"{a.controller!r}: expected one of {', '.join(CONTROLLERS)}")
         if a.obstacle_radius and a.controller not in RADIUS_CONTROLLERS:

@@ -39,17 +39,22 @@ def fly(run_dir: Path, *, policy: Path | None = None, controller: str = "mlp", n
     returns its summary.json plus what flew it. The launcher validates the options, builds the policy
     into run_dir, runs the three processes in a private network namespace and judges the episode by the
     simulator's verdict: `success` is its verdict (exit 0), never recomputed here.
-    policy: a checkpoint (.pt) or exported header (.h) for the mlp controller (None: the shipped default).
+    policy: a checkpoint (.pt) or exported header (.h) for the mlp controller (None: the shipped default); a joint-rate
+    policy flies with mlp-rate (launcher.policy_controller).
     noise_frame: "ee" (the paper's: on the EE-relative vectors) or "inertial" (on the inertial values).
     Raises FlightError when the flight could not run (the launcher's exit 2)."""
     if noise_frame not in ("ee", "inertial"):
         raise ValueError(f"noise_frame must be ee or inertial, got {noise_frame!r}")
     if controller not in CONTROLLERS:
         raise ValueError(f"controller must be one of {', '.join(CONTROLLERS)}, got {controller!r}")
-    if policy is not None and controller != "mlp":
-        raise ValueError(f"a policy file only applies to the mlp controller, not {controller!r}")
     if policy is not None and not Path(policy).is_file():
         raise FileNotFoundError(f"policy {policy}: no such file")
+    if policy is not None and controller == "mlp":     # a --policy entry: flown by the controller for its kind
+        from ffm.flight.launcher import policy_controller
+        controller = policy_controller(str(policy))
+    if policy is not None and controller not in ("mlp", "mlp-rate"):
+        raise ValueError(f"a policy file only applies to the mlp (or, for a joint-rate policy, mlp-rate) controller, "
+                         f"not {controller!r}")
     run_dir = Path(run_dir)
     if run_dir.is_dir() and any(run_dir.iterdir()):
         raise FileExistsError(f"{run_dir} exists and is not empty: choose another run folder")

@@ -54,6 +54,16 @@ def check(exe, *args):
     return subprocess.run([str(exe), *args, "--check"], capture_output=True, text=True, timeout=60)
 
 
+def test_the_launcher_picks_the_controller_by_the_policys_kind(rate_flight, tmp_path):
+    assert launcher.policy_controller(str(RATE_PT)) == "mlp-rate"
+    assert launcher.policy_controller(str(SHIPPED_PT)) == "mlp"
+    header = rate_flight.parent.parent / "rate_policy.h"
+    assert launcher.policy_controller(str(header)) == "mlp-rate"
+    torque_h = tmp_path / "torque.h"
+    torque_h.write_text(header.read_text().replace("#define FFM_POLICY_ACTION 1\n", "#define FFM_POLICY_ACTION 0\n"))
+    assert launcher.policy_controller(str(torque_h)) == "mlp"
+
+
 def test_the_headers_kind_decides_who_flies_it(rate_flight):
     r = check(rate_flight)
     assert r.returncode == 0 and "controller mlp-rate and the compiled-in policy pass" in r.stdout, r.stdout + r.stderr
@@ -72,7 +82,8 @@ def test_the_headers_kind_decides_who_flies_it(rate_flight):
 
 def test_mlp_rate_flies_what_training_flew_in_process(tmp_path):
     """The paper scenario, lockstep, no noise: the C flight's episode (the node's verdict) against the same policy
-    flown in-process through training/rate_loop.py (imitation.evaluate, the flight substep). The two run the same C
+    flown in-process through training/rate_loop.py (imitation.evaluate, the flight substep). The launcher is not told
+    the controller: it takes the policy's own (mlp-rate for a joint-rate checkpoint). The two run the same C
     (libffm_baselines.so's sources) on the same observations; the MLP differs only in float rounding order (C's
     ffm_act against torch), so the episodes agree to a few millimetres, not bit for bit."""
     from ffm.export import ffm_checkpoint
@@ -80,8 +91,9 @@ def test_mlp_rate_flies_what_training_flew_in_process(tmp_path):
     from ffm.training import imitation
     from ffm.training.rate_loop import RateActuator
     rd = tmp_path / "run"
+    # no --controller: the launcher flies a policy by the controller for its kind (launcher.policy_controller)
     p = subprocess.run([sys.executable, "-m", "ffm.flight.launcher", "--bin", str(BIN), "--mode", "lockstep",
-                        "--controller", "mlp-rate", "--policy", str(RATE_PT), "--run-dir", str(rd)],
+                        "--policy", str(RATE_PT), "--run-dir", str(rd)],
                        cwd=REPO, capture_output=True, text=True, timeout=SAFETY_S)
     assert p.returncode in (0, 1), p.stderr
     out = (rd / "runtime.out").read_text()

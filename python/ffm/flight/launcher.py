@@ -72,6 +72,23 @@ CONTROLLERS = ("mlp", "pd-ik", "resolved-rate", "hold-avoid", "plan", "mlp-hold"
 POLICY_CONTROLLERS = ("mlp", "mlp-hold", "mlp-rate")          # fly the compiled-in policy: --policy applies
 RADIUS_CONTROLLERS = ("hold-avoid", "mlp-hold", "mlp-rate")   # take --obstacle-radius
 NOISE_FRAMES = ("ee", "inertial")
+
+
+def policy_controller(path: str) -> str:
+    """The controller that flies a policy file by what its outputs command: mlp for torques, mlp-rate for joint rates
+    (a checkpoint's action, docs/checkpoint_format.md; a header's FFM_POLICY_ACTION, read as text, the number alone).
+    A file that says neither is left to the exporter and ffm-flight, which refuse it by name: mlp here."""
+    if path.endswith(".pt"):
+        try:
+            from ffm.export import ffm_checkpoint
+            return "mlp-rate" if ffm_checkpoint.action_of(ffm_checkpoint.load(path)) == "joint_rate" else "mlp"
+        except Exception:   # noqa: BLE001 - not a checkpoint: the export step names what is wrong with it
+            return "mlp"
+    try:
+        m = re.search(rb"^#define FFM_POLICY_ACTION ([0-9]+)$", Path(path).read_bytes(), re.MULTILINE)
+    except OSError:
+        return "mlp"
+    return "mlp-rate" if m and m.group(1) == b"1" else "mlp"
 DEFAULT_TIMEOUT_S = 600.0
 STOP_GRACE_S = 5.0                # TERM, then KILL after this
 RUNTIME_EXIT_GRACE_S = 60.0      # after the node's end, the runtime must exit within this (safety net)
@@ -138,7 +155,9 @@ def build_parser() -> argparse.ArgumentParser:
     ap.add_argument("--noise", default="0", help="0 | 1: the paper's sensor noise (default 0)")
     ap.add_argument("--noise-frame", default="ee", help="ee (on the EE-relative vectors, default) | inertial")
     ap.add_argument("--seed", default="0", help="simulator noise seed, 0 <= N < 2^62 (default 0)")
-    ap.add_argument("--controller", default="mlp", help="mlp (the compiled-in policy, default) | " + " | ".join(CONTROLLERS[1:]))
+    ap.add_argument("--controller", default="",
+                    help="mlp (the compiled-in policy) | " + " | ".join(CONTROLLERS[1:]) + " (default: the policy's "
+                         "own, mlp for a torque policy and mlp-rate for a joint-rate one)")
     ap.add_argument("--obstacle-radius", default="", metavar="M|scenario",
                     help="hold-avoid and mlp-hold only: the obstacle radius they keep clear of, in m, or 'scenario' for the scenario "
                          "file's (what mission planning knows; the bus carries the centre only). Default: its own "
@@ -262,15 +281,16 @@ def validate(args: argparse.Namespace) -> Plan:
     if not re.fullmatch(r"[0-9]+", args.seed) or int(args.seed) >= 1 << 62:
         raise _bad("--seed", f"{args.seed!r}: expected an integer 0 <= N < 2^62")
     plan.seed = int(args.seed)
-    if args.controller not in CONTROLLERS:
+    if args.controller and args.controller not in CONTROLLERS:
         raise _bad("--controller", f"{args.controller!r}: expected {', '.join(CONTROLLERS[:-1])} or {CONTROLLERS[-1]}")
-    plan.controller = args.controller
+    if args.policy and Path(args.policy).suffix not in (".h", ".pt"):
+        raise _bad("--policy", f"{args.policy}: expected an exported header (.h) or a checkpoint (.pt)")
+    plan.controller = args.controller or (policy_controller(str(_regular_file("--policy", args.policy)))
+                                          if args.policy else "mlp")
     if args.policy:
         if plan.controller not in POLICY_CONTROLLERS:
             raise _bad("--policy", f"a policy file applies to --controller {' or '.join(POLICY_CONTROLLERS)} only, "
                                    f"not {plan.controller!r}")
-        if Path(args.policy).suffix not in (".h", ".pt"):
-            raise _bad("--policy", f"{args.policy}: expected an exported header (.h) or a checkpoint (.pt)")
         plan.policy = str(_regular_file("--policy", args.policy))
     if args.scenario:
         plan.scenario = str(_regular_file("--scenario", args.scenario))
