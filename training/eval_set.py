@@ -486,9 +486,10 @@ def main(argv=None) -> int:
     if a.rejoin is not None:
         return rejoin(a.rejoin.resolve(), a.reference)
     try:
-        if not a.controller:
-            from ffm.flight.launcher import policy_controller
-            a.controller = policy_controller(a.policy) if a.policy else "mlp"
+        if not a.controller:   # the policy's own: a --policy file's, or the compiled-in one's (asked of ffm-flight)
+            from ffm.flight.launcher import compiled_controller, policy_controller
+            a.controller = (policy_controller(a.policy) if a.policy else
+                            compiled_controller(str(Path(a.bin or os.environ.get("FFM_BIN") or REPO / "build" / "bin"))))
         if a.controller not in CONTROLLERS:
             raise _bad("--controller", f"{a.controller!r}: expected one of {', '.join(CONTROLLERS)}")
         if a.obstacle_radius and a.controller not in RADIUS_CONTROLLERS:

@@ -137,10 +137,16 @@ def main(argv=None):
     try:
         if a.config:
             cfg = config_mod.load(a.config, a.set)
+        elif ck["config"].get("algo") == "dagger":   # an imitation run's config says how it was taught, not the task
+            sys.exit(f"config error: {a.checkpoint} was trained by imitation (training/imitation.py): its config is not "
+                     "a training config; give the task with --config (e.g. training/configs/random.toml)")
         else:
             cfg = config_mod.from_checkpoint_dict(ck["config"], a.set)
     except (config_mod.ConfigError, KeyError, ValueError) as e:
         sys.exit(f"config error: {e}")
+    # what the actor's outputs command is the checkpoint's, whatever the config says: a joint-rate actor flies
+    # through the C rate loop (training/rate_loop.py), as ffm-flight's mlp-rate flies it
+    cfg.env.action = ffm_checkpoint.action_of(ck)
     out = Path(a.out) if a.out else Path(a.checkpoint).with_suffix("").parent / f"eval-{Path(a.checkpoint).stem}"
     try:
         ensure_dir(out)                   # before the episodes: a bad --out fails now, not after the work

@@ -49,9 +49,10 @@ def fly(run_dir: Path, *, policy: Path | None = None, controller: str = "mlp", n
         raise ValueError(f"controller must be one of {', '.join(CONTROLLERS)}, got {controller!r}")
     if policy is not None and not Path(policy).is_file():
         raise FileNotFoundError(f"policy {policy}: no such file")
-    if policy is not None and controller == "mlp":     # a --policy entry: flown by the controller for its kind
-        from ffm.flight.launcher import policy_controller
-        controller = policy_controller(str(policy))
+    if controller == "mlp":     # a policy, by the controller for its kind: a --policy file's, or the compiled-in one's
+        from ffm.flight.launcher import compiled_controller, policy_controller
+        controller = (policy_controller(str(policy)) if policy is not None
+                      else compiled_controller(os.environ.get("FFM_BIN", str(REPO / "build/bin"))))
     if policy is not None and controller not in ("mlp", "mlp-rate"):
         raise ValueError(f"a policy file only applies to the mlp (or, for a joint-rate policy, mlp-rate) controller, "
                          f"not {controller!r}")
@@ -162,7 +163,8 @@ def main(argv=None):
     ap.add_argument("--policy", action="append", default=[], metavar="NAME=CKPT",
                     help="an actor to fly (checkpoint .pt or header .h); repeatable")
     ap.add_argument("--controller", action="append", default=[], metavar="NAME",
-                    help=f"a controller built into ffm-flight: {', '.join(CONTROLLERS)} (mlp = the shipped policy); repeatable")
+                    help=f"a controller built into ffm-flight: {', '.join(CONTROLLERS)} (mlp = the shipped policy, flown by "
+                         "the controller for its kind: mlp-rate for the joint-rate default); repeatable")
     ap.add_argument("--noise", default="off,on",
                     help="comma-separated: off, on (the paper's, EE-relative), inertial (on the inertial values) (default off,on)")
     ap.add_argument("--seeds", default="1,2,3", help="comma-separated simulator seeds (default 1,2,3)")

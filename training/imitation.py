@@ -98,6 +98,8 @@ def collect(student, actuator, n_episodes, rng, beta, action_noise, max_substep,
         delayed = rng.random(n) < delay_fraction
         previous = np.zeros((n, 6))
         act_for = actuator_fn(n) if actuator_fn else actuator
+        if not hasattr(act_for, "label"):   # a teacher (torque(sim, measured)) passed as it was before actuators
+            act_for = TorqueActuator(act_for)
         act_for.reset()
         for _ in range(steps):
             obs, faults, meas = ro.observe()

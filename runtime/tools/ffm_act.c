@@ -1,5 +1,6 @@
 /* ffm-act: observation vectors on stdin, one per line, numbers separated by commas and/or spaces;
- * prints the 6 joint torques (Nm) of each, one line per vector. For scripting, debugging a header and
+ * prints the policy's 6 outputs of each (joint torques in Nm, or joint rates in rad/s for a joint-rate policy), one
+ * line per vector. For scripting, debugging a header and
  * parity checks. See `ffm-act --help`. */
 #include <ctype.h>
 #include <errno.h>
@@ -17,7 +18,8 @@ static const char usage[] =
     "usage: ffm-act [--policy HEADER.h] [--state] [--faults] [--info] < input\n"
     "\n"
     "Reads one vector per line from stdin (numbers separated by commas and/or spaces; blank lines and\n"
-    "lines starting with '#' are skipped) and prints the action of each as 6 torques in Nm, one line each.\n"
+    "lines starting with '#' are skipped) and prints the action of each as 6 numbers, one line each: torques\n"
+    "in Nm, or for a joint-rate policy (FFM_POLICY_ACTION 1, the shipped default) joint rates in rad/s.\n"
     "\n"
     "  --policy H  use the exported header H (parsed at run time and checked like the compiled-in one:\n"
     "              layout version and hash, dimensions, CRC-32) instead of the compiled-in policy\n"

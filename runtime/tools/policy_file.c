@@ -78,7 +78,7 @@ static int array(const char *text, const char *name, float *out, size_t n, char 
 
 int ffm_policy_file_load(ffm_policy_file *pf, const char *path, char *err, size_t cap)
 {
-    unsigned long ver, hash, crc, n_in, h1, h2, n_out;
+    unsigned long ver, hash, crc, n_in, h1, h2, n_out, action;
     size_t sizes[9], total = 0, off = 0;
     const char *names[9] = {"w1", "b1", "w2", "b2", "w3", "b3", "obs_mean", "obs_std", "action_scale"};
     const float *ptr[9];
@@ -95,7 +95,7 @@ int ffm_policy_file_load(ffm_policy_file *pf, const char *path, char *err, size_
     if (macro_ulong(text, "FFM_POLICY_LAYOUT_VERSION", &ver) || macro_ulong(text, "FFM_POLICY_LAYOUT_HASH", &hash) ||
         macro_ulong(text, "FFM_POLICY_CRC32", &crc) || macro_ulong(text, "FFM_POLICY_OBS_DIM", &n_in) ||
         macro_ulong(text, "FFM_POLICY_HIDDEN1", &h1) || macro_ulong(text, "FFM_POLICY_HIDDEN2", &h2) ||
-        macro_ulong(text, "FFM_POLICY_ACT_DIM", &n_out)) {
+        macro_ulong(text, "FFM_POLICY_ACT_DIM", &n_out) || macro_ulong(text, "FFM_POLICY_ACTION", &action)) {
         snprintf(err, cap, "%s: not an exported policy header (a FFM_POLICY_* macro is missing or not a 32-bit number)", path);
         free(text);
         return -1;
@@ -155,6 +155,8 @@ int ffm_policy_file_load(ffm_policy_file *pf, const char *path, char *err, size_
     pf->policy.layout_version = (int)ver;
     pf->policy.layout_hash = (uint32_t)hash;
     pf->policy.crc32 = (uint32_t)crc;
+    /* what the outputs command: the core refuses a kind it does not know; the CRC covers a joint-rate kind */
+    pf->policy.action = action <= 1ul ? (int)action : -1;
     pf->policy.source_sha256 = pf->source_sha256;
     return 0;
 }

@@ -50,6 +50,24 @@ static void defaults_and_both_thresholds(void **state)
     assert_int_equal(h.handovers, 1);
 }
 
+/* mlp-rate's thresholds: the paper's capture region, 0.2 m and 30 deg */
+static void the_rate_thresholds_are_the_papers_region(void **state)
+{
+    ffm_handover h;
+    ffm_baseline_input in;
+    (void)state;
+    assert_int_equal(ffm_handover_init_rate(&h), 0);
+    assert_true(h.d_m == FFM_HANDOVER_RATE_D_M && h.theta_rad == FFM_HANDOVER_RATE_THETA_RAD);
+    assert_true(fabs(FFM_HANDOVER_RATE_D_M - 0.2) < 1e-15 && fabs(FFM_HANDOVER_RATE_THETA_RAD - FFM_PI / 6.0) < 1e-15);
+    in = at(0.2001, 0.1);       /* just outside in distance */
+    assert_int_equal(ffm_handover_update(&h, &in), FFM_HANDOVER_REACH);
+    in = at(0.15, 0.53);        /* within in distance, 30.4 deg */
+    assert_int_equal(ffm_handover_update(&h, &in), FFM_HANDOVER_REACH);
+    in = at(0.1999, 0.52);      /* both within */
+    assert_int_equal(ffm_handover_update(&h, &in), FFM_HANDOVER_HOLD);
+    assert_int_equal(ffm_handover_init_rate(NULL), FFM_FAULT_NULL_ARG);
+}
+
 static void sticky_until_reset(void **state)
 {
     ffm_handover h;
@@ -107,6 +125,7 @@ int main(void)
 {
     const struct CMUnitTest tests[] = {
         cmocka_unit_test(defaults_and_both_thresholds),
+        cmocka_unit_test(the_rate_thresholds_are_the_papers_region),
         cmocka_unit_test(sticky_until_reset),
         cmocka_unit_test(thresholds_are_set_and_checked),
         cmocka_unit_test(nan_keeps_the_phase_and_null_is_refused),

@@ -2,9 +2,9 @@
 # per pytest-xdist worker: tests/e2e/conftest.py).
 E2E_DIR := tests/e2e
 
-$(BIN)/tests/inproc_rollout: $(E2E_DIR)/inproc_rollout.c $(RT_CORE_OBJ) $(RT_OBJ)/policy_default.o $(SIM_LIB)
+$(BIN)/tests/inproc_rollout: $(E2E_DIR)/inproc_rollout.c $(RT_CORE_OBJ) $(RT_OBJ)/policy_default.o $(BL_OBJS) $(SIM_LIB)
 	@mkdir -p $(dir $@)
-	$(CC) $(CFLAGS) -std=c99 $(WARN) -I$(RT_DIR) -Isim_ode $< $(RT_CORE_OBJ) $(RT_OBJ)/policy_default.o -L$(LIB) -lffsim -Wl,-rpath,'$$ORIGIN/../../lib' -lm -o $@
+	$(CC) $(CFLAGS) -std=c99 $(WARN) -I$(RT_DIR) $(BL_INC) -Isim_ode $< $(RT_CORE_OBJ) $(RT_OBJ)/policy_default.o $(BL_OBJS) -L$(LIB) -lffsim -Wl,-rpath,'$$ORIGIN/../../lib' -lm -o $@
 
 .PHONY: test-e2e
 test-e2e: $(BIN)/ffsim-node $(BIN)/ffm-flight $(BIN)/tests/inproc_rollout $(LCM_STAMP) | $(DEPS_STAMP)

@@ -66,7 +66,7 @@ expect_refused "a file beyond 1 MiB" "--plan $WORK/big.plan: larger than the 104
 expect_refused "--check reads the plan too" "line 9: step 1: tau4" --controller plan --plan "$WORK/tau.plan" --check
 expect_refused "--plan for hold-avoid" "--plan: controller hold-avoid flies no plan" \
     --controller hold-avoid --plan "$WORK/good.plan"
-expect_refused "--plan for mlp" "--plan: controller mlp flies no plan" --plan "$WORK/good.plan"
+expect_refused "--plan for the default controller" "flies no plan (only --controller plan does)" --plan "$WORK/good.plan"
 expect_refused "--obstacle-radius with plan" "controller plan takes the radius from its plan file" \
     --controller plan --plan "$WORK/good.plan" --obstacle-radius 0.1
 

@@ -25,7 +25,8 @@ from ffm.flight import launcher
 REPO = launcher.REPO
 BIN = Path(os.environ.get("FFM_BIN", REPO / "build" / "bin"))
 SAFETY_S = 600          # a flight on a fully loaded machine is slow; this only stops a hung test
-SHIPPED_PT = REPO / "runtime" / "policy" / "default_policy.pt"
+SHIPPED_PT = REPO / "runtime" / "policy" / "default_policy.pt"   # the shipped default (a joint-rate policy: mlp-rate)
+PAPER_PT = REPO / "runtime" / "policy" / "paper_policy.pt"       # the paper-scenario torque policy (mlp, mlp-hold)
 
 
 @pytest.fixture(scope="module", autouse=True)
@@ -91,7 +92,7 @@ BAD_VALUES = {                                  # an option: the values of it th
 BAD_OPTIONS = [([option, value], option) for option, values in BAD_VALUES.items() for value in values] + [
     (["--controller", "pd-ik", "--policy", str(SHIPPED_PT)], "--policy"),   # a policy with a baseline controller
     (["--mode", "lockstep", "--actuation-delay-ms", "measured"], "--actuation-delay-ms"),   # no latency to measure
-    (["--obstacle-radius", "0.1"], "--obstacle-radius"),                    # the policy uses no radius
+    (["--controller", "mlp", "--obstacle-radius", "0.1"], "--obstacle-radius"),   # a torque policy uses no radius
     (["--controller", "hold-avoid", "--obstacle-radius", "-0.1"], "--obstacle-radius"),
     (["--controller", "hold-avoid", "--obstacle-radius", "nan"], "--obstacle-radius"),
     (["--controller", "hold-avoid", "--obstacle-radius", "big"], "--obstacle-radius"),
@@ -159,7 +160,8 @@ def test_shipped_policy_lockstep_succeeds_with_exit_0(tmp_path):
     order = [p.stderr.index(f"{n} ready (pid ") for n in ("lcm-logger", "ffm-flight", "ffsim-node")]
     assert order == sorted(order)
     s = json.loads((rd / "summary.json").read_text())
-    assert s["controller"] == "mlp" and s["ticks"] >= 401     # a lockstep resend under load is a tick too
+    # the shipped default commands joint rates: flown by mlp-rate, the controller ffm-flight picks for it
+    assert s["controller"] == "mlp-rate" and s["ticks"] >= 401     # a lockstep resend under load is a tick too
     v = json.loads((rd / "verdict.json").read_text())
     assert v["exit_status"] == 0 and v["summary_success"] is True
     if v["node"] is not None:       # a node with its own verdict (--result-json / END fields)
@@ -437,14 +439,14 @@ def test_a_plan_flies_from_its_start_to_its_end_then_hold_avoid_holds(tmp_path):
 
 
 def test_mlp_hold_flies_the_policy_until_the_hand_over_then_hold_avoid(tmp_path):
-    """--controller mlp-hold on the paper scenario with the shipped policy: until the hand-over its commands are
+    """--controller mlp-hold on the paper scenario with the paper-scenario torque policy: until the hand-over its commands are
     controller mlp's, bit for bit (lockstep, no noise: the same states); the hand-over comes at the first state
     within 0.1 m and 10 deg (runtime/baselines/ffm_handover.h) and from there on the commands are hold-avoid's, not
     the policy's. With --policy: the runtime's policy_hash is the header's (the launcher refuses the run if not)."""
     import numpy as np
     from ffm.logtools import flightlog
     runs = {}
-    for controller, policy in (("mlp", []), ("mlp-hold", ["--policy", SHIPPED_PT])):   # --policy: the CRC check too
+    for controller, policy in (("mlp", ["--policy", PAPER_PT]), ("mlp-hold", ["--policy", PAPER_PT])):   # the CRC check too
         rd = tmp_path / controller
         p = fly("--mode", "lockstep", "--controller", controller, "--run-dir", rd, *policy)
         assert p.returncode in (0, 1), p.stderr

@@ -21,8 +21,8 @@ from ffm.flight import launcher
 
 REPO = launcher.REPO
 BIN = Path(os.environ.get("FFM_BIN", REPO / "build" / "bin"))
-RATE_PT = REPO / "runtime" / "policy" / "rate_policy.pt"
-SHIPPED_PT = REPO / "runtime" / "policy" / "default_policy.pt"
+RATE_PT = REPO / "runtime" / "policy" / "default_policy.pt"     # the shipped default: a joint-rate policy
+PAPER_PT = REPO / "runtime" / "policy" / "paper_policy.pt"      # the paper-scenario torque policy
 SAFETY_S = 600
 
 
@@ -37,7 +37,7 @@ def built():
 
 @pytest.fixture(scope="module")
 def rate_flight(tmp_path_factory) -> Path:
-    """An ffm-flight with the committed rate policy compiled in (make flight-policy, as the launcher builds one)."""
+    """An ffm-flight with the shipped rate policy compiled in (make flight-policy, as the launcher builds one)."""
     d = tmp_path_factory.mktemp("rate")
     header = d / "rate_policy.h"
     r = subprocess.run([sys.executable, str(REPO / "export" / "ffm_export.py"), str(RATE_PT), "-o", str(header)],
@@ -50,13 +50,28 @@ def rate_flight(tmp_path_factory) -> Path:
     return d / "build" / "ffm-flight"
 
 
+@pytest.fixture(scope="module")
+def torque_flight(tmp_path_factory) -> Path:
+    """An ffm-flight with the paper-scenario torque policy compiled in."""
+    d = tmp_path_factory.mktemp("torque")
+    header = d / "paper_policy.h"
+    r = subprocess.run([sys.executable, str(REPO / "export" / "ffm_export.py"), str(PAPER_PT), "-o", str(header)],
+                       cwd=REPO, capture_output=True, text=True)
+    assert r.returncode == 0, r.stderr
+    assert "#define FFM_POLICY_ACTION 0\n" in header.read_text()
+    r = subprocess.run(["make", "-s", "--no-print-directory", "flight-policy", f"POLICY_HEADER={header}",
+                        f"FLIGHT_POLICY_DIR={d / 'build'}"], cwd=REPO, capture_output=True, text=True)
+    assert r.returncode == 0, r.stdout + r.stderr
+    return d / "build" / "ffm-flight"
+
+
 def check(exe, *args):
     return subprocess.run([str(exe), *args, "--check"], capture_output=True, text=True, timeout=60)
 
 
 def test_the_launcher_picks_the_controller_by_the_policys_kind(rate_flight, tmp_path):
     assert launcher.policy_controller(str(RATE_PT)) == "mlp-rate"
-    assert launcher.policy_controller(str(SHIPPED_PT)) == "mlp"
+    assert launcher.policy_controller(str(PAPER_PT)) == "mlp"
     header = rate_flight.parent.parent / "rate_policy.h"
     assert launcher.policy_controller(str(header)) == "mlp-rate"
     torque_h = tmp_path / "torque.h"
@@ -64,7 +79,7 @@ def test_the_launcher_picks_the_controller_by_the_policys_kind(rate_flight, tmp_
     assert launcher.policy_controller(str(torque_h)) == "mlp"
 
 
-def test_the_headers_kind_decides_who_flies_it(rate_flight):
+def test_the_headers_kind_decides_who_flies_it(rate_flight, torque_flight):
     r = check(rate_flight)
     assert r.returncode == 0 and "controller mlp-rate and the compiled-in policy pass" in r.stdout, r.stdout + r.stderr
     for controller in ("mlp", "mlp-hold"):
@@ -73,11 +88,14 @@ def test_the_headers_kind_decides_who_flies_it(rate_flight):
         assert "commands joint rates (FFM_POLICY_ACTION 1), not torques: fly it with --controller mlp-rate" in r.stderr
     for controller in ("hold-avoid", "resolved-rate"):          # who does not fly the policy is not concerned
         assert check(rate_flight, "--controller", controller).returncode == 0
-    shipped = BIN / "ffm-flight"                                 # the shipped torque policy
-    r = check(shipped, "--controller", "mlp-rate")
+    r = check(torque_flight, "--controller", "mlp-rate")
     assert r.returncode == 3 and "the compiled-in one commands torques (FFM_POLICY_ACTION 0)" in r.stderr, r.stderr
-    r = check(shipped)
+    r = check(torque_flight)
     assert r.returncode == 0 and "controller mlp " in r.stdout, r.stdout
+    r = check(BIN / "ffm-flight")                               # the build's: the shipped default, a rate policy
+    assert r.returncode == 0 and "controller mlp-rate " in r.stdout, r.stdout
+    assert launcher.compiled_controller(str(BIN)) == "mlp-rate"
+    assert launcher.compiled_controller(str(torque_flight.parent)) == "mlp"
 
 
 def test_mlp_rate_flies_what_training_flew_in_process(tmp_path):

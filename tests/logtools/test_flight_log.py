@@ -30,7 +30,7 @@ def test_summary_prints_the_metrics_of_summary_json(flight, tmp_path):
     rep = json.loads((tmp_path / "rep.json").read_text())
     # the same numbers, field by field and bit for bit (JSON round trip of the same doubles)
     assert rep["metrics"] == run_summary
-    assert run_summary["controller"] == "mlp"           # from the runtime's start event
+    assert run_summary["controller"] == "mlp-rate"      # from the runtime's start event: the shipped default's controller
     # and the same table the flight run printed, computed from summary.json's own values
     assert summary.table(run_summary) in p.stdout
     ok, why = summary.success(run_summary)

@@ -365,23 +365,26 @@ static void test_layout_mismatch(void **unused)
 static void test_action_kind(void **unused)
 {
     ffm_policy p = *ffm_policy_compiled();
-    uint32_t rate_crc;
+    uint32_t torque_crc, rate_crc;
+    const unsigned char le[4] = {1u, 0u, 0u, 0u};
     (void)unused;
-    assert_int_equal(p.action, FFM_ACTION_TORQUE);   /* the shipped policy commands torques */
+    assert_true(p.action == FFM_ACTION_TORQUE || p.action == FFM_ACTION_JOINT_RATE);
+    assert_int_equal(ffm_policy_check(&p), 0);
     p.action = 2;
     assert_int_equal(ffm_policy_check(&p), FFM_FAULT_POLICY_SHAPE);
     p.action = -1;
     assert_int_equal(ffm_policy_check(&p), FFM_FAULT_POLICY_SHAPE);
-    p.action = FFM_ACTION_JOINT_RATE;                /* the kind flipped, the CRC the torque header's */
-    assert_int_equal(ffm_policy_check(&p), FFM_FAULT_POLICY_CRC);
+    /* the arrays' CRC alone is the torque kind's; the joint-rate kind's continues it over 4 little-endian bytes */
+    p.action = FFM_ACTION_TORQUE;
+    torque_crc = ffm_policy_crc32(&p);
+    p.action = FFM_ACTION_JOINT_RATE;
     rate_crc = ffm_policy_crc32(&p);
-    assert_int_not_equal(rate_crc, p.crc32);
-    /* the 4 little-endian bytes of the kind after the arrays */
-    {
-        const unsigned char le[4] = {1u, 0u, 0u, 0u};
-        assert_int_equal(rate_crc, ffm_crc32_bytes(p.crc32, le, sizeof le));
-    }
-    p.crc32 = rate_crc;                              /* a consistent rate header passes */
+    assert_int_equal(rate_crc, ffm_crc32_bytes(torque_crc, le, sizeof le));
+    /* the kind flipped, the CRC the header's: refused either way */
+    p = *ffm_policy_compiled();
+    p.action = p.action == FFM_ACTION_TORQUE ? FFM_ACTION_JOINT_RATE : FFM_ACTION_TORQUE;
+    assert_int_equal(ffm_policy_check(&p), FFM_FAULT_POLICY_CRC);
+    p.crc32 = ffm_policy_crc32(&p);                  /* a consistent header of the other kind passes */
     assert_int_equal(ffm_policy_check(&p), 0);
 }
 

@@ -128,7 +128,7 @@ def test_out_onto_a_device_is_refused(tmp_path):
     assert stat.S_ISCHR(os.stat(dev).st_mode)
 
 
-SHIPPED = ROOT / "runtime" / "policy" / "default_policy.pt"
+SHIPPED = ROOT / "runtime" / "policy" / "paper_policy.pt"    # a train.py checkpoint: its config is a training config
 
 
 CLI_ARGS = {"imitation": [], "evaluate": [str(SHIPPED)]}   # each CLI's own arguments, before --out

@@ -31,8 +31,11 @@ def end_event(log_path: Path):
 
 def env_verdict(case1) -> dict:
     """The shipped actor flown greedily in the env at the flight-default substep, noise off."""
-    actor = ffm_checkpoint.actor_from_checkpoint(ffm_checkpoint.load(SHIPPED))
-    env = FFMBatchEnv(case1.env, case1.reward, case1.random_scenario, n=1, max_substep=ffsim.default_substep(),
+    import dataclasses
+    ck = ffm_checkpoint.load(SHIPPED)
+    actor = ffm_checkpoint.actor_from_checkpoint(ck)
+    env_cfg = dataclasses.replace(case1.env, action=ffm_checkpoint.action_of(ck))   # a rate policy: as mlp-rate flies
+    env = FFMBatchEnv(env_cfg, case1.reward, case1.random_scenario, n=1, max_substep=ffsim.default_substep(),
                       noise_on=False, sim_threads=1)
     obs, done = env.reset([0]), False
     with torch.no_grad():
@@ -41,9 +44,12 @@ def env_verdict(case1) -> dict:
     return env.episode_summary(0)
 
 
-@pytest.mark.parametrize("controller", ["mlp", "pd-ik"])
+@pytest.mark.parametrize("controller", ["shipped", "pd-ik"])
 def test_the_same_episode_gets_one_verdict_everywhere(tmp_path, case1, controller):
     assert (ROOT / "build/bin/ffsim-node").exists() and shutil.which("lcm-logger"), "needs make all and lcm-logger"
+    from ffm.flight import launcher
+    if controller == "shipped":     # the compiled-in policy, by the controller for its kind (mlp-rate: joint rates)
+        controller = launcher.compiled_controller(str(ROOT / "build/bin"))
     r = flight_eval.fly(tmp_path / "flight", controller=controller, mode="lockstep", seed=0)
     run = Path(r["run_dir"])
     log, end = end_event(run / "flight.lcmlog")

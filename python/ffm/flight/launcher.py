@@ -74,6 +74,18 @@ RADIUS_CONTROLLERS = ("hold-avoid", "mlp-hold", "mlp-rate")   # take --obstacle-
 NOISE_FRAMES = ("ee", "inertial")
 
 
+def compiled_controller(bin_dir: str) -> str:
+    """The controller ffm-flight flies its compiled-in policy with by default (mlp, or mlp-rate for a joint-rate
+    policy): asked of the binary itself (`ffm-flight --check`), which knows its policy's kind. mlp when it cannot
+    say (the flight then fails with ffm-flight's own message)."""
+    try:
+        p = subprocess.run([str(Path(bin_dir) / "ffm-flight"), "--check"], capture_output=True, text=True, timeout=30)
+    except (OSError, subprocess.SubprocessError):
+        return "mlp"
+    m = re.search(r"^ffm-flight: controller (\S+) and the compiled-in policy pass", p.stdout, re.MULTILINE)
+    return m.group(1) if m and m.group(1) in CONTROLLERS else "mlp"
+
+
 def policy_controller(path: str) -> str:
     """The controller that flies a policy file by what its outputs command: mlp for torques, mlp-rate for joint rates
     (a checkpoint's action, docs/checkpoint_format.md; a header's FFM_POLICY_ACTION, read as text, the number alone).
@@ -281,12 +293,16 @@ def validate(args: argparse.Namespace) -> Plan:
     if not re.fullmatch(r"[0-9]+", args.seed) or int(args.seed) >= 1 << 62:
         raise _bad("--seed", f"{args.seed!r}: expected an integer 0 <= N < 2^62")
     plan.seed = int(args.seed)
+    bin_dir = Path(args.bin or os.environ.get("FFM_BIN") or REPO / "build" / "bin").expanduser().resolve()
+    for exe in ("ffsim-node", "ffm-flight"):
+        if not os.access(bin_dir / exe, os.X_OK):
+            raise _bad("--bin", f"{bin_dir / exe} is missing or not executable (run `make` first)")
     if args.controller and args.controller not in CONTROLLERS:
         raise _bad("--controller", f"{args.controller!r}: expected {', '.join(CONTROLLERS[:-1])} or {CONTROLLERS[-1]}")
     if args.policy and Path(args.policy).suffix not in (".h", ".pt"):
         raise _bad("--policy", f"{args.policy}: expected an exported header (.h) or a checkpoint (.pt)")
     plan.controller = args.controller or (policy_controller(str(_regular_file("--policy", args.policy)))
-                                          if args.policy else "mlp")
+                                          if args.policy else compiled_controller(str(bin_dir)))
     if args.policy:
         if plan.controller not in POLICY_CONTROLLERS:
             raise _bad("--policy", f"a policy file applies to --controller {' or '.join(POLICY_CONTROLLERS)} only, "
@@ -325,10 +341,6 @@ def validate(args: argparse.Namespace) -> Plan:
         raise _bad("--timeout", f"{args.timeout!r}: expected seconds") from None
     if not math.isfinite(plan.timeout_s) or plan.timeout_s <= 0:
         raise _bad("--timeout", f"{args.timeout!r}: expected a finite number of seconds > 0")
-    bin_dir = Path(args.bin or os.environ.get("FFM_BIN") or REPO / "build" / "bin").expanduser().resolve()
-    for exe in ("ffsim-node", "ffm-flight"):
-        if not os.access(bin_dir / exe, os.X_OK):
-            raise _bad("--bin", f"{bin_dir / exe} is missing or not executable (run `make` first)")
     if plan.policy:
         _safe_path("--bin", bin_dir.parent)
     plan.bin = str(bin_dir)
