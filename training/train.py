@@ -266,6 +266,9 @@ def main(argv=None):
             init = ffm_checkpoint.load(args.init_actor, expect_layout=(lay0.version, lay0.hash))
         except ffm_checkpoint.CheckpointError as e:
             sys.exit(f"--init-actor {args.init_actor}: {e}")
+        if ffm_checkpoint.action_of(init) != cfg.env.action:   # its outputs mean something else in this env
+            sys.exit(f"--init-actor {args.init_actor}: its outputs command {ffm_checkpoint.action_of(init)}, the config's "
+                     f"[env].action is {cfg.env.action!r} (--set env.action={ffm_checkpoint.action_of(init)})")
     try:
         return _train(args, cfg, out, resume_path, resume, init)
     except WriteError as e:

@@ -120,3 +120,12 @@ def test_training_env_flies_joint_rates_and_train_writes_a_rate_checkpoint(tmp_p
         bad = tmp_path / "bad.toml"
         bad.write_text((REPO / "training/configs/random.toml").read_text().replace("[env]\n", "[env]\naction = \"velocity\"\n", 1))
         config_mod.load(bad)
+
+
+def test_train_refuses_an_init_actor_of_the_other_kind(tmp_path):
+    """A joint-rate actor warm-starting a torque env (or back) would fly its outputs as the wrong unit."""
+    r = subprocess.run([sys.executable, "-m", "ffm.training.train", "--config", str(REPO / "training/configs/random.toml"),
+                        "--init-actor", str(REPO / "runtime/policy/default_policy.pt"), "--total-steps", "400",
+                        "--out", str(tmp_path / "x"), "--no-progress"], cwd=REPO, capture_output=True, text=True, timeout=300)
+    assert r.returncode != 0 and "its outputs command joint_rate, the config's [env].action is 'torque'" in r.stderr
+    assert not (tmp_path / "x").exists()
