@@ -434,6 +434,19 @@ void ffm_baseline_new_episode(ffm_baseline *c)
     if (c != NULL) c->have_goal = 0;
 }
 
+/* The output check: what leaves is finite and within the bounds, or it does not leave (all zero on any fault). */
+static uint32_t checked_torque(double torque[NJ], const ffm_robot_model *m, uint32_t faults)
+{
+    int j;
+    for (j = 0; j < NJ && faults == 0; j++) {
+        if (!isfinite(torque[j])) faults |= FFM_FAULT_OUTPUT_NONFINITE;
+        else if (fabs(torque[j]) > m->effort_limit[j]) faults |= FFM_FAULT_OUTPUT_RANGE;
+    }
+    if (faults != 0)
+        for (j = 0; j < NJ; j++) torque[j] = 0.0;
+    return faults;
+}
+
 uint32_t ffm_baseline_act(double torque[NJ], ffm_baseline *c, const ffm_baseline_input *in)
 {
     ffm_baseline_input x;
@@ -448,14 +461,7 @@ uint32_t ffm_baseline_act(double torque[NJ], ffm_baseline *c, const ffm_baseline
     else if (c->kind == FFM_CONTROLLER_RESOLVED_RATE) faults = resolved_rate(torque, c, &x);
     else if (c->kind == FFM_CONTROLLER_HOLD_AVOID) faults = hold_avoid(torque, c, &x);
     else faults = FFM_FAULT_POLICY_SHAPE;
-    /* the output check: what leaves is finite and within the bounds, or it does not leave */
-    for (j = 0; j < NJ && faults == 0; j++) {
-        if (!isfinite(torque[j])) faults |= FFM_FAULT_OUTPUT_NONFINITE;
-        else if (fabs(torque[j]) > c->model->effort_limit[j]) faults |= FFM_FAULT_OUTPUT_RANGE;
-    }
-    if (faults != 0)
-        for (j = 0; j < NJ; j++) torque[j] = 0.0;
-    return faults;
+    return checked_torque(torque, c->model, faults);
 }
 
 uint32_t ffm_hold_avoid_rates(double qd[NJ], const ffm_baseline *c, const ffm_baseline_input *in)
@@ -499,14 +505,7 @@ uint32_t ffm_hold_avoid_execute(double torque[NJ], const ffm_baseline *c, const 
     if (faults != 0) return faults;
     ffm_forward_kinematics(&fk, c->model, x.base_pos, x.base_quat, x.joint_pos);
     if (ffm_free_floating(&d, c->model, &fk) != 0) return FFM_FAULT_BASELINE_NUMERIC;
-    faults = hold_avoid_execute(torque, c, &x, &fk, &d, qd_ref);
-    for (j = 0; j < NJ && faults == 0; j++) {
-        if (!isfinite(torque[j])) faults |= FFM_FAULT_OUTPUT_NONFINITE;
-        else if (fabs(torque[j]) > c->model->effort_limit[j]) faults |= FFM_FAULT_OUTPUT_RANGE;
-    }
-    if (faults != 0)
-        for (j = 0; j < NJ; j++) torque[j] = 0.0;
-    return faults;
+    return checked_torque(torque, c->model, hold_avoid_execute(torque, c, &x, &fk, &d, qd_ref));
 }
 
 /* ---- identity ---- */

@@ -20,7 +20,7 @@ $(RT_OBJ)/lcm/%.o: $(LCM_GEN_DIR)/c/%.c $(LCM_STAMP)
 FL_LCM_OBJS = $(patsubst $(LCM_GEN_DIR)/c/%.c,$(RT_OBJ)/lcm/%.o,$(LCM_C_SRCS))
 FL_CORE_OBJS = $(RT_CORE_OBJ) $(RT_OBJ)/flight/flight_supervisor.o $(RT_OBJ)/flight/flight_input.o $(BL_OBJS)
 # ffm-flight's own parts: main and options, the loop, the LCM adapter, the controller table and controllers.
-FL_CONTROLLERS := controller controller_mlp controller_baseline controller_pd_ik controller_resolved_rate controller_hold_avoid controller_plan controller_mlp_hold controller_mlp_rate
+FL_CONTROLLERS := controller controller_mlp controller_baseline controller_pd_ik controller_resolved_rate controller_hold_avoid controller_plan controller_policy_hold controller_mlp_hold controller_mlp_rate
 FL_APP_OBJS = $(addprefix $(RT_OBJ)/flight/,ffm_flight.o flight_loop.o flight_lcm.o $(addsuffix .o,$(FL_CONTROLLERS)))
 
 $(BIN)/ffm-flight: $(FL_APP_OBJS) $(FL_CORE_OBJS) $(RT_OBJ)/policy_default.o $(FL_LCM_OBJS)

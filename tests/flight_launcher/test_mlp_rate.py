@@ -35,34 +35,27 @@ def built():
         pytest.fail("lcm-logger missing: make deps")
 
 
-@pytest.fixture(scope="module")
-def rate_flight(tmp_path_factory) -> Path:
-    """An ffm-flight with the shipped rate policy compiled in (make flight-policy, as the launcher builds one)."""
-    d = tmp_path_factory.mktemp("rate")
-    header = d / "rate_policy.h"
-    r = subprocess.run([sys.executable, str(REPO / "export" / "ffm_export.py"), str(RATE_PT), "-o", str(header)],
+def build_flight(d: Path, ckpt: Path, kind: int) -> Path:
+    """An ffm-flight with ckpt compiled in (make flight-policy, as the launcher builds one); its header's kind checked."""
+    header = d / (ckpt.stem + ".h")
+    r = subprocess.run([sys.executable, str(REPO / "export" / "ffm_export.py"), str(ckpt), "-o", str(header)],
                        cwd=REPO, capture_output=True, text=True)
     assert r.returncode == 0, r.stderr
-    assert "#define FFM_POLICY_ACTION 1\n" in header.read_text()
+    assert f"#define FFM_POLICY_ACTION {kind}\n" in header.read_text()
     r = subprocess.run(["make", "-s", "--no-print-directory", "flight-policy", f"POLICY_HEADER={header}",
                         f"FLIGHT_POLICY_DIR={d / 'build'}"], cwd=REPO, capture_output=True, text=True)
-    assert r.returncode == 0, r.stdout + r.stderr        # its --check passed: the default controller, mlp-rate
+    assert r.returncode == 0, r.stdout + r.stderr        # its --check passed: the default controller for its kind
     return d / "build" / "ffm-flight"
+
+
+@pytest.fixture(scope="module")
+def rate_flight(tmp_path_factory) -> Path:
+    return build_flight(tmp_path_factory.mktemp("rate"), RATE_PT, 1)      # the shipped rate policy
 
 
 @pytest.fixture(scope="module")
 def torque_flight(tmp_path_factory) -> Path:
-    """An ffm-flight with the paper-scenario torque policy compiled in."""
-    d = tmp_path_factory.mktemp("torque")
-    header = d / "paper_policy.h"
-    r = subprocess.run([sys.executable, str(REPO / "export" / "ffm_export.py"), str(PAPER_PT), "-o", str(header)],
-                       cwd=REPO, capture_output=True, text=True)
-    assert r.returncode == 0, r.stderr
-    assert "#define FFM_POLICY_ACTION 0\n" in header.read_text()
-    r = subprocess.run(["make", "-s", "--no-print-directory", "flight-policy", f"POLICY_HEADER={header}",
-                        f"FLIGHT_POLICY_DIR={d / 'build'}"], cwd=REPO, capture_output=True, text=True)
-    assert r.returncode == 0, r.stdout + r.stderr
-    return d / "build" / "ffm-flight"
+    return build_flight(tmp_path_factory.mktemp("torque"), PAPER_PT, 0)   # the paper-scenario torque policy
 
 
 def check(exe, *args):
@@ -72,7 +65,7 @@ def check(exe, *args):
 def test_the_launcher_picks_the_controller_by_the_policys_kind(rate_flight, tmp_path):
     assert launcher.policy_controller(str(RATE_PT)) == "mlp-rate"
     assert launcher.policy_controller(str(PAPER_PT)) == "mlp"
-    header = rate_flight.parent.parent / "rate_policy.h"
+    header = rate_flight.parent.parent / (RATE_PT.stem + ".h")
     assert launcher.policy_controller(str(header)) == "mlp-rate"
     torque_h = tmp_path / "torque.h"
     torque_h.write_text(header.read_text().replace("#define FFM_POLICY_ACTION 1\n", "#define FFM_POLICY_ACTION 0\n"))
