@@ -40,9 +40,10 @@ def test_the_teachers_rates_executed_are_hold_avoid():
 
 def test_any_rates_stay_in_the_bounds_and_clear_of_the_obstacle():
     """The execution is the policy's guard rail: full-scale rates held constant (a policy gone wrong) and random ones
-    are flown within the torque bounds and never into the obstacle (its dampers at the assumed 0.2 m, the
-    distribution's largest). Self-contact is not prevented against constant full-scale rates (docs/baselines.md,
-    mlp-rate: the self damper acts at 4 cm, too late to brake 1 rad/s), so it is not asserted here."""
+    are flown within the torque bounds and, on these scenarios, never into the obstacle (its dampers at the assumed
+    0.2 m, the distribution's largest). Not a guarantee (docs/baselines.md, mlp-rate: the RL-from-scratch actor hit
+    the obstacle in 4 of 200 benchmark flights), and self-contact is not prevented against constant full-scale rates
+    (the self damper acts at 4 cm, too late to brake 1 rad/s), so neither is asserted beyond this."""
     loop = RateLoop(0.2)
     rng = np.random.default_rng(3)
     for f in VALIDATION[:3]:
