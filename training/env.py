@@ -124,7 +124,7 @@ class FFMBatchEnv:
         self.timers = None  # bench: set to a dict to accumulate seconds per phase of step()
         self.measured = np.zeros((n, ffsim.STATE_SIZE))
         self.rate = None    # [env].action = "joint_rate": mlp-rate's C execution and hand-over, per simulator
-        if getattr(env_cfg, "action", "torque") == "joint_rate":
+        if env_cfg.action == "joint_rate":
             from ffm.training.rate_loop import RateActuator
             self.rate = RateActuator(n)
 

@@ -98,8 +98,6 @@ def collect(student, actuator, n_episodes, rng, beta, action_noise, max_substep,
         delayed = rng.random(n) < delay_fraction
         previous = np.zeros((n, 6))
         act_for = actuator_fn(n) if actuator_fn else actuator
-        if not hasattr(act_for, "label"):   # a teacher (torque(sim, measured)) passed as it was before actuators
-            act_for = TorqueActuator(act_for)
         act_for.reset()
         for _ in range(steps):
             obs, faults, meas = ro.observe()
@@ -187,7 +185,7 @@ def main(argv=None):
     ap.add_argument("--action", choices=["torque", "joint-rate"], default="torque",
                     help="what the actor commands: torque (the paper's; flown by ffm-flight --controller mlp) or "
                          "joint-rate (training/rate_loop.py: a joint-rate reference that C's hold-avoid execution keeps "
-                         "clear and turns into torques, hold-avoid holding within 0.1 m and 10 deg; flown by "
+                         "clear and turns into torques, hold-avoid holding within 0.2 m and 30 deg; flown by "
                          "--controller mlp-rate; needs --teacher hold-avoid, whose C task rates are the labels)")
     ap.add_argument("--obstacle-radius", type=float, default=0.2,
                     help="with --action joint-rate: the obstacle radius the C execution assumes, m (default 0.2, "

@@ -112,7 +112,7 @@ def test_dagger_with_the_plan_teacher_labels_the_plans_torque(tmp_path, lib):
     shutil.copy(PLAN, tmp_path / "p" / "t0.plan")
     scs, plans = P.load_planned(tmp_path / "s", tmp_path / "p", lib)
     assert len(scs) == 1 and plans[0].name == "t0"
-    obs, act = imitation.collect(None, P.PlanTeacher(plans), 1, np.random.default_rng(0), 1.0, 0.0, 5e-4, 0.0,
+    obs, act = imitation.collect(None, imitation.TorqueActuator(P.PlanTeacher(plans)), 1, np.random.default_rng(0), 1.0, 0.0, 5e-4, 0.0,
                                  steps=3, batch=1, scenario_fn=lambda seed: scs[0])
     np.testing.assert_allclose(act[0], plans[0].tau[0] / TORQUE_BOUNDS, atol=1e-12)
     assert imitation.main(["--out", str(tmp_path / "run"), "--teacher", "plan", "--plans", str(tmp_path / "p"),
