@@ -24,8 +24,10 @@ ACT_DIM = 6
 DEFAULT_ACTION_SCALE = (6.0, 6.0, 6.0, 3.0, 3.0, 3.0)
 # What the six outputs command (the header's FFM_POLICY_ACTION, runtime/core/ffm_policy.h): joint torques (Nm, the
 # paper's) or a joint-rate reference (rad/s) that the C rate loop executes (training/rate_loop.py, ffm-flight
-# --controller mlp-rate). A checkpoint without the key is a torque one (every checkpoint before the key existed).
-ACTIONS = {"torque": 0, "joint_rate": 1}
+# --controller mlp-rate), or a residual (rad/s) added to hold-avoid's own task rates before that loop
+# (training/rate_loop.py ResidualRateActuator). A checkpoint without the key is a torque one (every checkpoint before
+# the key existed).
+ACTIONS = {"torque": 0, "joint_rate": 1, "joint_rate_residual": 2}
 
 
 def action_of(ck) -> str:

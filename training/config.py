@@ -83,7 +83,9 @@ class EnvConfig:
     action: str = "torque"
     """What the actor commands: "torque" (the paper's: action * the effort limits, flown by ffm-flight --controller
     mlp) or "joint_rate" (training/rate_loop.py: action * RATE_SCALE rad/s, executed by C's hold-avoid execution with
-    its obstacle and self dampers, hold-avoid holding within 0.2 m and 30 deg; flown by --controller mlp-rate)."""
+    its obstacle and self dampers, hold-avoid holding within 0.2 m and 30 deg; flown by --controller mlp-rate) or
+    "joint_rate_residual" (the same, the actor's rates, action * RESIDUAL_SCALE, added to hold-avoid's own task rates:
+    an actor that outputs zero flies hold-avoid)."""
 
 
 @dataclass
@@ -235,8 +237,9 @@ def from_dict(raw: dict, source: str = "<dict>") -> Config:
     if run.n_envs < 1 or run.total_steps < 1 or run.checkpoint_every_episodes < 1:
         raise ConfigError(f"{source} [run]: n_envs, total_steps and checkpoint_every_episodes must be >= 1")
     env = parts["env"]
-    if env.action not in ("torque", "joint_rate"):
-        raise ConfigError(f"{source} [env].action = {env.action!r}: must be \"torque\" or \"joint_rate\"")
+    if env.action not in ("torque", "joint_rate", "joint_rate_residual"):
+        raise ConfigError(f"{source} [env].action = {env.action!r}: must be \"torque\", \"joint_rate\" or "
+                          f"\"joint_rate_residual\"")
     if env.scenario not in ("paper", "file", "random", "distribution"):
         raise ConfigError(f"{source} [env].scenario = {env.scenario!r}: must be \"paper\", \"file\", \"random\" "
                           f"or \"distribution\"")

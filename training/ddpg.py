@@ -79,7 +79,7 @@ class DDPGConfig:
     anchor_weight: float = 0.0
     """Not the paper's (0 = paper): with an actor warm-started from imitation (train --init-actor), the
     actor loss becomes -Q(s, mu(s)) / mean|Q| + anchor_weight * mean (mu(s) - mu_0(s))^2, mu_0 the frozen
-    initial actor (TD3+BC's normalized form, Fujimoto & Gu 2021, with the starting policy in place of the
+    initial actor (without --init-actor: mu_0 = 0, for a residual actor its prior) (TD3+BC's normalized form, Fujimoto & Gu 2021, with the starting policy in place of the
     data's actions). It keeps the actor where the critic's action gradient means something: without it
     the first actor updates unlearned the imitation policy (training/RESULTS.md)."""
 
@@ -281,13 +281,14 @@ class DDPG:
         self.anchor = copy.deepcopy(self.actor).requires_grad_(False)
 
     def actor_loss(self, obs):
-        """Eq. 14's -Q(s, mu(s)), or with the anchor the normalized Q plus the distance to mu_0."""
+        """Eq. 14's -Q(s, mu(s)), or with the anchor the normalized Q plus the distance to mu_0 (no --init-actor:
+        mu_0 = 0, which for a residual actor, [env].action = "joint_rate_residual", is its prior)."""
         a = self.actor(obs)
         q = self.critic(obs, a)
-        if self.cfg.anchor_weight == 0.0 or self.anchor is None:
+        if self.cfg.anchor_weight == 0.0:
             return -q.mean()
         with torch.no_grad():
-            a0 = self.anchor(obs)
+            a0 = self.anchor(obs) if self.anchor is not None else torch.zeros_like(a)
         return -q.mean() / q.abs().mean().detach().clamp_min(1e-6) + self.cfg.anchor_weight * ((a - a0) ** 2).mean()
 
     def networks(self) -> dict:

@@ -123,10 +123,10 @@ class FFMBatchEnv:
         self.truth = np.zeros((n, ffsim.STATE_SIZE))
         self.timers = None  # bench: set to a dict to accumulate seconds per phase of step()
         self.measured = np.zeros((n, ffsim.STATE_SIZE))
-        self.rate = None    # [env].action = "joint_rate": mlp-rate's C execution and hand-over, per simulator
-        if env_cfg.action == "joint_rate":
-            from ffm.training.rate_loop import RateActuator
-            self.rate = RateActuator(n)
+        self.rate = None    # [env].action = "joint_rate[_residual]": mlp-rate's C execution and hand-over, per simulator
+        if env_cfg.action != "torque":
+            from ffm.training.rate_loop import ACTUATORS
+            self.rate = ACTUATORS[env_cfg.action](n)
 
     @classmethod
     def from_config(cls, cfg: Config, n: int = 1, **kw) -> "FFMBatchEnv":

@@ -27,6 +27,7 @@ from ffm import sim as ffsim
 from ffm.training.plan_teacher import baselines_lib
 
 RATE_SCALE = np.full(6, 1.0)    # rad/s per unit action: the plans' joint-rate bound (time_optimal --joint-rate-scale 0.1)
+RESIDUAL_SCALE = np.full(6, 0.5)   # rad/s per unit action of a residual on hold-avoid's task rates (about their size)
 HOLD_AVOID = 3                  # FFM_CONTROLLER_HOLD_AVOID
 HANDOVER_HOLD = 1               # FFM_HANDOVER_HOLD
 # ffm_baseline_input, in its order: 36 doubles, no padding (runtime/baselines/ffm_baselines.h)
@@ -138,5 +139,32 @@ class RateActuator:
             if self.handovers is not None and self.handovers[i].holding(m):
                 out[i], _ = self.loop.hold(m)
             else:
-                out[i], _ = self.loop.execute(m, np.asarray(actions[i], float) * RATE_SCALE)
+                out[i], _ = self.loop.execute(m, self.reference(m, actions[i]))
         return out
+
+    def reference(self, measured: ffsim.State, action) -> np.ndarray:
+        """The joint-rate reference (rad/s) a normalized action commands at the measured state."""
+        return np.asarray(action, float) * RATE_SCALE
+
+
+class ResidualRateActuator(RateActuator):
+    """A residual policy (EfficientLPT's prior-plus-policy; Silver et al. 2018, Johannink et al. 2019): the actor's
+    outputs add to hold-avoid's own task rates at the measured state, qd_ref = rates(s) + a * RESIDUAL_SCALE, then
+    the same execution and hand-over. An actor that outputs zero flies hold-avoid; RL then only has to learn what
+    to change, starting from a policy that already reaches (the untrained actor's outputs are ~3e-3). A state
+    where hold-avoid's task refuses (a numeric fault): zero torque."""
+    kind = "joint_rate_residual"
+    scale = RESIDUAL_SCALE
+
+    def label(self, sim, measured):
+        return np.zeros(6)      # the teacher of a residual is itself: nothing to add
+
+    def reference(self, measured, action):
+        qd, faults = self.loop.rates(measured)
+        if faults != 0:
+            return np.full(6, np.nan)   # ffm_hold_avoid_execute refuses a non-finite reference: zero torque
+        return qd + np.asarray(action, float) * RESIDUAL_SCALE
+
+
+ACTUATORS = {a.kind: a for a in (RateActuator, ResidualRateActuator)}
+"""The joint-rate kinds of [env].action, by name (export/ffm_checkpoint.py ACTIONS holds their header codes)."""

@@ -54,6 +54,10 @@ class TD3(DDPG):
         critic_loss.backward()
         self.critic_opt.step()
         self.updates += 1
+        if self.updates <= c.critic_warmup_updates:   # the actor waits for a critic that means something
+            soft_update(self.critic_target, self.critic, c.tau)
+            soft_update(self.critic2_target, self.critic2, c.tau)
+            return {"critic_loss": critic_loss.item(), "actor_loss": float("nan")}
         if self.updates % c.policy_delay == 0:
             self.last_actor_loss = self.actor_step(obs)
             soft_update(self.critic2_target, self.critic2, c.tau)

@@ -147,13 +147,13 @@ def write_csv(path: Path, fields, rows):
 
 
 def save_checkpoint(path: Path, agent, cfg, lay, episode, global_step, extra=None):
-    rate = cfg.env.action == "joint_rate"      # a joint-rate actor: its header flies with ffm-flight --controller mlp-rate
-    if rate:
-        from ffm.training.rate_loop import RATE_SCALE
+    scale = ffm_checkpoint.DEFAULT_ACTION_SCALE
+    if cfg.env.action != "torque":   # a joint-rate actor: its header flies with ffm-flight --controller mlp-rate
+        from ffm.training.rate_loop import ACTUATORS
+        scale = ACTUATORS[cfg.env.action].scale
     ck = ffm_checkpoint.make(
         agent.actor.mlp_state_dict(), agent.actor.obs_mean, agent.actor.obs_std, lay.version, lay.hash,
-        config=cfg.to_dict(), action="joint_rate" if rate else "torque",
-        action_scale=RATE_SCALE if rate else ffm_checkpoint.DEFAULT_ACTION_SCALE,
+        config=cfg.to_dict(), action=cfg.env.action, action_scale=scale,
         provenance={"source": f"training/train.py {cfg.run.algo} episode {episode} step {global_step}",
                     "episodes": episode, "env_steps": global_step, **(extra or {})},
         training_state={"episode": episode, "global_step": global_step, "algo": cfg.run.algo})

@@ -130,7 +130,8 @@ uint32_t ffm_policy_check(const ffm_policy *p)
         faults = FFM_FAULT_NULL_ARG;      /* nothing below may read through a NULL pointer */
     } else if ((p->mlp.n_in != FFM_OBS_DIM) || (p->mlp.n_h1 != FFM_HIDDEN1) || (p->mlp.n_h2 != FFM_HIDDEN2) ||
                (p->mlp.n_out != FFM_ACT_DIM) ||
-               ((p->action != FFM_ACTION_TORQUE) && (p->action != FFM_ACTION_JOINT_RATE))) {
+               ((p->action != FFM_ACTION_TORQUE) && (p->action != FFM_ACTION_JOINT_RATE) &&
+                (p->action != FFM_ACTION_JOINT_RATE_RESIDUAL))) {
         faults = FFM_FAULT_POLICY_SHAPE; /* nothing below may index by these dims; or a command this core does not know */
     } else {
         const ffm_mlp *m = &p->mlp;

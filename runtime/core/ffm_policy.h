@@ -22,9 +22,10 @@
 
 /* What the actor's six outputs command (FFM_POLICY_ACTION of a header; docs/checkpoint_format.md): ffm_act writes
  * action * action_scale either way, and the flight controller that flies it must be the one for its kind
- * (ffm-flight: mlp and mlp-hold fly torque policies, mlp-rate joint-rate ones, each refusing the other kind). */
+ * (ffm-flight: mlp and mlp-hold fly torque policies, mlp-rate the two joint-rate kinds, each refusing the others). */
 #define FFM_ACTION_TORQUE 0        /* joint torques, Nm (the paper's): action_scale the effort limits */
 #define FFM_ACTION_JOINT_RATE 1    /* a joint-rate reference, rad/s, that the C rate loop executes */
+#define FFM_ACTION_JOINT_RATE_RESIDUAL 2  /* rad/s added to hold-avoid's own task rates, the sum executed as 1 */
 
 /* What an exported header describes (see docs/checkpoint_format.md, "header format"). */
 typedef struct {
@@ -36,8 +37,8 @@ typedef struct {
     int weights;               /* FFM_WEIGHTS_FP32 (0, what a zeroed struct means) or FFM_WEIGHTS_INT8 */
     ffm_mlp_q8 q8;             /* FFM_WEIGHTS_INT8 only; the CRC then covers w1 b1 w2q w2_scale b2 w3 b3
                                 * obs_mean obs_std action_scale */
-    int action;                /* FFM_ACTION_TORQUE (0, what a zeroed struct means) or FFM_ACTION_JOINT_RATE; the
-                                * CRC of a joint-rate policy also covers it (4 bytes, little-endian, after the
+    int action;                /* FFM_ACTION_TORQUE (0, what a zeroed struct means), FFM_ACTION_JOINT_RATE or
+                                * FFM_ACTION_JOINT_RATE_RESIDUAL; the CRC of a joint-rate policy also covers it (4 bytes, little-endian, after the
                                 * arrays), so a header cannot change its kind without failing its CRC */
 } ffm_policy;
 

@@ -16,8 +16,9 @@
 #error "policy header dimensions differ from the core's 43-400-300-6"
 #endif
 
-#if !defined(FFM_POLICY_ACTION) || (FFM_POLICY_ACTION != FFM_ACTION_TORQUE && FFM_POLICY_ACTION != FFM_ACTION_JOINT_RATE)
-#error "policy header has no FFM_POLICY_ACTION 0 (torque) or 1 (joint rate): re-export it"
+#if !defined(FFM_POLICY_ACTION) || (FFM_POLICY_ACTION != FFM_ACTION_TORQUE && FFM_POLICY_ACTION != FFM_ACTION_JOINT_RATE && \
+                                    FFM_POLICY_ACTION != FFM_ACTION_JOINT_RATE_RESIDUAL)
+#error "policy header has no FFM_POLICY_ACTION 0 (torque), 1 (joint rate) or 2 (joint-rate residual): re-export it"
 #endif
 
 #if !defined(FFM_POLICY_HEADER_FORMAT)

@@ -139,8 +139,8 @@ static flight_options parse_options(int argc, char **argv, int *check_only)
         else die("unknown option (see --help): ", a);
     }
     if (o.controller == NULL)   /* the compiled-in policy flies, by the controller for what it commands */
-        o.controller = ffm_policy_compiled()->action == FFM_ACTION_JOINT_RATE ? &flight_controller_mlp_rate
-                                                                             : &flight_controller_mlp;
+        o.controller = ffm_policy_compiled()->action != FFM_ACTION_TORQUE ? &flight_controller_mlp_rate
+                                                                         : &flight_controller_mlp;
     {
         char why[128];
         if (ffm_lcm_url_check(o.url, NULL, why, sizeof why) != 0) {
@@ -281,10 +281,10 @@ int main(int argc, char **argv)
     if (check_compiled_policy() != 0) return 3;
     faults = f.opt.controller->init(&f.ctl, &f.controller_hash);
     if (faults != 0) {
-        const int rate_policy = ffm_policy_compiled()->action == FFM_ACTION_JOINT_RATE;
+        const int rate_policy = ffm_policy_compiled()->action != FFM_ACTION_TORQUE;
         if ((f.opt.controller == &flight_controller_mlp || f.opt.controller == &flight_controller_mlp_hold) && rate_policy)
-            fprintf(stderr, "ffm-flight: the compiled-in policy commands joint rates (FFM_POLICY_ACTION 1), not torques: "
-                            "fly it with --controller mlp-rate\n");
+            fprintf(stderr, "ffm-flight: the compiled-in policy commands joint rates (FFM_POLICY_ACTION %d), not torques: "
+                            "fly it with --controller mlp-rate\n", ffm_policy_compiled()->action);
         else if (f.opt.controller == &flight_controller_mlp_rate && !rate_policy)
             fprintf(stderr, "ffm-flight: controller mlp-rate flies joint-rate policies; the compiled-in one commands torques "
                             "(FFM_POLICY_ACTION 0): fly it with --controller mlp or mlp-hold\n");

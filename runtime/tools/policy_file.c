@@ -156,7 +156,7 @@ int ffm_policy_file_load(ffm_policy_file *pf, const char *path, char *err, size_
     pf->policy.layout_hash = (uint32_t)hash;
     pf->policy.crc32 = (uint32_t)crc;
     /* what the outputs command: the core refuses a kind it does not know; the CRC covers a joint-rate kind */
-    pf->policy.action = action <= 1ul ? (int)action : -1;
+    pf->policy.action = action <= 2ul ? (int)action : -1;   /* 3 and up: refused by ffm_policy_check */
     pf->policy.source_sha256 = pf->source_sha256;
     return 0;
 }

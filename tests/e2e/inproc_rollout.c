@@ -1,8 +1,9 @@
 /* In-process rollout of the compiled-in policy on the simulator: the same code path as the LCM flight
  * loop (ffsim_get_measured -> ffm_state -> ffm_act -> ffsim_step), without LCM. The end-to-end test
- * compares a lockstep flight's log against this, state by state. A joint-rate policy (FFM_POLICY_ACTION 1) is
- * flown as ffm-flight's default controller for it, mlp-rate, flies it (runtime/flight/controller_mlp_rate.c):
- * the hand-over at the paper's region, hold-avoid after it, the rates through ffm_hold_avoid_execute before.
+ * compares a lockstep flight's log against this, state by state. A joint-rate policy (FFM_POLICY_ACTION 1, or 2: a
+ * residual on hold-avoid's task rates) is flown as ffm-flight's default controller for it, mlp-rate, flies it
+ * (runtime/flight/controller_mlp_rate.c): the hand-over at the paper's region, hold-avoid after it, the rates (plus
+ * ffm_hold_avoid_rates for a residual) through ffm_hold_avoid_execute before.
  *   inproc_rollout [--seed N] [--noise 0|1] [--steps N] > states.csv
  * One row per state: seq, joint_pos[6], joint_vel[6], ee_pos[3], applied_torque[6] (%.17g). */
 #include <stdio.h>
@@ -19,7 +20,7 @@ static uint32_t rate_act(double u[FFSIM_NUM_JOINTS], ffm_runtime *rt, ffm_baseli
                          const ffsim_state *m, const ffm_state *s)
 {
     ffm_baseline_input bin, checked;
-    double qd_ref[FFM_ACT_DIM];
+    double qd_ref[FFM_ACT_DIM], qd_prior[FFM_ACT_DIM] = {0.0};
     float a[FFM_ACT_DIM];
     uint32_t faults;
     int k;
@@ -38,7 +39,11 @@ static uint32_t rate_act(double u[FFSIM_NUM_JOINTS], ffm_runtime *rt, ffm_baseli
     if (faults != 0) return faults;
     faults = ffm_act(a, rt, s);
     if (faults != 0) return faults;
-    for (k = 0; k < FFM_ACT_DIM; k++) qd_ref[k] = (double)a[k];
+    if (rt->policy->action == FFM_ACTION_JOINT_RATE_RESIDUAL) {
+        faults = ffm_hold_avoid_rates(qd_prior, hold, &bin);
+        if (faults != 0) return faults;
+    }
+    for (k = 0; k < FFM_ACT_DIM; k++) qd_ref[k] = qd_prior[k] + (double)a[k];
     return ffm_hold_avoid_execute(u, hold, &bin, qd_ref);
 }
 
@@ -62,7 +67,7 @@ int main(int argc, char **argv)
         else { fprintf(stderr, "inproc_rollout: unknown option %s\n", argv[i]); return 2; }
     }
     if (ffm_runtime_init(&rt, ffm_policy_compiled()) != 0) { fprintf(stderr, "inproc_rollout: policy fails its checks\n"); return 3; }
-    rate = rt.policy->action == FFM_ACTION_JOINT_RATE;
+    rate = rt.policy->action != FFM_ACTION_TORQUE;
     if (ffm_baseline_init(&hold, FFM_CONTROLLER_HOLD_AVOID, ffm_robot_model_urdf()) != 0 || ffm_handover_init_rate(&ho) != 0) {
         fprintf(stderr, "inproc_rollout: hold-avoid or the hand-over fails its checks\n");
         return 3;

@@ -100,7 +100,7 @@ def test_header_contents_match_checkpoint(ckpt, tmp_path):
     ("inconsistent", "actor.l2.weight has shape (300, 399), expected (300, 400)"),
     ("layout", "observation layout mismatch: checkpoint has version {version} hash 0x12345678"),
     ("version", "checkpoint has version {other}"),
-    ("action", "action is 'velocity', expected one of ['joint_rate', 'torque']"),
+    ("action", "action is 'velocity', expected one of ['joint_rate', 'joint_rate_residual', 'torque']"),
 ])
 def test_wrong_checkpoint_refused_and_output_kept(tmp_path, lay, case, needle):
     if case == "obs42":
@@ -129,7 +129,7 @@ def test_wrong_checkpoint_refused_and_output_kept(tmp_path, lay, case, needle):
     assert sorted(x.name for x in tmp_path.iterdir()) == ["bad.pt", "existing.h"]  # no temp file left
 
 
-@pytest.mark.parametrize("action,kind", [(None, 0), ("torque", 0), ("joint_rate", 1)])
+@pytest.mark.parametrize("action,kind", [(None, 0), ("torque", 0), ("joint_rate", 1), ("joint_rate_residual", 2)])
 def test_header_says_what_the_outputs_command(tmp_path, lay, action, kind):
     """FFM_POLICY_ACTION is the checkpoint's action (absent: torque, every checkpoint before the key); a joint-rate
     header's CRC covers its kind (4 little-endian bytes after the arrays), a torque header's is the arrays' alone."""
@@ -145,7 +145,7 @@ def test_header_says_what_the_outputs_command(tmp_path, lay, action, kind):
     assert "#define FFM_POLICY_ACTION %d\n" % kind in text
     crc = int(text.split("#define FFM_POLICY_CRC32 ")[1].split()[0].rstrip("u"), 16)
     arrays = ffm_export.crc32_of(ffm_export.export_arrays(ck))
-    assert crc == (arrays if kind == 0 else zlib.crc32(b"\x01\x00\x00\x00", arrays))
+    assert crc == (arrays if kind == 0 else zlib.crc32(bytes([kind, 0, 0, 0]), arrays))
 
 
 def test_save_refuses_invalid(tmp_path, lay):

@@ -126,3 +126,51 @@ def test_mlp_rate_flies_what_training_flew_in_process(tmp_path):
     log = flightlog.read(str(rd / "flight.lcmlog"))
     torques = np.array([c.torque for c in log.messages("FFM_COMMAND")])
     assert len(torques) >= 390 and np.all(np.abs(torques) <= np.array([6, 6, 6, 3, 3, 3]) + 1e-9)
+
+
+def zero_residual_checkpoint(path: Path) -> Path:
+    """A residual policy (FFM_POLICY_ACTION 2) whose last layer is zero: its outputs are exactly 0, so mlp-rate must fly
+    hold-avoid's own rates through hold-avoid's execution: hold-avoid, torque for torque."""
+    import torch
+    from ffm import obs as ffm_obs
+    from ffm.export import ffm_checkpoint
+    from ffm.training.rate_loop import RESIDUAL_SCALE
+    lay = ffm_obs.ObsLayout()
+    torch.manual_seed(0)
+    actor = ffm_checkpoint.Actor(lay.dim)
+    with torch.no_grad():
+        actor.l3.weight.zero_()
+        actor.l3.bias.zero_()
+    ck = ffm_checkpoint.make(actor.mlp_state_dict(), torch.zeros(lay.dim), torch.ones(lay.dim), lay.version, lay.hash,
+                             config={"kind": "zero residual"}, action="joint_rate_residual",
+                             action_scale=tuple(RESIDUAL_SCALE), provenance={"source": "test_mlp_rate"})
+    ffm_checkpoint.save(path, ck)
+    return path
+
+
+def flight_torques(run_dir: Path, *args) -> np.ndarray:
+    from ffm.logtools import flightlog
+    p = subprocess.run([sys.executable, "-m", "ffm.flight.launcher", "--bin", str(BIN), "--mode", "lockstep",
+                        "--run-dir", str(run_dir), *args], cwd=REPO, capture_output=True, text=True, timeout=SAFETY_S)
+    assert p.returncode in (0, 1), p.stderr
+    log = flightlog.read(str(run_dir / "flight.lcmlog"))
+    return np.array([c.torque for c in log.messages("FFM_COMMAND")])
+
+
+def test_a_zero_residual_policy_flies_hold_avoid_torque_for_torque(tmp_path):
+    """FFM_POLICY_ACTION 2 through the C loop: the launcher picks mlp-rate for it, mlp-rate adds its (zero) outputs to
+    ffm_hold_avoid_rates at the measured state and executes the sum; the commanded torques equal a hold-avoid flight's
+    on the same scenario, every one of them, before the hand-over and after it."""
+    ck = zero_residual_checkpoint(tmp_path / "zero_residual.pt")
+    assert launcher.policy_controller(str(ck)) == "mlp-rate"
+    flight = build_flight(tmp_path / "b", ck, 2)
+    r = check(flight)
+    assert r.returncode == 0 and "controller mlp-rate and the compiled-in policy pass" in r.stdout, r.stdout + r.stderr
+    for controller in ("mlp", "mlp-hold"):
+        r = check(flight, "--controller", controller)
+        assert r.returncode == 3 and "(FFM_POLICY_ACTION 2), not torques" in r.stderr, r.stderr
+    residual = flight_torques(tmp_path / "residual", "--policy", str(ck))
+    hold_avoid = flight_torques(tmp_path / "hold_avoid", "--controller", "hold-avoid")
+    assert len(residual) >= 390 and residual.shape == hold_avoid.shape
+    assert np.any(residual != 0)
+    assert np.array_equal(residual, hold_avoid)

@@ -365,12 +365,13 @@ static void test_layout_mismatch(void **unused)
 static void test_action_kind(void **unused)
 {
     ffm_policy p = *ffm_policy_compiled();
-    uint32_t torque_crc, rate_crc;
-    const unsigned char le[4] = {1u, 0u, 0u, 0u};
+    uint32_t torque_crc, rate_crc, residual_crc;
+    const unsigned char le[4] = {1u, 0u, 0u, 0u}, le2[4] = {2u, 0u, 0u, 0u};
     (void)unused;
-    assert_true(p.action == FFM_ACTION_TORQUE || p.action == FFM_ACTION_JOINT_RATE);
+    assert_true(p.action == FFM_ACTION_TORQUE || p.action == FFM_ACTION_JOINT_RATE ||
+                p.action == FFM_ACTION_JOINT_RATE_RESIDUAL);
     assert_int_equal(ffm_policy_check(&p), 0);
-    p.action = 2;
+    p.action = 3;
     assert_int_equal(ffm_policy_check(&p), FFM_FAULT_POLICY_SHAPE);
     p.action = -1;
     assert_int_equal(ffm_policy_check(&p), FFM_FAULT_POLICY_SHAPE);
@@ -380,6 +381,11 @@ static void test_action_kind(void **unused)
     p.action = FFM_ACTION_JOINT_RATE;
     rate_crc = ffm_policy_crc32(&p);
     assert_int_equal(rate_crc, ffm_crc32_bytes(torque_crc, le, sizeof le));
+    p.action = FFM_ACTION_JOINT_RATE_RESIDUAL;
+    residual_crc = ffm_policy_crc32(&p);
+    assert_int_equal(residual_crc, ffm_crc32_bytes(torque_crc, le2, sizeof le2));
+    p.crc32 = residual_crc;                           /* a consistent residual header passes the core's checks */
+    assert_int_equal(ffm_policy_check(&p), 0);
     /* the kind flipped, the CRC the header's: refused either way */
     p = *ffm_policy_compiled();
     p.action = p.action == FFM_ACTION_TORQUE ? FFM_ACTION_JOINT_RATE : FFM_ACTION_TORQUE;

@@ -41,3 +41,23 @@ def test_anchor_survives_resume():
     other.load_state_dict(agent.state_dict())
     obs = batch()[0]
     assert torch.equal(other.anchor(obs), agent.anchor(obs))
+
+
+def test_without_a_starting_actor_the_anchor_is_zero():
+    """No --init-actor (set_anchor never called): mu_0 = 0, the prior of a residual actor; the loss is the normalized Q
+    plus anchor_weight * mean mu(s)^2, and updates pull the actions towards zero."""
+    torch.manual_seed(2)
+    agent = DDPG(43, 6, DDPGConfig(anchor_weight=2.0))
+    obs = batch()[0]
+    a = agent.actor(obs)
+    q = agent.critic(obs, a)
+    want = -q.mean() / q.abs().mean().detach().clamp_min(1e-6) + 2.0 * (a ** 2).mean()
+    assert torch.allclose(agent.actor_loss(obs), want)
+    sizes = {}
+    for weight in (0.0, 50.0):
+        torch.manual_seed(3)
+        agent = DDPG(43, 6, DDPGConfig(anchor_weight=weight, actor_lr=3e-3))
+        for _ in range(150):
+            agent.update(batch())
+        sizes[weight] = float(np.abs(agent.act(obs.numpy())).mean())
+    assert sizes[50.0] < 0.25 * sizes[0.0], sizes

@@ -12,7 +12,7 @@ import pytest
 from ffm import sim as ffsim
 from ffm.export import ffm_checkpoint
 from ffm.training.baselines import TORQUE_BOUNDS
-from ffm.training.rate_loop import RATE_SCALE, RateActuator, RateLoop
+from ffm.training.rate_loop import RATE_SCALE, RESIDUAL_SCALE, RateActuator, RateLoop, ResidualRateActuator
 
 REPO = Path(__file__).resolve().parents[2]
 VALIDATION = sorted((REPO / "sim_ode" / "scenarios" / "validation").glob("*.scenario"))
@@ -130,3 +130,49 @@ def test_train_refuses_an_init_actor_of_the_other_kind(tmp_path):
                         "--out", str(tmp_path / "x"), "--no-progress"], cwd=REPO, capture_output=True, text=True, timeout=300)
     assert r.returncode != 0 and "its outputs command joint_rate, the config's [env].action is 'torque'" in r.stderr
     assert not (tmp_path / "x").exists()
+
+
+def test_a_zero_residual_flies_hold_avoid_and_a_residual_adds_to_its_rates():
+    """[env].action = "joint_rate_residual": the reference is hold-avoid's task rates at the MEASURED state (what C can
+    know) plus action * RESIDUAL_SCALE. A zero residual is hold-avoid's torque bit for bit until the hand-over and after
+    it; any other residual is the execution of the sum."""
+    loop, act = RateLoop(0.2), ResidualRateActuator(1)
+    sim = ffsim.Simulator(max_substep=5e-4, noise_on=1)
+    sim.reset(ffsim.load_scenario_file(VALIDATION[0]), seed=4)
+    rng = np.random.default_rng(0)
+    for k in range(400):
+        m = sim.measured()
+        u = act.torques([m], np.zeros((1, 6)), np.zeros(1, dtype=np.uint32))[0]
+        hold, _ = loop.hold(m)
+        assert np.array_equal(u, hold), k
+        if k % 50 == 0:
+            a = rng.uniform(-1, 1, 6)
+            qd, _ = loop.rates(m)
+            want, _ = loop.execute(m, qd + a * RESIDUAL_SCALE)
+            assert np.array_equal(ResidualRateActuator(1, handover=False).torques([m], a[None], np.zeros(1, np.uint32))[0],
+                                  want)
+        sim.step(u)
+    assert sim.episode_result().as_dict()["strict_success"] == 1   # hold-avoid docks this one (the label is itself)
+    assert np.all(act.label(sim, sim.measured()) == 0)
+
+
+def test_train_writes_a_residual_checkpoint_and_td3_waits_for_its_critic(tmp_path):
+    """train.py with the residual kind writes action joint_rate_residual, action_scale RESIDUAL_SCALE; during
+    agent.critic_warmup_updates TD3's actor is not updated (its weights are the initial ones at the first checkpoint)."""
+    r = subprocess.run([sys.executable, "-m", "ffm.training.train", "--config", str(REPO / "training/configs/random.toml"),
+                        "--set", "env.action=joint_rate_residual", "--set", "run.n_envs=2", "--set", "run.sim_threads=1",
+                        "--set", "agent.learning_starts=400", "--set", "agent.critic_warmup_updates=100000",
+                        "--set", "run.checkpoint_every_episodes=2",
+                        "--total-steps", "1600", "--seed", "0", "--out", str(tmp_path / "rl"), "--no-progress"],
+                       cwd=REPO, capture_output=True, text=True, timeout=600)
+    assert r.returncode == 0, r.stderr[-2000:]
+    ck = ffm_checkpoint.load(tmp_path / "rl" / "checkpoint.pt")
+    assert ffm_checkpoint.action_of(ck) == "joint_rate_residual"
+    assert np.array_equal(ck["action_scale"].numpy(), RESIDUAL_SCALE.astype(np.float32))
+    import torch
+    from ffm.training import config as config_mod
+    from ffm.training.train import make_agent
+    torch.manual_seed(0)
+    fresh = make_agent(config_mod.load(REPO / "training/configs/random.toml"), 43)
+    for k, v in fresh.actor.mlp_state_dict().items():
+        assert torch.equal(ck["actor"][k], v), k          # 1200 steps of updates, all in the critic's warm-up

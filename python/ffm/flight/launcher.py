@@ -87,20 +87,21 @@ def compiled_controller(bin_dir: str) -> str:
 
 
 def policy_controller(path: str) -> str:
-    """The controller that flies a policy file by what its outputs command: mlp for torques, mlp-rate for joint rates
-    (a checkpoint's action, docs/checkpoint_format.md; a header's FFM_POLICY_ACTION, read as text, the number alone).
+    """The controller that flies a policy file by what its outputs command: mlp for torques, mlp-rate for joint rates,
+    absolute or a residual on hold-avoid's (a checkpoint's action, docs/checkpoint_format.md; a header's
+    FFM_POLICY_ACTION, read as text, the number alone).
     A file that says neither is left to the exporter and ffm-flight, which refuse it by name: mlp here."""
     if path.endswith(".pt"):
         try:
             from ffm.export import ffm_checkpoint
-            return "mlp-rate" if ffm_checkpoint.action_of(ffm_checkpoint.load(path)) == "joint_rate" else "mlp"
+            return "mlp" if ffm_checkpoint.action_of(ffm_checkpoint.load(path)) == "torque" else "mlp-rate"
         except Exception:   # noqa: BLE001 - not a checkpoint: the export step names what is wrong with it
             return "mlp"
     try:
         m = re.search(rb"^#define FFM_POLICY_ACTION ([0-9]+)$", Path(path).read_bytes(), re.MULTILINE)
     except OSError:
         return "mlp"
-    return "mlp-rate" if m and m.group(1) == b"1" else "mlp"
+    return "mlp-rate" if m and m.group(1) in (b"1", b"2") else "mlp"
 DEFAULT_TIMEOUT_S = 600.0
 STOP_GRACE_S = 5.0                # TERM, then KILL after this
 RUNTIME_EXIT_GRACE_S = 60.0      # after the node's end, the runtime must exit within this (safety net)
