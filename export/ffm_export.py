@@ -179,10 +179,13 @@ def render_header(ck, source_sha256, int8=False):
 
 
 def onnx_model(ck):
-    """The same actor as ONNX (opset 17): inputs obs[N,43]; outputs action[N,6] in [-1,1] and torque[N,6]."""
+    """The same actor as ONNX (opset 17): inputs obs[N,43]; outputs action[N,6] in [-1,1] and the command, action *
+    action_scale, named by what it commands (the checkpoint's action: torque[N,6] in Nm, joint_rate[N,6] or
+    joint_rate_residual[N,6] in rad/s), so a consumer cannot read rates as torques."""
     import onnx
     from onnx import TensorProto, helper, numpy_helper
     a = ck["actor"]
+    command = ffm_checkpoint.action_of(ck)      # "torque", "joint_rate" or "joint_rate_residual"
     t = lambda name, x: numpy_helper.from_array(np.ascontiguousarray(x.detach().cpu().numpy(), "<f4"), name)  # noqa
     inits = [t("obs_mean", ck["obs_mean"]), t("obs_std", ck["obs_std"]), t("action_scale", ck["action_scale"])]
     inits += [t(k.replace(".", "_"), a[k]) for k in ffm_checkpoint.ACTOR_KEYS]
@@ -195,13 +198,13 @@ def onnx_model(ck):
         helper.make_node("Relu", ["z2"], ["h2"]),
         helper.make_node("Gemm", ["h2", "l3_weight", "l3_bias"], ["z3"], transB=1),
         helper.make_node("Tanh", ["z3"], ["action"]),
-        helper.make_node("Mul", ["action", "action_scale"], ["torque"]),
+        helper.make_node("Mul", ["action", "action_scale"], [command]),
     ]
     graph = helper.make_graph(
         nodes, "ffm_actor",
         [helper.make_tensor_value_info("obs", TensorProto.FLOAT, ["N", ck["obs_dim"]])],
         [helper.make_tensor_value_info("action", TensorProto.FLOAT, ["N", ck["act_dim"]]),
-         helper.make_tensor_value_info("torque", TensorProto.FLOAT, ["N", ck["act_dim"]])],
+         helper.make_tensor_value_info(command, TensorProto.FLOAT, ["N", ck["act_dim"]])],
         inits)
     model = helper.make_model(graph, producer_name="ffm_export", producer_version=str(HEADER_FORMAT_VERSION),
                               opset_imports=[helper.make_opsetid("", 17)])

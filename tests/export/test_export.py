@@ -187,3 +187,10 @@ def test_onnx(ckpt, tmp_path, lay):
         ref = ffm_checkpoint.actor_from_checkpoint(ffm_checkpoint.load(ckpt))(torch.from_numpy(x)).numpy()
     assert np.abs(act - ref).max() <= 1e-5
     assert np.allclose(torque, ref * np.array([6, 6, 6, 3, 3, 3]), atol=1e-4)
+    assert [o.name for o in sess.get_outputs()] == ["action", "torque"]
+    rate = ffm_checkpoint.load(ckpt)                   # a joint-rate checkpoint names its command so
+    rate["action"] = "joint_rate"
+    ffm_checkpoint.save(tmp_path / "rate.pt", rate)
+    assert export(tmp_path / "rate.pt", "-o", tmp_path / "r.h", "--onnx", tmp_path / "r.onnx").returncode == 0
+    names = [o.name for o in ort.InferenceSession(str(tmp_path / "r.onnx"), providers=["CPUExecutionProvider"]).get_outputs()]
+    assert names == ["action", "joint_rate"]
