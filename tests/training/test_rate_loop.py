@@ -93,6 +93,16 @@ def test_imitation_joint_rate_writes_a_rate_checkpoint(tmp_path):
     assert np.array_equal(ck["action_scale"].numpy(), RATE_SCALE.astype(np.float32))
 
 
+def train_rl(out: Path, steps: int, *sets: str) -> dict:
+    """train.py over random.toml on 2 simulators, seed 0, with the given --set overrides; its checkpoint."""
+    args = [a for kv in ("run.n_envs=2", "run.sim_threads=1", *sets) for a in ("--set", kv)]
+    r = subprocess.run([sys.executable, "-m", "ffm.training.train", "--config", str(REPO / "training/configs/random.toml"),
+                        *args, "--total-steps", str(steps), "--seed", "0", "--out", str(out), "--no-progress"],
+                       cwd=REPO, capture_output=True, text=True, timeout=600)
+    assert r.returncode == 0, r.stderr[-2000:]
+    return ffm_checkpoint.load(out / "checkpoint.pt")
+
+
 def test_training_env_flies_joint_rates_and_train_writes_a_rate_checkpoint(tmp_path):
     """[env].action = "joint_rate": the env's torque is the C execution of the action's rates (what mlp-rate flies),
     and train.py's checkpoint says so (action joint_rate, action_scale RATE_SCALE), so its header flies as mlp-rate."""
@@ -109,12 +119,7 @@ def test_training_env_flies_joint_rates_and_train_writes_a_rate_checkpoint(tmp_p
     for i in range(2):
         want, _ = loop.execute(states[i], a[i] * RATE_SCALE)
         assert np.array_equal(info["torque"][i], want)
-    r = subprocess.run([sys.executable, "-m", "ffm.training.train", "--config", str(REPO / "training/configs/random.toml"),
-                        "--set", "env.action=joint_rate", "--set", "run.n_envs=2", "--set", "run.sim_threads=1",
-                        "--total-steps", "800", "--seed", "0", "--out", str(tmp_path / "rl"), "--no-progress"],
-                       cwd=REPO, capture_output=True, text=True, timeout=600)
-    assert r.returncode == 0, r.stderr[-2000:]
-    ck = ffm_checkpoint.load(tmp_path / "rl" / "checkpoint.pt")
+    ck = train_rl(tmp_path / "rl", 800, "env.action=joint_rate")
     assert ffm_checkpoint.action_of(ck) == "joint_rate"
     assert np.array_equal(ck["action_scale"].numpy(), RATE_SCALE.astype(np.float32))
     with pytest.raises(config_mod.ConfigError, match=r"\[env\].action = 'velocity'"):
@@ -159,14 +164,8 @@ def test_a_zero_residual_flies_hold_avoid_and_a_residual_adds_to_its_rates():
 def test_train_writes_a_residual_checkpoint_and_td3_waits_for_its_critic(tmp_path):
     """train.py with the residual kind writes action joint_rate_residual, action_scale RESIDUAL_SCALE; during
     agent.critic_warmup_updates TD3's actor is not updated (its weights are the initial ones at the first checkpoint)."""
-    r = subprocess.run([sys.executable, "-m", "ffm.training.train", "--config", str(REPO / "training/configs/random.toml"),
-                        "--set", "env.action=joint_rate_residual", "--set", "run.n_envs=2", "--set", "run.sim_threads=1",
-                        "--set", "agent.learning_starts=400", "--set", "agent.critic_warmup_updates=100000",
-                        "--set", "run.checkpoint_every_episodes=2",
-                        "--total-steps", "1600", "--seed", "0", "--out", str(tmp_path / "rl"), "--no-progress"],
-                       cwd=REPO, capture_output=True, text=True, timeout=600)
-    assert r.returncode == 0, r.stderr[-2000:]
-    ck = ffm_checkpoint.load(tmp_path / "rl" / "checkpoint.pt")
+    ck = train_rl(tmp_path / "rl", 1600, "env.action=joint_rate_residual", "agent.learning_starts=400",
+                  "agent.critic_warmup_updates=100000", "run.checkpoint_every_episodes=2")
     assert ffm_checkpoint.action_of(ck) == "joint_rate_residual"
     assert np.array_equal(ck["action_scale"].numpy(), RESIDUAL_SCALE.astype(np.float32))
     import torch
