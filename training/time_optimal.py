@@ -1236,6 +1236,45 @@ def figure(path: Path, rows: list[dict]) -> None:
     plt.close(fig)
 
 
+_WORKER_SOLVE = None   # a --jobs worker's solve function, set once by _worker_init (inherited through fork, never pickled)
+
+
+def _worker_init(solve):
+    global _WORKER_SOLVE
+    _WORKER_SOLVE = solve
+
+
+def _worker_task(path):
+    return _WORKER_SOLVE(path)
+
+
+def solve_rows(files, solve, done: dict, on_row, jobs: int = 1) -> list[dict]:
+    """Every file's row, in file order: the rows of done (by file name) kept, solve(file) for the others, in this
+    process (jobs 1) or in `jobs` forked worker processes, each solving one scenario at a time (IPOPT is serial:
+    one process per core). on_row(rows) after every row, with the rows so far in file order (a stopped run keeps
+    them). Fork, not spawn: the workers inherit the compiled model and solve itself, which are not picklable."""
+    names = [Path(f).name for f in files]
+    have = {n: done[n] for n in names if n in done}
+    ordered = lambda: [have[n] for n in names if n in have]   # noqa: E731
+    todo = [f for f in files if Path(f).name not in have]
+    if have:
+        on_row(ordered())
+    if jobs <= 1 or len(todo) <= 1:
+        for f in todo:
+            have[Path(f).name] = solve(f)
+            on_row(ordered())
+        return ordered()
+    import concurrent.futures as cf
+    import multiprocessing as mp
+    with cf.ProcessPoolExecutor(max_workers=min(jobs, len(todo)), mp_context=mp.get_context("fork"),
+                                initializer=_worker_init, initargs=(solve,)) as pool:
+        futures = {pool.submit(_worker_task, f): Path(f).name for f in todo}
+        for fut in cf.as_completed(futures):
+            have[futures[fut]] = fut.result()
+            on_row(ordered())
+    return ordered()
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(prog="python -m ffm.training.time_optimal", description=__doc__,
                                  formatter_class=argparse.RawDescriptionHelpFormatter)
@@ -1276,6 +1315,8 @@ def main(argv=None) -> int:
                     help="optimise with the obstacle as a sphere of R m about its centre (at least each file's "
                     "radius; verified against the file's): plans whose route depends only on what the flight "
                     "observation carries, for a student (training/plan_teacher.py); the plan's hold assumes R too")
+    ap.add_argument("--jobs", type=int, default=1, metavar="N", help="solve N scenarios at a time, one worker process "
+                    "each (default 1; a 16-core machine: 16). Rows and plans are the same as one at a time")
     ap.add_argument("--verbose", action="store_true", help="IPOPT's output and each stage's line")
     a = ap.parse_args(argv)
     try:
@@ -1293,6 +1334,8 @@ def main(argv=None) -> int:
             raise TimeOptimalError(f"--hessian: {a.hessian!r}: expected one of {HESSIANS}")
         if a.max_iter < 1:
             raise TimeOptimalError(f"--max-iter: must be >= 1, got {a.max_iter}")
+        if not 1 <= a.jobs <= 256:
+            raise TimeOptimalError(f"--jobs: must be in 1..256, got {a.jobs}")
         if not 0 <= a.retry_between <= 20:
             raise TimeOptimalError(f"--retry-between: must be in 0..20, got {a.retry_between}")
         if not (0.0 < a.joint_rate_scale <= 1.0):
@@ -1329,20 +1372,21 @@ def main(argv=None) -> int:
         print("time-optimal: the dynamics and their derivatives are compiled by gcc as the first solves ask for them "
               "(20-30 min on a busy 2-core machine the first time; kept in the jit cache for later runs, "
               "training/jit_cache.py; --no-compile to skip)", file=sys.stderr)
-    rows = []
-    bar = tqdm(files, desc="time-optimal", unit="scenario", file=sys.stderr, disable=a.no_progress)
-    for f in bar:
-        if Path(f).name in done:
-            rows.append(done[Path(f).name])
-            write_csv(a.out, rows)
-            continue
-        rows.append(run_one(model, f, kin, quiet=not a.verbose, guess=a.guess, homotopy=not a.no_homotopy,
-                            obstacle=a.obstacle, max_iter=a.max_iter, hessian=a.hessian,
-                            cache_dir=None if a.no_cache else a.cache, plans_dir=a.plans,
-                            retry_between=a.retry_between, plan_radius=a.plan_obstacle_radius,
-                            log=(lambda m: bar.write(f"{f.name}: {m}")) if a.verbose else None))
-        bar.set_postfix_str(f"{rows[-1]['scenario']}: {rows[-1]['status']} {rows[-1]['time_to_capture_s']}")
-        write_csv(a.out, rows)            # after every scenario: a stopped run keeps what it had
+    bar = tqdm(total=len(files), desc="time-optimal", unit="scenario", file=sys.stderr, disable=a.no_progress)
+
+    def solve(f):
+        log = (lambda m: print(f"{Path(f).name}: {m}", file=sys.stderr)) if a.verbose else None
+        return run_one(model, f, kin, quiet=not a.verbose, guess=a.guess, homotopy=not a.no_homotopy,
+                       obstacle=a.obstacle, max_iter=a.max_iter, hessian=a.hessian,
+                       cache_dir=None if a.no_cache else a.cache, plans_dir=a.plans,
+                       retry_between=a.retry_between, plan_radius=a.plan_obstacle_radius, log=log)
+
+    def on_row(rows_so_far):
+        bar.update(len(rows_so_far) - bar.n)
+        write_csv(a.out, rows_so_far)     # after every scenario: a stopped run keeps what it had
+
+    rows = solve_rows(files, solve, done, on_row, jobs=a.jobs)
+    bar.close()
     if a.figure:
         figure(a.figure, rows)
     ok = [float(r["time_to_capture_s"]) for r in rows if is_verified(r["status"])]

@@ -6,6 +6,7 @@ from __future__ import annotations
 import math
 import subprocess
 import sys
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -146,7 +147,8 @@ def test_help():
                                          (["--hessian", "bfgs"], "--hessian"),
                                          (["--joint-rate-scale", "0"], "--joint-rate-scale"),
                                          (["--joint-rate-scale", "1.5"], "--joint-rate-scale"),
-                                         (["--joint-rate-scale", "nan"], "--joint-rate-scale")])
+                                         (["--joint-rate-scale", "nan"], "--joint-rate-scale"),
+                                         (["--jobs", "0"], "--jobs")])
 def test_bad_options_are_named(tmp_path, args, field):
     out = tmp_path / "t.csv"
     p = _cli(*args, "--out", out)
@@ -313,6 +315,31 @@ def test_resume_keeps_the_rows_of_the_same_method_and_optimises_nothing_else(tmp
     p = _cli("--scenarios", first, "--out", foreign, "--resume", "--no-progress")
     assert p.returncode == 2 and p.stderr.strip().splitlines()[-1].startswith("error: --resume:"), p.stderr
     assert foreign.read_text() == "a,b\n1,2\n"
+
+
+def _fake_solve(path):
+    """A stand-in for run_one: which process solved which file."""
+    import os
+    return {"scenario": Path(path).name, "pid": os.getpid()}
+
+
+def test_jobs_solve_in_worker_processes_and_keep_the_file_order(tmp_path):
+    """--jobs N: every scenario not already done is solved once, in forked workers (not this process), and the rows
+    reach the CSV writer after each one, in the files' order whatever order they finish in; done rows are kept."""
+    import os
+    files = [tmp_path / f"{i:03d}.scenario" for i in range(6)]
+    done = {"002.scenario": {"scenario": "002.scenario", "pid": -1}}
+    seen = []
+    rows = T.solve_rows(files, _fake_solve, done, lambda r: seen.append([x["scenario"] for x in r]), jobs=2)
+    assert [r["scenario"] for r in rows] == [f.name for f in files]
+    assert rows[2]["pid"] == -1                                    # kept, not solved again
+    pids = {r["pid"] for r in rows} - {-1}
+    assert os.getpid() not in pids and 1 <= len(pids) <= 2
+    assert len(seen) == 6 and seen[0] == ["002.scenario"] and seen[-1] == [f.name for f in files]
+    for got in seen:                                               # always a subsequence of the file order
+        assert got == [f.name for f in files if f.name in got]
+    serial = T.solve_rows(files, _fake_solve, {}, lambda r: None, jobs=1)
+    assert {r["pid"] for r in serial} == {os.getpid()}
 
 
 def test_a_solved_stage1_is_kept_and_read_back_without_pickle(tmp_path):
