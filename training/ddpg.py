@@ -83,6 +83,14 @@ class DDPGConfig:
     data's actions). It keeps the actor where the critic's action gradient means something: without it
     the first actor updates unlearned the imitation policy (training/RESULTS.md)."""
 
+    awr_beta: float = 0.0
+    """Not the paper's (0 = the paper's actor loss, ascend Q(s, mu(s))): > 0 fits the actor by advantage-weighted
+    regression onto the replayed actions instead (AWAC, Nair et al. 2020): loss = mean_i w_i |mu(s_i) - a_i|^2,
+    w_i = exp(A_i / (awr_beta std(A))) over the batch (exponent at most 5), A_i = Q(s_i, a_i) - Q(s_i, mu(s_i)).
+    The actor then only moves towards actions that were tried and did better, never along the critic's action
+    gradient, which is what undid the imitation and the residual's prior (docs/training.md, "Joint-rate actions").
+    update = "autograd" only."""
+
     her_fraction: float = 0.0
     """Not the paper's (0 = the paper's replay): the fraction of every sampled batch whose target is relabelled
     to a pose the end effector reached later in the same episode (hindsight experience replay, "future"
@@ -129,6 +137,11 @@ class DDPGConfig:
             raise ValueError(f"gemm_dtype = {self.gemm_dtype!r}: must be \"fp32\" or \"bf16\"")
         if self.update == "autograd" and (self.gemm_dtype != "fp32" or self.compile):
             raise ValueError("gemm_dtype = \"bf16\" and compile = true need update = \"fused\" or \"graph\"")
+        if self.awr_beta < 0 or self.awr_beta != self.awr_beta:
+            raise ValueError("awr_beta must be >= 0")
+        if self.update != "autograd" and self.awr_beta > 0:
+            raise ValueError(f"update = \"{self.update}\" has no advantage-weighted actor: use update = \"autograd\" "
+                             "with awr_beta")
         if self.update != "autograd" and self.anchor_weight > 0:
             raise ValueError(f"update = \"{self.update}\" has no anchor term: use update = \"autograd\" with "
                              "anchor_weight")
@@ -280,6 +293,15 @@ class DDPG:
         """Freeze a copy of the current actor as mu_0 (after --init-actor); used when anchor_weight > 0."""
         self.anchor = copy.deepcopy(self.actor).requires_grad_(False)
 
+    def awr_loss(self, obs, act):
+        """Advantage-weighted regression onto the batch's actions (DDPGConfig.awr_beta)."""
+        a = self.actor(obs)
+        with torch.no_grad():
+            adv = self.critic(obs, act) - self.critic(obs, a)
+            w = torch.exp(torch.clamp(adv / (self.cfg.awr_beta * adv.std().clamp_min(1e-6)), max=5.0))
+            w = w / w.mean()
+        return (w * ((a - act) ** 2).sum(dim=1, keepdim=True)).mean()
+
     def actor_loss(self, obs):
         """Eq. 14's -Q(s, mu(s)), or with the anchor the normalized Q plus the distance to mu_0 (no --init-actor:
         mu_0 = 0, which for a residual actor, [env].action = "joint_rate_residual", is its prior)."""
@@ -320,16 +342,16 @@ class DDPG:
             soft_update(self.critic_target, self.critic, c.tau)
             self.updates += 1
             return {"critic_loss": critic_loss.item(), "actor_loss": float("nan")}
-        actor_loss = self.actor_step(obs)
+        actor_loss = self.actor_step(obs, act)
         self.updates += 1
         return {"critic_loss": critic_loss.item(), "actor_loss": actor_loss}
 
-    def actor_step(self, obs) -> float:
+    def actor_step(self, obs, act=None) -> float:
         """Actor: ascend Q(s, mu(s)) (Eq. 14), then the actor's and the critic's target networks follow (soft
         update); returns the actor loss. The critic is frozen for this backward: its weight gradients would be
         thrown away anyway, and not computing them saves ~6 % of the update."""
         with frozen(self.critic):
-            actor_loss = self.actor_loss(obs)
+            actor_loss = self.awr_loss(obs, act) if self.cfg.awr_beta > 0 else self.actor_loss(obs)
             self.actor_opt.zero_grad(set_to_none=True)
             actor_loss.backward()
         self.actor_opt.step()

@@ -59,6 +59,6 @@ class TD3(DDPG):
             soft_update(self.critic2_target, self.critic2, c.tau)
             return {"critic_loss": critic_loss.item(), "actor_loss": float("nan")}
         if self.updates % c.policy_delay == 0:
-            self.last_actor_loss = self.actor_step(obs)
+            self.last_actor_loss = self.actor_step(obs, act)
             soft_update(self.critic2_target, self.critic2, c.tau)
         return {"critic_loss": critic_loss.item(), "actor_loss": self.last_actor_loss}
