@@ -84,8 +84,11 @@ class EnvConfig:
     """What the actor commands: "torque" (the paper's: action * the effort limits, flown by ffm-flight --controller
     mlp) or "joint_rate" (training/rate_loop.py: action * RATE_SCALE rad/s, executed by C's hold-avoid execution with
     its obstacle and self dampers, hold-avoid holding within 0.2 m and 30 deg; flown by --controller mlp-rate) or
-    "joint_rate_residual" (the same, the actor's rates, action * RESIDUAL_SCALE, added to hold-avoid's own task rates:
+    "joint_rate_residual" (the same, the actor's rates, action * residual_scale, added to hold-avoid's own task rates:
     an actor that outputs zero flies hold-avoid)."""
+    residual_scale: float = 0.5
+    """rad/s per unit action of a "joint_rate_residual" actor (the checkpoint's action_scale). Hold-avoid's reach is
+    precise to a few hundredths of a rad/s (docs/training.md, "A residual on hold-avoid")."""
 
 
 @dataclass
@@ -203,7 +206,7 @@ RANGES = {
     "sim_threads": (1, 1024, False), "torch_threads": (1, 1024, False),
     "checkpoint_every_episodes": (1, None, False), "eval_every_episodes": (0, None, False),
     # [env]
-    "max_substep": (0, 1e-3, True), "noise_amplitude": (0, 1, False), "episode_steps": (1, None, False),
+    "max_substep": (0, 1e-3, True), "residual_scale": (0, 20.0, True), "noise_amplitude": (0, 1, False), "episode_steps": (1, None, False),
     # [random_scenario]
     "goal_joint_spread": (0, None, False), "obstacle_jitter": (0, None, False),
     "min_target_distance": (0, None, False), "min_obstacle_clearance": (0, None, False),

@@ -125,8 +125,8 @@ class FFMBatchEnv:
         self.measured = np.zeros((n, ffsim.STATE_SIZE))
         self.rate = None    # [env].action = "joint_rate[_residual]": mlp-rate's C execution and hand-over, per simulator
         if env_cfg.action != "torque":
-            from ffm.training.rate_loop import ACTUATORS
-            self.rate = ACTUATORS[env_cfg.action](n)
+            from ffm.training.rate_loop import actuator_for
+            self.rate = actuator_for(env_cfg, n)
 
     @classmethod
     def from_config(cls, cfg: Config, n: int = 1, **kw) -> "FFMBatchEnv":

@@ -27,7 +27,8 @@ from ffm import sim as ffsim
 from ffm.training.plan_teacher import baselines_lib
 
 RATE_SCALE = np.full(6, 1.0)    # rad/s per unit action: the plans' joint-rate bound (time_optimal --joint-rate-scale 0.1)
-RESIDUAL_SCALE = np.full(6, 0.5)   # rad/s per unit action of a residual on hold-avoid's task rates (about their size)
+RESIDUAL_SCALE = np.full(6, 0.5)   # rad/s per unit action of a residual on hold-avoid's task rates: the default of
+                                   # [env].residual_scale (about the rates' own size; a 0.05 rad/s bias halves hold-avoid)
 HOLD_AVOID = 3                  # FFM_CONTROLLER_HOLD_AVOID
 HANDOVER_HOLD = 1               # FFM_HANDOVER_HOLD
 # ffm_baseline_input, in its order: 36 doubles, no padding (runtime/baselines/ffm_baselines.h)
@@ -156,6 +157,10 @@ class ResidualRateActuator(RateActuator):
     kind = "joint_rate_residual"
     scale = RESIDUAL_SCALE
 
+    def __init__(self, n: int, obstacle_radius: float = 0.2, handover: bool = True, scale=RESIDUAL_SCALE):
+        super().__init__(n, obstacle_radius, handover)
+        self.scale = np.broadcast_to(np.asarray(scale, float), (6,)).copy()
+
     def label(self, sim, measured):
         return np.zeros(6)      # the teacher of a residual is itself: nothing to add
 
@@ -163,8 +168,16 @@ class ResidualRateActuator(RateActuator):
         qd, faults = self.loop.rates(measured)
         if faults != 0:
             return np.full(6, np.nan)   # ffm_hold_avoid_execute refuses a non-finite reference: zero torque
-        return qd + np.asarray(action, float) * RESIDUAL_SCALE
+        return qd + np.asarray(action, float) * self.scale
 
 
 ACTUATORS = {a.kind: a for a in (RateActuator, ResidualRateActuator)}
 """The joint-rate kinds of [env].action, by name (export/ffm_checkpoint.py ACTIONS holds their header codes)."""
+
+
+def actuator_for(env_cfg, n: int):
+    """[env].action's actuator for n simulators (a residual at [env].residual_scale); its .scale is the checkpoint's
+    action_scale, what C multiplies the outputs by."""
+    if env_cfg.action == "joint_rate_residual":
+        return ResidualRateActuator(n, scale=env_cfg.residual_scale)
+    return ACTUATORS[env_cfg.action](n)

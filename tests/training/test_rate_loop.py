@@ -162,14 +162,16 @@ def test_a_zero_residual_flies_hold_avoid_and_a_residual_adds_to_its_rates():
 
 
 def test_train_writes_a_residual_checkpoint_and_td3_waits_for_its_critic(tmp_path):
-    """train.py with the residual kind writes action joint_rate_residual, action_scale RESIDUAL_SCALE; during
+    """train.py with the residual kind writes action joint_rate_residual, action_scale its [env].residual_scale; during
     agent.critic_warmup_updates TD3's actor is not updated (its weights are the initial ones at the first checkpoint)."""
-    ck = train_rl(tmp_path / "rl", 1600, "env.action=joint_rate_residual", "agent.learning_starts=400",
-                  "agent.critic_warmup_updates=100000", "run.checkpoint_every_episodes=2")
+    ck = train_rl(tmp_path / "rl", 1600, "env.action=joint_rate_residual", "env.residual_scale=0.05",
+                  "agent.learning_starts=400", "agent.critic_warmup_updates=100000", "run.checkpoint_every_episodes=2")
     assert ffm_checkpoint.action_of(ck) == "joint_rate_residual"
-    assert np.array_equal(ck["action_scale"].numpy(), RESIDUAL_SCALE.astype(np.float32))
-    import torch
+    assert np.array_equal(ck["action_scale"].numpy(), np.full(6, 0.05, np.float32))
     from ffm.training import config as config_mod
+    with pytest.raises(config_mod.ConfigError, match=r"residual_scale = 0.0: must be in \(0, 20.0\]"):
+        config_mod.load(REPO / "training/configs/random.toml", ["env.residual_scale=0.0"])
+    import torch
     from ffm.training.train import make_agent
     torch.manual_seed(0)
     fresh = make_agent(config_mod.load(REPO / "training/configs/random.toml"), 43)
