@@ -147,6 +147,12 @@ def main(argv=None):
     # what the actor's outputs command is the checkpoint's, whatever the config says: a joint-rate actor flies
     # through the C rate loop (training/rate_loop.py), as ffm-flight's mlp-rate flies it
     cfg.env.action = ffm_checkpoint.action_of(ck)
+    if cfg.env.action == "joint_rate_residual":   # its rad/s per unit are the checkpoint's, as C reads the header's
+        scale = [float(x) for x in ck["action_scale"]]
+        if len(set(scale)) != 1:
+            sys.exit(f"{a.checkpoint}: a residual's action_scale must be one value for every joint ([env].residual_scale), "
+                     f"got {scale}")
+        cfg.env.residual_scale = scale[0]
     out = Path(a.out) if a.out else Path(a.checkpoint).with_suffix("").parent / f"eval-{Path(a.checkpoint).stem}"
     try:
         ensure_dir(out)                   # before the episodes: a bad --out fails now, not after the work

@@ -164,6 +164,7 @@ def test_a_zero_residual_flies_hold_avoid_and_a_residual_adds_to_its_rates():
 def test_train_writes_a_residual_checkpoint_and_td3_waits_for_its_critic(tmp_path):
     """train.py with the residual kind writes action joint_rate_residual, action_scale its [env].residual_scale; during
     agent.critic_warmup_updates TD3's actor is not updated (its weights are the initial ones at the first checkpoint)."""
+    import torch
     ck = train_rl(tmp_path / "rl", 1600, "env.action=joint_rate_residual", "env.residual_scale=0.05",
                   "agent.learning_starts=400", "agent.critic_warmup_updates=100000", "run.checkpoint_every_episodes=2")
     assert ffm_checkpoint.action_of(ck) == "joint_rate_residual"
@@ -171,7 +172,12 @@ def test_train_writes_a_residual_checkpoint_and_td3_waits_for_its_critic(tmp_pat
     from ffm.training import config as config_mod
     with pytest.raises(config_mod.ConfigError, match=r"residual_scale = 0.0: must be in \(0, 20.0\]"):
         config_mod.load(REPO / "training/configs/random.toml", ["env.residual_scale=0.0"])
-    import torch
+    # evaluate flies a residual at its checkpoint's scale (what C multiplies by), which must then be one number
+    uneven = dict(ck, action_scale=torch.tensor([0.05] * 5 + [0.1]))
+    ffm_checkpoint.save(tmp_path / "uneven.pt", uneven)
+    r = subprocess.run([sys.executable, "-m", "ffm.training.evaluate", str(tmp_path / "uneven.pt"), "--seeds", "1",
+                        "--out", str(tmp_path / "ev")], cwd=REPO, capture_output=True, text=True, timeout=300)
+    assert r.returncode != 0 and "a residual's action_scale must be one value for every joint" in r.stderr, r.stderr
     from ffm.training.train import make_agent
     torch.manual_seed(0)
     fresh = make_agent(config_mod.load(REPO / "training/configs/random.toml"), 43)
