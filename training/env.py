@@ -278,7 +278,9 @@ class FFMBatchEnv:
         r = self.sims[i].episode_result()
         return {"verdict": ffsim.verdict_name(r.verdict), "paper_success": bool(r.paper_success),
                 "paper_captured": bool(r.paper_captured), "paper_held": bool(r.paper_held),
-                "paper_longest_hold_s": float(r.paper_longest_hold_s), "strict_success": bool(r.strict_success),
+                "paper_longest_hold_s": float(r.paper_longest_hold_s),
+                "paper_time_to_capture_s": float(r.time_to_capture_s) if r.time_to_capture_s >= 0 else float("nan"),
+                "strict_success": bool(r.strict_success),
                 "strict_time_to_capture_s": float(r.strict_time_to_capture_s) if r.strict_time_to_capture_s >= 0
                 else float("nan"), "strict_longest_hold_s": float(r.strict_longest_hold_s),
                 "collision": bool(r.collision)}

@@ -185,7 +185,7 @@ def validation_env(cfg, sim_threads) -> FFMBatchEnv:
 def validation_pass(agent, env: FFMBatchEnv) -> dict:
     """The greedy actor over the validation set: the verdicts summarized (noise seed of scenario i = i)."""
     res = greedy_episode(agent, env, list(range(env.n)))
-    cap = [r["time_to_capture_s"] for r in res if r["paper_success"]]
+    cap = [r["paper_time_to_capture_s"] for r in res if r["paper_success"]]   # the verdict's, not the reward's region
     strict = [r["strict_time_to_capture_s"] for r in res if r["strict_success"]]
     med = lambda v: round(float(np.median(v)), 3) if v else float("nan")  # noqa: E731
     return {"n": len(res), "strict_success": sum(r["strict_success"] for r in res) / len(res),

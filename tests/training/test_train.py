@@ -227,3 +227,21 @@ def test_validation_pass_flies_the_validation_set(tmp_path):
         start_d.append(np.linalg.norm(np.array(st.target_pos[:]) - np.array(st.ee_pos[:])))
         sim.close()
     assert abs(v["median_min_d"] - np.median(start_d)) < 1e-3
+
+
+def test_validation_capture_times_are_the_verdicts_whatever_the_reward_region():
+    """A reward with another bonus region (reward.d0 / theta0_deg) changes what the env's own statistics call a
+    capture, not the pass's median capture time: that is the verdict's paper region (hold-avoid through the residual
+    interface, zero residual, the 50 validation scenarios)."""
+    from ffm.training import config as config_mod
+    paper, strict_region = (config_mod.load(str(CONFIGS / "random.toml"), ["env.action=joint_rate_residual", *extra])
+                            for extra in ([], ["reward.d0=0.05", "reward.theta0_deg=5.0"]))
+
+    class Still:
+        def act(self, obs):
+            return np.zeros((len(obs), 6), np.float32)
+    got = []
+    for cfg in (paper, strict_region):
+        got.append(train.validation_pass(Still(), train.validation_env(cfg, sim_threads=1)))
+    assert got[0]["capture"] > 0 and np.isfinite(got[0]["median_capture_s"])
+    assert got[1]["median_capture_s"] == got[0]["median_capture_s"]
