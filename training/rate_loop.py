@@ -175,9 +175,15 @@ ACTUATORS = {a.kind: a for a in (RateActuator, ResidualRateActuator)}
 """The joint-rate kinds of [env].action, by name (export/ffm_checkpoint.py ACTIONS holds their header codes)."""
 
 
-def actuator_for(env_cfg, n: int):
-    """[env].action's actuator for n simulators (a residual at [env].residual_scale); its .scale is the checkpoint's
-    action_scale, what C multiplies the outputs by."""
+def command_scale(env_cfg) -> np.ndarray:
+    """rad/s per unit output of [env].action's actor: the checkpoint's action_scale, what C multiplies the outputs by."""
     if env_cfg.action == "joint_rate_residual":
-        return ResidualRateActuator(n, scale=env_cfg.residual_scale)
+        return np.full(6, float(env_cfg.residual_scale))
+    return ACTUATORS[env_cfg.action].scale
+
+
+def actuator_for(env_cfg, n: int):
+    """[env].action's actuator for n simulators, at command_scale(env_cfg)."""
+    if env_cfg.action == "joint_rate_residual":
+        return ResidualRateActuator(n, scale=command_scale(env_cfg))
     return ACTUATORS[env_cfg.action](n)

@@ -149,8 +149,8 @@ def write_csv(path: Path, fields, rows):
 def save_checkpoint(path: Path, agent, cfg, lay, episode, global_step, extra=None):
     scale = ffm_checkpoint.DEFAULT_ACTION_SCALE
     if cfg.env.action != "torque":   # a joint-rate actor: its header flies with ffm-flight --controller mlp-rate
-        from ffm.training.rate_loop import actuator_for
-        scale = actuator_for(cfg.env, 1).scale
+        from ffm.training.rate_loop import command_scale
+        scale = command_scale(cfg.env)
     ck = ffm_checkpoint.make(
         agent.actor.mlp_state_dict(), agent.actor.obs_mean, agent.actor.obs_std, lay.version, lay.hash,
         config=cfg.to_dict(), action=cfg.env.action, action_scale=scale,
