@@ -17,7 +17,9 @@ in the mix.
 
 --teacher plan --plans DIR --scenarios DIR (training/plan_teacher.py, issue 15: plans as a teacher) labels with the
 C plan tracker's law on ground-computed plans of training draws (`scenarios sample --out DIR`, then
-`time_optimal --scenarios ... --plans DIR`); every episode flies one of the planned scenarios.
+`time_optimal --scenarios ... --plans DIR`); every episode flies one of the planned scenarios. --plan-index nearest
+labels by the plan state nearest the measured one instead of the step counter (the observation has no clock), and
+--plan-wn sets the law's gains, one or one per joint (docs/time_optimal.md, "Which interface a plan student can learn").
 """
 from __future__ import annotations
 
@@ -179,6 +181,14 @@ def main(argv=None):
     ap.add_argument("--scenarios", type=Path, default=None,
                     help="with --teacher plan: the folder of training-draw scenario files (scenarios sample --out) the "
                          "plans were made for; each episode flies one that has a plan")
+    ap.add_argument("--plan-index", choices=["step", "nearest"], default="step",
+                    help="with --teacher plan: which plan step labels a state: step (the C tracker's, by the step counter; "
+                         "the default, session 16's) or nearest (the plan state nearest the measured one: the observation "
+                         "has no clock, so only this label is a function of what the student sees; training/plan_teacher.py)")
+    ap.add_argument("--plan-wn", default=None,
+                    help="with --teacher plan: the law's natural frequency, rad/s, one value or six comma-separated (one per "
+                         "joint; default the C tracker's 4). Softer heavy joints (e.g. 2,1,1,2,2,2) keep off-plan labels inside "
+                         "the bounds (docs/time_optimal.md, \"Which interface a plan student can learn\")")
     ap.add_argument("--paper-fraction", type=float, default=0.0,
                     help="with a distribution config: share of episodes that fly the paper scenario instead of a "
                          "draw (default 0)")
@@ -214,6 +224,16 @@ def main(argv=None):
     if (args.teacher == "plan") != (args.plans is not None and args.scenarios is not None) or \
             (args.teacher != "plan" and (args.plans is not None or args.scenarios is not None)):
         ap.error("--teacher plan needs --plans DIR and --scenarios DIR, and they mean nothing to another teacher")
+    if args.teacher != "plan" and (args.plan_index != "step" or args.plan_wn is not None):
+        ap.error("--plan-index and --plan-wn are options of --teacher plan")
+    if args.plan_wn is not None:
+        try:
+            plan_wn = [float(x) for x in args.plan_wn.split(",")]
+        except ValueError:
+            ap.error(f"--plan-wn {args.plan_wn!r}: one number or six, comma-separated")
+        if len(plan_wn) not in (1, 6) or not all(math.isfinite(w) and 0 < w <= 100 for w in plan_wn):
+            ap.error(f"--plan-wn {args.plan_wn!r}: one value or six, each finite in (0, 100] rad/s")
+        args.plan_wn = plan_wn[0] if len(plan_wn) == 1 else plan_wn
     if args.action == "joint-rate" and args.teacher != "hold-avoid":
         ap.error("--action joint-rate imitates hold-avoid's task rates: it needs --teacher hold-avoid")
     if args.teacher == "plan" and args.config is not None:
@@ -238,7 +258,8 @@ def _imitate(args):
             planned, plans = load_planned(args.scenarios, args.plans)
         except (OSError, PlanTeacherError) as e:
             sys.exit(f"imitation: {e}")
-        teacher = PlanTeacher(plans)
+        teacher = PlanTeacher(plans, index=args.plan_index,
+                              **({"wn": args.plan_wn} if args.plan_wn is not None else {}))
         print(f"imitation: {len(plans)} planned scenarios of {args.scenarios}", file=sys.stderr)
 
         def scenario_fn(seed):
@@ -294,7 +315,8 @@ def _imitate(args):
                "self_collisions": ev["self_collisions"]}
         history.append(row)
         bar.set_postfix(loss=f"{loss:.3g}", min_d=f"{row['min_d']:.3f}", hold=f"{row['hold']:.2f}")
-        teacher_cfg = ({"name": "plan", "plans": len(teacher.plans), "wn": teacher.wn, "zeta": teacher.zeta}
+        teacher_cfg = ({"name": "plan", "plans": len(teacher.plans), "wn": teacher.wn, "zeta": teacher.zeta,
+                        "index": teacher.index}
                        if args.teacher == "plan" else {"name": args.teacher, **dataclasses.asdict(teacher)})
         config = {"algo": "dagger", "action": actuator_fn(1).kind if actuator_fn else "torque", "teacher": teacher_cfg, "args": {k: str(v) for k, v in vars(args).items()},
                   "iteration": it, "task": dataclasses.asdict(task) if task is not None else None}

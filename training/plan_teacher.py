@@ -16,11 +16,21 @@ tracking error, which is right in flight and wrong for labels: a DAgger student 
 back to the plan, not a switch to another controller. tests/training/test_plan_teacher.py holds this law to the
 C tracker's torque to 1e-9 Nm while the C tracker tracks.
 
+index="nearest" (imitation --plan-index nearest, session 19): the flight observation has no clock, so a label indexed
+by the step counter is not a function of what the student sees (the same state, reached early or late, gets two
+labels). Nearest indexing takes k as the plan state closest to the measured one (joint angles, wrapped, and rates x
+NEAREST_QD_WEIGHT s), and hands to hold-avoid once that is the plan's last state (the plan ends there at rest). Flown
+as its own torques it docks the 75 committed training-draw plans as the step-indexed law does (100 %;
+docs/time_optimal.md "Which interface a plan student can learn"). wn may be one value or one per joint: softer gains
+on the heavy joints 2-3 (wn 1 rad/s) keep the off-plan labels inside the bounds (with H*_jj 130-165 kg m^2, wn 4
+asks for more than 6 Nm at 0.003 rad of error), which a student fits better.
+
 Plans are read by the C parser (ffm_plan_parse through libffm_baselines.so), the format's one reader.
 """
 from __future__ import annotations
 
 import ctypes as C
+import math
 import os
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -33,6 +43,8 @@ from ffm.training.baselines import TORQUE_BOUNDS, HoldAvoid
 REPO = Path(__file__).resolve().parents[1]
 PLAN_WN = 4.0      # rad/s: ffm_plan.h's default tracking bandwidth
 PLAN_ZETA = 1.0
+NEAREST_QD_WEIGHT = 0.5   # s: the weight of joint rates against joint angles in the nearest-state metric
+PLAN_INDEX = ("step", "nearest")
 
 
 class PlanTeacherError(ValueError):
@@ -100,16 +112,35 @@ def wrap(a):
 @dataclass
 class PlanTeacher:
     """Labels states of planned scenarios (see the module doc). Which plan: the one whose target the
-    simulator's true target is (each training draw has its own)."""
+    simulator's true target is (each training draw has its own). wn: rad/s, one value or six (per joint); index:
+    "step" (the C tracker's: the simulator's step counter) or "nearest" (the plan state nearest the measured one)."""
     plans: list = field(default_factory=list)
-    wn: float = PLAN_WN
+    wn: object = PLAN_WN
     zeta: float = PLAN_ZETA
+    index: str = "step"
 
     def __post_init__(self):
         self._by_target = {_target_key(p.target_pos): p for p in self.plans}
         if len(self._by_target) != len(self.plans):
             raise PlanTeacherError("two plans for one target: a plan set is one plan per scenario")
+        if self.index not in PLAN_INDEX:
+            raise PlanTeacherError(f"index {self.index!r}: one of {', '.join(PLAN_INDEX)}")
+        wn = np.broadcast_to(np.asarray(self.wn, dtype=float), (6,)).copy() if np.size(self.wn) in (1, 6) else None
+        if wn is None or not np.all(np.isfinite(wn) & (wn > 0) & (wn <= 100)):
+            raise PlanTeacherError(f"wn {self.wn!r}: one value or six, each finite in (0, 100] rad/s")
+        if not (math.isfinite(self.zeta) and 0 < self.zeta <= 10):
+            raise PlanTeacherError(f"zeta {self.zeta!r}: finite in (0, 10]")
+        self._kp, self._kd = wn ** 2, 2 * self.zeta * wn
         self._hold = {}
+
+    def step_index(self, plan: Plan, truth: ffsim.State, measured: ffsim.State) -> int:
+        """The plan step whose law labels this state; plan.steps or more: the plan is over (hold-avoid)."""
+        if self.index == "step":
+            return int(truth.step)
+        dist = (np.sum(wrap(plan.q - np.asarray(measured.joint_pos)) ** 2, axis=1)
+                + NEAREST_QD_WEIGHT ** 2 * np.sum((plan.qd - np.asarray(measured.joint_vel)) ** 2, axis=1))
+        k = int(np.argmin(dist))
+        return plan.steps if k == plan.steps - 1 else k
 
     def torque(self, sim: ffsim.Simulator, measured: ffsim.State) -> np.ndarray:
         truth = sim.state()
@@ -117,14 +148,14 @@ class PlanTeacher:
         if plan is None:
             raise PlanTeacherError(f"no plan for the target at {np.asarray(truth.target_pos).round(4).tolist()}: "
                                    "the teacher labels planned scenarios only")
-        k = int(truth.step)
+        k = self.step_index(plan, truth, measured)
         if k >= plan.steps:
             hold = self._hold.setdefault(plan.name, HoldAvoid(assumed_radius=plan.obstacle_radius))
             return hold.torque(sim, measured)
         m_free, _ = sim.reference_joint_inertia()
         e = wrap(plan.q[k] - np.asarray(measured.joint_pos))
         ed = plan.qd[k] - np.asarray(measured.joint_vel)
-        u = plan.tau[k] + m_free @ (self.wn ** 2 * e + 2 * self.zeta * self.wn * ed)
+        u = plan.tau[k] + m_free @ (self._kp * e + self._kd * ed)
         return np.clip(u, -TORQUE_BOUNDS, TORQUE_BOUNDS)
 
 

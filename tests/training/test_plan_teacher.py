@@ -119,13 +119,76 @@ def test_dagger_with_the_plan_teacher_labels_the_plans_torque(tmp_path, lib):
                            "--scenarios", str(tmp_path / "s"), "--iterations", "0", "--episodes", "1",
                            "--fit-steps", "5"]) == 0
     ck = ffm_checkpoint.load(tmp_path / "run" / "checkpoint.pt")
-    assert ck["config"]["teacher"] == {"name": "plan", "plans": 1, "wn": P.PLAN_WN, "zeta": P.PLAN_ZETA}
+    assert ck["config"]["teacher"] == {"name": "plan", "plans": 1, "wn": P.PLAN_WN, "zeta": P.PLAN_ZETA, "index": "step"}
+    assert imitation.main(["--out", str(tmp_path / "run2"), "--teacher", "plan", "--plans", str(tmp_path / "p"),
+                           "--scenarios", str(tmp_path / "s"), "--iterations", "0", "--episodes", "1",
+                           "--fit-steps", "5", "--plan-index", "nearest", "--plan-wn", "2,1,1,2,2,2"]) == 0
+    ck = ffm_checkpoint.load(tmp_path / "run2" / "checkpoint.pt")
+    assert ck["config"]["teacher"]["index"] == "nearest" and ck["config"]["teacher"]["wn"] == [2, 1, 1, 2, 2, 2]
 
 
 @pytest.mark.parametrize("argv", [["--teacher", "plan"], ["--teacher", "plan", "--plans", "p"],
                                   ["--plans", "p", "--scenarios", "s"],
+                                  ["--teacher", "hold-avoid", "--plan-index", "nearest"],
+                                  ["--teacher", "hold-avoid", "--plan-wn", "2"],
+                                  ["--teacher", "plan", "--plans", "p", "--scenarios", "s", "--plan-wn", "2,1"],
+                                  ["--teacher", "plan", "--plans", "p", "--scenarios", "s", "--plan-wn", "nan"],
+                                  ["--teacher", "plan", "--plans", "p", "--scenarios", "s", "--plan-wn", "x"],
                                   ["--teacher", "plan", "--plans", "p", "--scenarios", "s", "--config", "c.toml"]])
 def test_plan_teacher_arguments_go_together(tmp_path, argv):
     with pytest.raises(SystemExit) as e:
         imitation.main(["--out", str(tmp_path / "run")] + argv)
     assert e.value.code == 2 and not (tmp_path / "run").exists()
+
+
+class _Joints:
+    """A measured state as the teacher reads it: joint angles and rates."""
+
+    def __init__(self, q, qd):
+        self.joint_pos, self.joint_vel = q, qd
+
+
+def test_nearest_index_is_the_plan_step_on_the_plan_and_ignores_the_clock(lib):
+    """On each of the plan's own states the nearest index is that state's step, whatever the simulator's step
+    counter says; its last state (at rest, docked) is the end of the plan: hold-avoid."""
+    plan = P.read_plan(PLAN, lib)
+    nearest, step = P.PlanTeacher([plan], index="nearest"), P.PlanTeacher([plan])
+    sim = ffsim.Simulator(max_substep=5e-4)
+    sim.reset(ffsim.load_scenario_file(SCENARIO), seed=0)
+    truth = sim.state()
+    for k in range(plan.steps):
+        m = _Joints(plan.q[k] + 2 * np.pi * (k % 2), plan.qd[k])    # a whole turn away: the same configuration
+        assert nearest.step_index(plan, truth, m) == (k if k < plan.steps - 1 else plan.steps)
+    assert step.step_index(plan, truth, _Joints(plan.q[50], plan.qd[50])) == truth.step == 0
+
+
+def test_nearest_teacher_flown_as_its_own_torques_docks_its_plan(lib):
+    """The time-free law (and hold-avoid after the plan's last state) still flies the plan: strict success."""
+    plan = P.read_plan(PLAN, lib)
+    teacher = P.PlanTeacher([plan], index="nearest", wn=[2, 1, 1, 2, 2, 2])
+    sim = ffsim.Simulator(max_substep=5e-4)
+    sim.reset(ffsim.load_scenario_file(SCENARIO), seed=0)
+    for _ in range(400):
+        sim.step(teacher.torque(sim, sim.measured()))
+    r = sim.episode_result().as_dict()
+    assert r["strict_success"] and not r["collision"], r
+
+
+def test_per_joint_gains_and_refusals(lib):
+    plan = P.read_plan(PLAN, lib)
+    sc = ffsim.load_scenario_file(SCENARIO)
+    sc.initial_joint_pos[1] += 0.01
+    sc.initial_joint_pos[3] += 0.01
+    sim = ffsim.Simulator(max_substep=5e-4)
+    sim.reset(sc, seed=0)
+    wn = np.array([4.0, 1.0, 1.0, 2.0, 2.0, 4.0])
+    u = P.PlanTeacher([plan], wn=wn).torque(sim, sim.measured())
+    m_free, _ = sim.reference_joint_inertia()
+    e = np.array([0, -0.01, 0, -0.01, 0, 0])
+    np.testing.assert_allclose(u, np.clip(plan.tau[0] + m_free @ (wn ** 2 * e), -TORQUE_BOUNDS, TORQUE_BOUNDS),
+                               atol=1e-9)
+    for kw, msg in (({"wn": [1, 2, 3]}, "one value or six"), ({"wn": -1.0}, "one value or six"),
+                    ({"wn": float("nan")}, "one value or six"), ({"zeta": 0.0}, "zeta"),
+                    ({"index": "clock"}, "index 'clock'")):
+        with pytest.raises(P.PlanTeacherError, match=msg):
+            P.PlanTeacher([plan], **kw)
