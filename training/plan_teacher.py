@@ -20,7 +20,7 @@ index="nearest" (imitation --plan-index nearest, session 19): the flight observa
 by the step counter is not a function of what the student sees (the same state, reached early or late, gets two
 labels). Nearest indexing takes k as the plan state closest to the measured one (joint angles, wrapped, and rates x
 NEAREST_QD_WEIGHT s), and hands to hold-avoid once that is the plan's last state (the plan ends there at rest). Flown
-as its own torques it docks the 75 committed training-draw plans as the step-indexed law does (100 %;
+as its own torques it docks the 75 training-draw plans of seeds 0-74 as the step-indexed law does (100 %;
 docs/time_optimal.md "Which interface a plan student can learn"). wn may be one value or one per joint: softer gains
 on the heavy joints 2-3 (wn 1 rad/s) keep the off-plan labels inside the bounds (with H*_jj 130-165 kg m^2, wn 4
 asks for more than 6 Nm at 0.003 rad of error), which a student fits better.

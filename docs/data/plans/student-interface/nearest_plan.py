@@ -45,7 +45,7 @@ def main(argv=None):
     ap.add_argument("--holdout", type=int, default=40)
     ap.add_argument("--substep", type=float, default=5e-4)
     args = ap.parse_args(argv)
-    scs, plans = S.load_planned(S.SCEN, S.PLANS)
+    scs, plans = S.planned()
     lib, held = list(range(len(scs) - args.holdout)), list(range(len(scs) - args.holdout, len(scs)))
     keys = [key(s) for s in scs]
     borrowed, dists = [], []

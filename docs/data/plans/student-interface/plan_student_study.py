@@ -24,7 +24,7 @@ near (within NEAR=d,deg), near-slow (within NEAR and every joint below SLOW rad/
 
 Knobs (environment, so one command line names a configuration): IFACE, WN, NEAR (default 0.06,6), SLOW (0.05),
 SCALE_MARGIN (accel: ACCEL_SCALE = SCALE_MARGIN x the 99th percentile of |H*^-1 tau| on the plans; default 1.25),
-RATE_RANGE (3 rad/s), BIAS (a constant +-BIAS on every normalized action, random signs: sensitivity).
+RATE_RANGE (3 rad/s), MAX_SEED (only plans train-<seed> up to it), HIDDEN (the students' hidden sizes, default the header's 400,300), BIAS (a constant +-BIAS on every normalized action, random signs: sensitivity).
 
     python docs/data/plans/student-interface/plan_student_study.py teacher --n 48 [--action-noise S] [--indexed]
     python docs/data/plans/student-interface/plan_student_study.py dagger --out runs/x --plans-limit 16 [--holdout N]
@@ -59,7 +59,17 @@ STRICT_NEAR = tuple(float(x) for x in os.environ.get("NEAR", "0.06,6").split(","
 SCALE_MARGIN = float(os.environ.get("SCALE_MARGIN", "1.25"))
 SLOW = float(os.environ.get("SLOW", "0.05"))   # rad/s: the "near-slow" hand-over
 BIAS = float(os.environ.get("BIAS", "0"))
+HIDDEN = tuple(int(x) for x in os.environ.get("HIDDEN", "400,300").split(","))   # the header's is 400, 300
 QD_WEIGHT = 0.5          # rad per rad/s in the nearest-state metric
+
+
+def planned():
+    """The planned draws of SCENARIOS/PLANS in name order; with MAX_SEED, only seeds up to it (train-<seed>)."""
+    scs, plans = load_planned(SCEN, PLANS)
+    if "MAX_SEED" in os.environ:
+        keep = [i for i, p in enumerate(plans) if int(p.name.split("-")[1]) <= int(os.environ["MAX_SEED"])]
+        scs, plans = [scs[i] for i in keep], [plans[i] for i in keep]
+    return scs, plans
 
 
 class TimeFreeTeacher:
@@ -233,7 +243,7 @@ def main(argv=None):
     args = ap.parse_args(argv)
     torch.set_num_threads(1)
     torch.manual_seed(args.seed)
-    scs, plans = load_planned(SCEN, PLANS)
+    scs, plans = planned()
     scs, plans = scs[:args.plans_limit], plans[:args.plans_limit]
     teacher = TimeFreeTeacher(plans, lookahead=args.lookahead, indexed=args.indexed)
     scale = accel_scale(plans)
@@ -263,11 +273,11 @@ def main(argv=None):
         _, o, a = run_episodes(b, None, teacher, scale, False, args.substep, action_noise=0.05, rng=rng, handover=args.handover)
         obs.append(o); lab.append(a)
     O, A = np.concatenate(obs), np.concatenate(lab)
-    actor = ffm_checkpoint.Actor(lay.dim)
+    actor = ffm_checkpoint.Actor(lay.dim, hidden=HIDDEN)
     actor.obs_mean.copy_(torch.from_numpy(O.mean(0)))
     actor.obs_std.copy_(torch.from_numpy(np.maximum(O.std(0), 0.05)))
     hist = [{"plans": [p.name for p in plans], "train": len(train_sc), "heldout": len(held_sc),
-             "knobs": {k: os.environ[k] for k in ("IFACE", "WN", "NEAR", "SLOW", "SCALE_MARGIN", "RATE_RANGE") if k in os.environ},
+             "knobs": {k: os.environ[k] for k in ("IFACE", "WN", "NEAR", "SLOW", "SCALE_MARGIN", "RATE_RANGE", "HIDDEN") if k in os.environ},
              "args": {k: str(v) for k, v in vars(args).items()}}]
     for it in range(args.iterations + 1):
         if it > 0:

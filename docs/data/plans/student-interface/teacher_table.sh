@@ -1,10 +1,10 @@
 #!/bin/sh
 # The teacher rows of docs/time_optimal.md "Which interface a plan student can learn": the plan tracker's law flown
-# through each interface on the 75 committed plans of training draws (docs/data/plans/train-r0.2), in-process,
+# through each interface on the 75 plans of training draws session 16 committed (seeds 0-74 of docs/data/plans/train-r0.2), in-process,
 # noise off unless marked. About 3 minutes on one core. Output: teacher-table.txt (one line per row).
 set -eu
 cd "$(dirname "$0")/../../../.."
-export SCENARIOS=docs/data/plans/train-r0.2 PLANS=docs/data/plans/train-r0.2
+export SCENARIOS=docs/data/plans/train-r0.2 PLANS=docs/data/plans/train-r0.2 MAX_SEED=74
 S="${PY:-.venv/bin/python} docs/data/plans/student-interface/plan_student_study.py teacher --n 75"
 row() { printf '%s | ' "$1"; shift; env "$@" | tail -n 1; }
 row "torque, hand-over rate (0.2 m/30 deg, moving)"          IFACE=torque $S --handover rate
