@@ -642,6 +642,33 @@ class Solution:
     cpu_s: float = 0.0
 
 
+@dataclass(frozen=True)
+class Smoothing:
+    """Stage 2's regulariser beyond its small torque norm (session 20, plans for a student). The time-optimal plans
+    leave the light joints (1, 4, 5, 6: 0.1-40 kg m^2 against the heavy 130-165) free: they swing 3-6 rad back and
+    forth for under 1 rad of net travel, a motion no network can read off the scenario. These terms pick, among the
+    trajectories that enter at stage 2's time, the one with the least joint motion and the smoothest torques."""
+    rates: float = 0.0          # weight of the mean squared joint rate (each in units of its bound)
+    torque_steps: float = 0.0   # weight of the mean squared torque step between intervals (units of the bound)
+    time_slack: float = 0.0     # stage 2 enters this fraction later than stage 1 (room for the terms above)
+
+    def __post_init__(self):
+        for name in ("rates", "torque_steps", "time_slack"):
+            v = getattr(self, name)
+            if not (math.isfinite(v) and 0.0 <= v <= (1.0 if name == "time_slack" else 1e3)):
+                raise TimeOptimalError(f"smoothing {name}: {v!r}: must be finite, >= 0 and at most "
+                                       f"{1.0 if name == 'time_slack' else 1e3:g}")
+
+    @property
+    def active(self) -> bool:
+        return self.rates > 0 or self.torque_steps > 0 or self.time_slack > 0
+
+    def tag(self) -> str:
+        """The method column's words and the stage-2 cache's suffix; empty when inactive."""
+        return (f"smooth rates {self.rates:g}, torque steps {self.torque_steps:g}, time slack {self.time_slack:g}"
+                if self.active else "")
+
+
 OBSTACLE_MODES = ("smooth", "segment", "none")
 HESSIANS = ("exact", "limited-memory")
 
@@ -649,12 +676,14 @@ HESSIANS = ("exact", "limited-memory")
 def _solve(model: ArmModel, pb: Problem, n1: int, n2: int, h1: float, h2: float, guess, margin_d: float,
            margin_theta_deg: float, free_time: bool, n_sub: int = 2, ob_margin: float = 0.01, max_iter: int = 150,
            quiet: bool = True, obstacle: str = "smooth", hessian: str = "limited-memory",
-           self_planes: str = "free", self_margin: float = SELF_MARGIN, ob_between: int = 0) -> Solution:
+           self_planes: str = "free", self_margin: float = SELF_MARGIN, ob_between: int = 0,
+           smooth: "Smoothing | None" = None) -> Solution:
     """One multiple-shooting NLP: n1 intervals to the entry, n2 of hold to rest, torque constant in each.
     free_time: the interval lengths are variables (h1, h2 their guesses), the objective the entry time;
     else they are fixed at h1, h2 (multiples of the control period) and the objective a small torque norm.
     obstacle: "smooth" (squared distances of sampled capsule points, _smooth_obstacle_rows), "segment" (the
-    clamped segment distance) or "none" (the homotopy's first problem)."""
+    clamped segment distance) or "none" (the homotopy's first problem). smooth (fixed time only): the
+    regulariser's joint-rate and torque-step terms (Smoothing)."""
     import casadi as ca
     if obstacle not in OBSTACLE_MODES:
         raise TimeOptimalError(f"obstacle: {obstacle!r}: expected one of {OBSTACLE_MODES}")
@@ -713,7 +742,12 @@ def _solve(model: ArmModel, pb: Problem, n1: int, n2: int, h1: float, h2: float,
     if free_time:
         opti.minimize(n1 * H1 + 0.1 * n2 * H2 + 1e-4 * ca.sumsqr(U / lim[:, None]) / N)
     else:
-        opti.minimize(1e-3 * ca.sumsqr(U / lim[:, None]) / N)     # feasibility, barely regularised
+        cost = 1e-3 * ca.sumsqr(U / lim[:, None]) / N              # feasibility, barely regularised
+        if smooth is not None and smooth.rates > 0:                # joint rates in units of their bound
+            cost += smooth.rates * ca.sumsqr(X[6:12, :] / vlim[:, :1]) / (N + 1)
+        if smooth is not None and smooth.torque_steps > 0:         # torque steps in units of the bound
+            cost += smooth.torque_steps * ca.sumsqr((U[:, 1:] - U[:, :-1]) / lim[:, None]) / max(N - 1, 1)
+        opti.minimize(cost)
     Xg, Ug = guess
     opti.set_initial(X, Xg)
     opti.set_initial(U, Ug)
@@ -867,12 +901,14 @@ def obstacle_slack(model: ArmModel, pb: Problem, X: np.ndarray, ob_margin: float
 def optimise(model: ArmModel, pb: Problem, n1: int = 16, n2: int = 4, margin_d: float = 0.04,
              margin_theta_deg: float = 4.0, quiet: bool = True, guess: str = "flown", homotopy: bool = True,
              obstacle: str = "smooth", n_sub1: int | None = None, max_iter: int = 150, hessian: str = "exact",
-             log=None, cache: Path | None = None, ob_between: int = 0) -> tuple[Solution, Solution | None]:
+             log=None, cache: Path | None = None, ob_between: int = 0,
+             smooth: Smoothing | None = None) -> tuple[Solution, Solution | None]:
     """Stage 1 (free time) and stage 2 (interval lengths whole multiples of the 25 ms control period, so the
     torque sequence is exactly a 25 ms zero-order hold); (stage 1, stage 2 or None). guess: "flown" (the
     teacher's trajectory, flown_guess) or "straight" (straight_guess). homotopy: stage 1 solved without the
     obstacle first, then with it warm-started from that solution (stage 1's iterations and CPU are both's).
-    ob_between: obstacle rows also at that many points between the nodes (obstacle_states; the retry)."""
+    ob_between: obstacle rows also at that many points between the nodes (obstacle_states; the retry).
+    smooth: stage 2's extra regulariser (Smoothing); stage 1, and its cache, do not depend on it."""
     if guess not in GUESSES:
         raise TimeOptimalError(f"guess: {guess!r}: expected one of {GUESSES}")
     if obstacle not in OBSTACLE_MODES:
@@ -881,13 +917,13 @@ def optimise(model: ArmModel, pb: Problem, n1: int = 16, n2: int = 4, margin_d: 
     if s1 is not None:
         if log:
             log(f"stage 1 from {cache}: entry {s1.entry_s:.3f} s")
-        s2 = load_solution(stage2_cache(cache))
+        s2 = load_solution(stage2_cache(cache, smooth))
         if s2 is not None:
             if log:
-                log(f"stage 2 from {stage2_cache(cache)}: {len(zoh(s2))} steps")
+                log(f"stage 2 from {stage2_cache(cache, smooth)}: {len(zoh(s2))} steps")
             return s1, s2
         return s1, _cached_stage2(cache, _stage2(model, pb, s1, n1, n2, margin_d, margin_theta_deg, quiet, max_iter,
-                                                  hessian, obstacle, log, ob_between))
+                                                  hessian, obstacle, log, ob_between, smooth), smooth)
     n_sub1 = STAGE1_SUBSTEPS if n_sub1 is None else n_sub1
     Xg, Ug, T1, Th = (flown_guess(pb, n1, n2) if guess == "flown" else straight_guess(pb, n1, n2))[:4]
     common = dict(margin_d=margin_d, margin_theta_deg=margin_theta_deg, quiet=quiet, max_iter=max_iter,
@@ -922,11 +958,11 @@ def optimise(model: ArmModel, pb: Problem, n1: int = 16, n2: int = 4, margin_d: 
     if cache is not None:
         save_stage1(cache, s1)
     return s1, _cached_stage2(cache, _stage2(model, pb, s1, n1, n2, margin_d, margin_theta_deg, quiet, max_iter,
-                                              hessian, obstacle, log, ob_between))
+                                              hessian, obstacle, log, ob_between, smooth), smooth)
 
 
 def _stage2(model, pb, s1, n1, n2, margin_d, margin_theta_deg, quiet, max_iter, hessian, obstacle, log,
-            ob_between=0):
+            ob_between=0, smooth: Smoothing | None = None):
     common = dict(margin_d=margin_d, margin_theta_deg=margin_theta_deg, quiet=quiet, max_iter=max_iter,
                   hessian=hessian, ob_between=ob_between)
     t_old = np.concatenate([np.arange(n1 + 1) * s1.h1, s1.entry_s + np.arange(1, n2 + 1) * s1.h2])
@@ -935,7 +971,8 @@ def _stage2(model, pb, s1, n1, n2, margin_d, margin_theta_deg, quiet, max_iter, 
     m2n, m2k = _grid(n2 * s1.h2, n2, n2 + 4)
     s2 = None
     for extra in range(3):
-        m1n, m1k = _grid(s1.entry_s + extra * CONTROL_DT, n1, n1 + 8)
+        slack = smooth.time_slack * s1.entry_s if smooth is not None else 0.0
+        m1n, m1k = _grid(s1.entry_s + slack + extra * CONTROL_DT, n1, n1 + 8)
         h1, h2 = m1k * CONTROL_DT, m2k * CONTROL_DT
         t_new = np.concatenate([np.arange(m1n + 1) * h1, m1n * h1 + np.arange(1, m2n + 1) * h2])
         t_old_scaled = t_old * (m1n * h1 / s1.entry_s) if t_new[m1n] != s1.entry_s else t_old
@@ -945,7 +982,7 @@ def _stage2(model, pb, s1, n1, n2, margin_d, margin_theta_deg, quiet, max_iter, 
         # 0.3-0.5 for 40 iterations)
         s2 = _solve(model, pb, m1n, m2n, h1, h2, (Xn, Un), free_time=False,
                     n_sub=max(2, int(math.ceil(max(m1k, m2k) / 2))), obstacle=obstacle,
-                    self_planes="fixed", self_margin=SELF_MARGIN / 2, **common)
+                    self_planes="fixed", self_margin=SELF_MARGIN / 2, smooth=smooth, **common)
         s2.steps = (m1n, m1k, m2n, m2k)
         if log:
             log(f"stage 2 +{extra}: {s2.status}, {s2.iterations} it, {s2.cpu_s:.1f} CPU s, {m1n}x{m1k}+{m2n}x{m2k} steps")
@@ -971,17 +1008,22 @@ def load_stage1(path: Path) -> Solution | None:
                         cpu_s=cpu)
 
 
-def stage2_cache(stage1_path: Path) -> Path:
-    """Where a solved stage 2 is kept, beside its stage 1 (same key: a stage 2 is a function of its stage 1)."""
+def stage2_cache(stage1_path: Path, smooth: Smoothing | None = None) -> Path:
+    """Where a solved stage 2 is kept, beside its stage 1 (same key: a stage 2 is a function of its stage 1 and,
+    where active, of its Smoothing, whose own hash then ends the name)."""
     p = Path(stage1_path)
-    return p.with_name(p.name.replace("-stage1-", "-stage2-"))
+    name = p.name.replace("-stage1-", "-stage2-")
+    if smooth is not None and smooth.active:
+        import hashlib
+        name = name.replace(".npz", "-" + hashlib.sha256(smooth.tag().encode()).hexdigest()[:8] + ".npz")
+    return p.with_name(name)
 
 
-def _cached_stage2(cache: Path | None, s2: Solution | None) -> Solution | None:
+def _cached_stage2(cache: Path | None, s2: Solution | None, smooth: Smoothing | None = None) -> Solution | None:
     """Keep a solved stage 2 (its torques are what a plan file flies: --plans on a later run needs no solve)."""
     if cache is not None and s2 is not None and s2.ok:
         from ffm.fileio import atomic_write_via
-        atomic_write_via(stage2_cache(cache), lambda tmp: np.savez(
+        atomic_write_via(stage2_cache(cache, smooth), lambda tmp: np.savez(
             tmp, states=s2.states, torques=s2.torques, steps=np.array(s2.steps, dtype=np.int64),
             scalars=np.array([s2.entry_s, s2.h1, s2.h2, s2.iterations, s2.cpu_s])), suffix=".npz")
     return s2
@@ -1076,8 +1118,11 @@ def handed_over(r_zero: dict, r_hold: dict, n_torque_steps: int, period: float =
 
 
 def method_name(guess: str, obstacle: str, homotopy: bool, hessian: str, rate_scale: float = 1.0,
-                torque_scale: float = 1.0, plan_radius: float | None = None) -> str:
+                torque_scale: float = 1.0, plan_radius: float | None = None, smooth: Smoothing | None = None) -> str:
     """The CSV's method column: what produced the row (--resume keeps only rows of the same method)."""
+    if smooth is not None and smooth.active:
+        return method_name(guess, obstacle, homotopy, hessian, rate_scale, torque_scale, plan_radius) + \
+            "; " + smooth.tag()
     rate = "joint-rate bound" + ("" if rate_scale == 1.0 else f" x {rate_scale:g}") + \
         ("" if torque_scale == 1.0 else f"; torque bound x {torque_scale:g}")
     radius = "" if plan_radius is None else f"; obstacle planned as radius {plan_radius:g} m"
@@ -1105,26 +1150,28 @@ OB_RETRY_BETWEEN = 3
 def run_one(model: ArmModel, path: Path, kin=None, quiet: bool = True, guess: str = "flown",
             homotopy: bool = True, obstacle: str = "smooth", max_iter: int = 150, hessian: str = "exact",
             log=None, cache_dir: Path | None = None, plans_dir: Path | None = None,
-            retry_between: int = OB_RETRY_BETWEEN, plan_radius: float | None = None) -> dict:
+            retry_between: int = OB_RETRY_BETWEEN, plan_radius: float | None = None,
+            smooth: Smoothing | None = None) -> dict:
     """One scenario's row; with plans_dir, a verified row's plan file is written there too (write_plan).
     Where the replay collides with the obstacle (a link through it between two nodes, where the rows do not
     look), the whole optimisation once more with obstacle rows at retry_between points between the nodes
     (0: no retry); the status says so."""
     t0 = time.process_time()
     pb = with_plan_radius(load_problem(path, kin), plan_radius)
-    method = method_name(guess, obstacle, homotopy, hessian, model.rate_scale, model.torque_scale, plan_radius)
+    method = method_name(guess, obstacle, homotopy, hessian, model.rate_scale, model.torque_scale, plan_radius, smooth)
+    stage1_method = method_name(guess, obstacle, homotopy, hessian, model.rate_scale, model.torque_scale, plan_radius)
     row = {}
     for between in (0, retry_between) if retry_between > 0 and obstacle != "none" else (0,):
         cache = None
         if cache_dir is not None:
             import hashlib
-            key = hashlib.sha256((Path(path).read_text() + method + f"{max_iter} {STAGE1_SUBSTEPS}"
+            key = hashlib.sha256((Path(path).read_text() + stage1_method + f"{max_iter} {STAGE1_SUBSTEPS}"
                                   + (f" between {between}" if between else "")).encode()).hexdigest()[:16]
             cache = Path(cache_dir) / f"{pb.name}-stage1-{key}.npz"
         if between and log:
             log(f"the replay collides with the obstacle: again with obstacle rows at {between} points between the nodes")
         s1, s2 = optimise(model, pb, quiet=quiet, guess=guess, homotopy=homotopy, obstacle=obstacle,
-                          max_iter=max_iter, hessian=hessian, log=log, cache=cache, ob_between=between)
+                          max_iter=max_iter, hessian=hessian, log=log, cache=cache, ob_between=between, smooth=smooth)
         row, r, u = _judge(pb, s1, s2, method, log)
         if between:      # "verified" -> "verified (obstacle rows between nodes)", "x (y)" -> "x (y; obstacle ...)"
             st = row["status"]
@@ -1315,6 +1362,14 @@ def main(argv=None) -> int:
                     help="optimise with the obstacle as a sphere of R m about its centre (at least each file's "
                     "radius; verified against the file's): plans whose route depends only on what the flight "
                     "observation carries, for a student (training/plan_teacher.py); the plan's hold assumes R too")
+    ap.add_argument("--smooth-rates", type=float, default=0.0, metavar="W",
+                    help="stage 2 also minimises W x the mean squared joint rate (units of the bound): plans without "
+                    "the light joints' free swinging, for a student (default 0: the time-optimal plan as before)")
+    ap.add_argument("--smooth-torques", type=float, default=0.0, metavar="W",
+                    help="stage 2 also minimises W x the mean squared torque step between intervals (default 0)")
+    ap.add_argument("--time-slack", type=float, default=0.0, metavar="F",
+                    help="stage 2 enters the fraction F later than stage 1's optimum (0-1; default 0), room for the "
+                    "smoothing terms; stage 1 and its cache are unchanged")
     ap.add_argument("--jobs", type=int, default=1, metavar="N", help="solve N scenarios at a time, one worker process "
                     "each (default 1; a 16-core machine: 16). Rows and plans are the same as one at a time")
     ap.add_argument("--verbose", action="store_true", help="IPOPT's output and each stage's line")
@@ -1342,6 +1397,11 @@ def main(argv=None) -> int:
             raise TimeOptimalError(f"--joint-rate-scale: must be in (0, 1], got {a.joint_rate_scale}")
         if not (0.0 < a.torque_scale <= 1.0):
             raise TimeOptimalError(f"--torque-scale: must be in (0, 1], got {a.torque_scale}")
+        for flag, v, hi in (("--smooth-rates", a.smooth_rates, 1e3), ("--smooth-torques", a.smooth_torques, 1e3),
+                            ("--time-slack", a.time_slack, 1.0)):
+            if not (math.isfinite(v) and 0.0 <= v <= hi):
+                raise TimeOptimalError(f"{flag}: must be finite and in [0, {hi:g}], got {v}")
+        smooth = Smoothing(a.smooth_rates, a.smooth_torques, a.time_slack)
         files = list(a.scenarios) if a.scenarios else select(a.set, a.every, a.limit)
         from ffm.training import scenarios
         kin = scenarios.Kinematics()
@@ -1352,7 +1412,7 @@ def main(argv=None) -> int:
         except ImportError:
             raise TimeOptimalError("casadi: not installed (make deps installs it)") from None
         method = method_name(a.guess, a.obstacle, not a.no_homotopy, a.hessian, a.joint_rate_scale, a.torque_scale,
-                             a.plan_obstacle_radius)
+                             a.plan_obstacle_radius, smooth)
         done = {}
         if a.resume and a.out.exists():
             done = kept_rows(read_csv(a.out), method)
@@ -1379,7 +1439,8 @@ def main(argv=None) -> int:
         return run_one(model, f, kin, quiet=not a.verbose, guess=a.guess, homotopy=not a.no_homotopy,
                        obstacle=a.obstacle, max_iter=a.max_iter, hessian=a.hessian,
                        cache_dir=None if a.no_cache else a.cache, plans_dir=a.plans,
-                       retry_between=a.retry_between, plan_radius=a.plan_obstacle_radius, log=log)
+                       retry_between=a.retry_between, plan_radius=a.plan_obstacle_radius, log=log,
+                       smooth=smooth if smooth.active else None)
 
     def on_row(rows_so_far):
         bar.update(len(rows_so_far) - bar.n)

@@ -506,3 +506,66 @@ def test_a_plan_radius_below_a_files_is_named_before_any_optimisation(tmp_path):
     p = _cli("--scenarios", S.set_files("benchmark")[0], "--plan-obstacle-radius", "0.01", "--out", out, "--no-progress")
     assert p.returncode == 2 and "--plan-obstacle-radius 0.01 m is smaller" in p.stderr, p.stderr
     assert not out.exists()
+
+
+def _reachable_problem(model):
+    """A target the arm reaches in 0.5 s from a near-zero start (a bang-bang torque's end pose), the obstacle far
+    away: a fixed-time problem small enough (4 + 2 intervals) to solve in a test."""
+    q0 = np.array([0.02, -0.03, 0.04, 0.0, 0.01, -0.02])
+    s = ffsim.Simulator()
+    s.reset(ffsim.default_scenario(initial_joint_pos=q0, **FAR), 0)
+    com0 = T._world_com(s, s.state())
+    F = model.rk4(None, n_sub=2)
+    u = np.array([0.0, 0.0, 0.0, 0.6, -0.6, 0.3])
+    x, xs, us = np.concatenate([q0, np.zeros(6), [1, 0, 0, 0]]), [], []
+    for k in range(6):                      # 4 x 0.125 s accelerating, then 2 x 0.125 s braking to rest-ish
+        xs.append(x)
+        uk = u if k < 2 else (-u if k < 4 else np.zeros(6))
+        us.append(uk)
+        x = np.array(F(x, uk, 0.125)).ravel()
+    xs.append(x)
+    p, qt = (np.array(v).ravel() for v in model.world(x, com0)[:2])
+    pb = T.Problem("reach", q0, x[:6], p, qt, np.array(FAR["obstacle_pos"], float), 0.1, com0, 1.0, None)
+    return pb, (np.array(xs).T, np.array(us).T)
+
+
+def test_smoothing_is_off_by_default_validated_and_named_in_the_method_and_the_stage2_cache():
+    plain = T.method_name("flown", "smooth", True, "exact", 0.1, 0.85, 0.2)
+    assert T.method_name("flown", "smooth", True, "exact", 0.1, 0.85, 0.2, T.Smoothing()) == plain
+    sm = T.Smoothing(rates=0.1, torque_steps=0.2, time_slack=0.1)
+    named = T.method_name("flown", "smooth", True, "exact", 0.1, 0.85, 0.2, sm)
+    assert named.startswith(plain + "; ") and "smooth rates 0.1, torque steps 0.2, time slack 0.1" in named
+    s1 = Path("x/000.scenario-stage1-abc.npz")
+    assert T.stage2_cache(s1) == T.stage2_cache(s1, T.Smoothing()) == Path("x/000.scenario-stage2-abc.npz")
+    other = T.stage2_cache(s1, T.Smoothing(rates=0.2))
+    assert T.stage2_cache(s1, sm).parent == s1.parent and len({T.stage2_cache(s1), T.stage2_cache(s1, sm), other}) == 3
+    for kw, field in (({"rates": -1.0}, "rates"), ({"torque_steps": float("nan")}, "torque_steps"),
+                      ({"time_slack": 1.5}, "time_slack")):
+        with pytest.raises(T.TimeOptimalError, match=f"smoothing {field}:"):
+            T.Smoothing(**kw)
+
+
+@pytest.mark.parametrize("args, field", [(["--smooth-rates", "-1"], "--smooth-rates"),
+                                         (["--smooth-torques", "inf"], "--smooth-torques"),
+                                         (["--time-slack", "2"], "--time-slack")])
+def test_bad_smoothing_options_are_named(tmp_path, args, field):
+    out = tmp_path / "t.csv"
+    p = _cli(*args, "--out", out)
+    assert p.returncode == 2 and p.stderr.strip().splitlines()[-1].startswith(f"error: {field}:"), p.stderr
+    assert not out.exists()
+
+
+def test_smoothing_terms_move_a_fixed_time_solution_toward_less_joint_motion_and_smoother_torque(model):
+    """The same fixed-time problem (the plan's stage 2) solved with and without the terms: both feasible; with the
+    joint-rate term the solution's rates are smaller, with the torque-step term its torque steps are."""
+    pb, guess = _reachable_problem(model)
+    kw = dict(margin_d=0.04, margin_theta_deg=4.0, free_time=False, n_sub=2, obstacle="none", hessian="exact",
+              max_iter=200)
+    plain = T._solve(model, pb, 4, 2, 0.125, 0.125, guess, **kw)
+    rates = T._solve(model, pb, 4, 2, 0.125, 0.125, guess, smooth=T.Smoothing(rates=10.0), **kw)
+    steps = T._solve(model, pb, 4, 2, 0.125, 0.125, guess, smooth=T.Smoothing(torque_steps=10.0), **kw)
+    assert plain.ok and rates.ok and steps.ok, (plain.status, rates.status, steps.status)
+    sq_rates = lambda s: float(np.sum((s.states[6:12] / model.velocity[:, None]) ** 2))
+    sq_steps = lambda s: float(np.sum((np.diff(s.torques, axis=0) / model.torque_limit) ** 2))
+    assert sq_rates(rates) < 0.9 * sq_rates(plain), (sq_rates(rates), sq_rates(plain))
+    assert sq_steps(steps) < 0.9 * sq_steps(plain), (sq_steps(steps), sq_steps(plain))
