@@ -10,6 +10,14 @@ one of four interfaces (IFACE):
     rate-plain  tau = clamp(8 H*(q) (a * RATE_RANGE - qd))         (a plain joint-rate loop: the tracker's Kd is 8)
     rate-vec    the same, the vector scaled into the bounds        (hold-avoid's execution without its dampers)
     rate        C's ffm_hold_avoid_execute (dampers, then rate-vec) (mlp-rate's execution, flyable today)
+    ha          hold-avoid in C itself, its own rates                (the baseline: the action is unused)
+    hybrid      hold-avoid's rates, but the HEAVY joints (0-based; default 1,2: joints 2 and 3) on goal's profiles
+                toward the plan's last state, each on its own, through hold-avoid's execution
+    pos         qd_ref = K_POS (a * POS_RANGE), then rate-vec        (session 20: a joint-offset set-point; the label is
+                                                                     the plan state POS_LEAD steps past the nearest one)
+    goal        qd_ref = the braking-limited rate along a * POS_RANGE (session 20: the label is the offset to the plan's
+                (GOAL_EXEC=vec: then rate-vec; =damped: then C's     last joint state; the rate: straight in joint space,
+                ffm_hold_avoid_execute)                              at most sqrt(2 BRAKE alpha |dq|) and 1 rad/s a joint)
 
 The teacher (TimeFreeTeacher) is the C tracker's law, tau_k + H*(Kp e + Kd ed), with three changes found here:
 
@@ -60,7 +68,7 @@ SCALE_MARGIN = float(os.environ.get("SCALE_MARGIN", "1.25"))
 SLOW = float(os.environ.get("SLOW", "0.05"))   # rad/s: the "near-slow" hand-over
 BIAS = float(os.environ.get("BIAS", "0"))
 HIDDEN = tuple(int(x) for x in os.environ.get("HIDDEN", "400,300").split(","))   # the header's is 400, 300
-QD_WEIGHT = 0.5          # rad per rad/s in the nearest-state metric
+QD_WEIGHT = float(os.environ.get("QD_WEIGHT", "0.5"))   # rad per rad/s in the nearest-state metric
 
 
 def planned():
@@ -93,6 +101,22 @@ class TimeFreeTeacher:
         ff = np.linalg.solve(m_free, p.tau[k]) if k < p.steps - 1 else np.zeros(6)
         return ff + self.kp * wrap(p.q[k] - q) + self.kd * (p.qd[k] - qd)
 
+    def offset(self, sim, measured, lead=None):
+        """pos interface: the joint offset (rad) from the measured angles to the plan state POS_LEAD steps past the
+        nearest one (the plan's last state once past its end)."""
+        p = self.by_target[_target_key(sim.state().target_pos)]
+        q, qd = np.asarray(measured.joint_pos), np.asarray(measured.joint_vel)
+        dist = np.sum(wrap(p.q - q) ** 2, axis=1) + QD_WEIGHT ** 2 * np.sum((p.qd - qd) ** 2, axis=1)
+        k = min(int(np.argmin(dist)) + (POS_LEAD if lead is None else lead), p.steps - 1)
+        return wrap(p.q[k] - q)
+
+    def goal(self, sim, measured):
+        """goal interface: the joint offset (rad) from the measured angles to the plan's last state."""
+        if GOAL_LEAD is not None:      # a carrot on the plan instead: the state GOAL_LEAD steps past the nearest one
+            return self.offset(sim, measured, GOAL_LEAD)
+        p = self.by_target[_target_key(sim.state().target_pos)]
+        return wrap(p.q[-1] - np.asarray(measured.joint_pos))
+
 
 def accel_scale(plans):
     """Per-joint rad/s^2 per unit action: 1.25 x the 99th percentile of |H*^-1 tau| along the plans' own states."""
@@ -116,9 +140,40 @@ def _ff_at(sim, p, k):
 IFACE = os.environ.get("IFACE", "accel")
 RATE_RANGE = float(os.environ.get("RATE_RANGE", "3.0"))   # rad/s per unit action (rate interfaces)
 K_VEL = 8.0     # 1/s: hold-avoid's joint-rate loop gain, = the tracker's Kd (2 zeta wn)
+POS_RANGE = float(os.environ.get("POS_RANGE", "1.0"))   # rad per unit action (pos)
+K_POS = float(os.environ.get("K_POS", "2.0"))           # 1/s: pos's outer loop, qd_ref = K_POS offset
+POS_LEAD = int(os.environ.get("POS_LEAD", "20"))        # steps of 25 ms: how far ahead on the plan the set-point is
+BRAKE = float(os.environ.get("BRAKE", "0.5"))           # goal: the share of the coupled bound the profile brakes with
+GOAL_EXEC = os.environ.get("GOAL_EXEC", "vec")          # goal: vec (no dampers) or damped (hold-avoid's execution)
+GOAL_LEAD = int(os.environ["GOAL_LEAD"]) if "GOAL_LEAD" in os.environ else None   # goal: a carrot (steps) not the end
+GOAL_SYNC = os.environ.get("GOAL_SYNC", "1") == "1"    # goal: all joints along one line (1) or each on its own (0)
+HEAVY = [int(j) for j in os.environ.get("HEAVY", "1,2").split(",")]   # hybrid: the joints on their own profiles
+HYBRID_TWIST = os.environ.get("HYBRID_TWIST", "1") == "1"   # hybrid: light joints re-solved for hold-avoid's twist
+GOAL_VMAX = 1.0                                         # rad/s a joint: the plans' own rate bound
+
+
+def goal_rate(delta, m_free, sync=None):
+    """The joint-rate reference along delta (rad): straight in joint space, at the speed from which the torque bounds
+    (the share BRAKE of them, along that direction through H*) stop the arm at the goal; at most GOAL_VMAX a joint."""
+    if not (GOAL_SYNC if sync is None else sync):     # each joint on its own profile, its diagonal inertia against its bound
+        a_j = BRAKE * TORQUE_BOUNDS / np.diag(m_free)
+        return np.sign(delta) * np.minimum(np.sqrt(2.0 * a_j * np.abs(delta)), GOAL_VMAX)
+    n = float(np.linalg.norm(delta))
+    if n < 1e-9:
+        return np.zeros(6)
+    d = delta / n
+    alpha = float(np.min(TORQUE_BOUNDS / np.maximum(np.abs(m_free @ d), 1e-12)))   # rad/s^2 along d
+    v = min(np.sqrt(2.0 * BRAKE * alpha * n), GOAL_VMAX / float(np.max(np.abs(d))))
+    return v * d
 
 
 def label(teacher, sim, m, M, scale):
+    if IFACE == "pos":
+        return np.clip(teacher.offset(sim, m) / POS_RANGE, -1, 1)
+    if IFACE in ("goal", "hybrid"):
+        return np.clip(teacher.goal(sim, m) / POS_RANGE, -1, 1)
+    if IFACE == "ha":
+        return np.zeros(6)
     a = teacher.accel(sim, m, M)
     if IFACE == "accel":
         return np.clip(a / scale, -1, 1)
@@ -163,10 +218,28 @@ class AccelFlight:
                 out[i] = np.clip(np.asarray(actions[i]) * TORQUE_BOUNDS, -TORQUE_BOUNDS, TORQUE_BOUNDS)
             elif IFACE == "rate":
                 out[i], _ = self.loop.execute(m, np.asarray(actions[i]) * RATE_RANGE)
+            elif IFACE == "ha":                  # hold-avoid in C itself (the baseline; the action is unused)
+                out[i], _ = self.loop.execute(m, self.loop.rates(m)[0])
+            elif IFACE == "hybrid":              # heavy joints on their own braking profiles, the rest hold-avoid's
+                qd_ref = np.array(self.loop.rates(m)[0])
+                heavy = goal_rate(np.asarray(actions[i]) * POS_RANGE, inertias[i], sync=False)
+                if HYBRID_TWIST:       # the light joints make hold-avoid's EE twist given the heavy joints' rates
+                    J = self.ro.sims[i].reference_jacobian()
+                    light = [j for j in range(6) if j not in HEAVY]
+                    v = J @ qd_ref - J[:, HEAVY] @ heavy[HEAVY]
+                    JL = J[:, light]
+                    qd_ref[light] = JL.T @ np.linalg.solve(JL @ JL.T + 1e-3 * np.eye(6), v)
+                qd_ref[HEAVY] = heavy[HEAVY]
+                out[i], _ = self.loop.execute(m, qd_ref)
+            elif IFACE == "goal" and GOAL_EXEC == "damped":
+                out[i], _ = self.loop.execute(m, goal_rate(np.asarray(actions[i]) * POS_RANGE, inertias[i]))
             else:
-                qd_ref = np.asarray(actions[i]) * RATE_RANGE
+                if IFACE == "goal":
+                    qd_ref = goal_rate(np.asarray(actions[i]) * POS_RANGE, inertias[i])
+                else:
+                    qd_ref = np.asarray(actions[i]) * (K_POS * POS_RANGE if IFACE == "pos" else RATE_RANGE)
                 u = K_VEL * inertias[i] @ (qd_ref - np.asarray(m.joint_vel))
-                if IFACE == "rate-vec":      # hold-avoid's execution without its dampers: the vector scaled into the bounds
+                if IFACE in ("rate-vec", "pos", "goal"):   # hold-avoid's execution without its dampers: scaled into the bounds
                     u = u / max(1.0, float(np.max(np.abs(u) / TORQUE_BOUNDS)))
                 out[i] = np.clip(u, -TORQUE_BOUNDS, TORQUE_BOUNDS)
         return out, held
@@ -277,7 +350,9 @@ def main(argv=None):
     actor.obs_mean.copy_(torch.from_numpy(O.mean(0)))
     actor.obs_std.copy_(torch.from_numpy(np.maximum(O.std(0), 0.05)))
     hist = [{"plans": [p.name for p in plans], "train": len(train_sc), "heldout": len(held_sc),
-             "knobs": {k: os.environ[k] for k in ("IFACE", "WN", "NEAR", "SLOW", "SCALE_MARGIN", "RATE_RANGE", "HIDDEN") if k in os.environ},
+             "knobs": {k: os.environ[k] for k in ("IFACE", "WN", "NEAR", "SLOW", "SCALE_MARGIN", "RATE_RANGE", "HIDDEN",
+                                                 "POS_RANGE", "K_POS", "POS_LEAD", "BRAKE", "GOAL_EXEC")
+                           if k in os.environ},
              "args": {k: str(v) for k, v in vars(args).items()}}]
     for it in range(args.iterations + 1):
         if it > 0:
@@ -306,6 +381,11 @@ def main(argv=None):
     class NoTeacher:
         def accel(self, sim, measured, m_free):
             return np.zeros(6)
+
+        def offset(self, sim, measured):
+            return np.zeros(6)
+
+        goal = offset
     for b in batched(val, 8):
         ev += run_episodes(b, actor, NoTeacher(), scale, False, ffsim.default_substep(), record=False, handover=args.handover)
     hist.append({"validation": summary(ev)})
