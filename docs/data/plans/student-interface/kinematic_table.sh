@@ -34,3 +34,5 @@ row "goal, carrot 80 steps on the plan, brake 0.8, dampers"     IFACE=goal GOAL_
 row "hybrid: joints 2-3 on their own profiles to the plan's last state, brake 0.5, the rest hold-avoid's rates" IFACE=hybrid HYBRID_TWIST=0 POS_RANGE=3.14159 BRAKE=0.5 $S --handover rate
 row "hybrid, brake 0.5, the light joints re-solved for hold-avoid's EE twist" IFACE=hybrid POS_RANGE=3.14159 BRAKE=0.5 $S --handover rate
 row "hybrid, brake 0.8, the light joints re-solved for hold-avoid's EE twist" IFACE=hybrid POS_RANGE=3.14159 BRAKE=0.8 $S --handover rate
+row "hybrid, joints 2-3 on the plan's own time course (step-indexed, an oracle), the light joints re-solved" IFACE=hybrid HYBRID_TRACK=0 POS_RANGE=3.14159 $S --handover rate
+row "hybrid, as above with the plan's rates 8 steps ahead"                                                   IFACE=hybrid HYBRID_TRACK=8 POS_RANGE=3.14159 $S --handover rate

@@ -37,8 +37,9 @@ RATE_RANGE (3 rad/s), MAX_SEED (only plans train-<seed> up to it), HIDDEN (the s
     python docs/data/plans/student-interface/plan_student_study.py teacher --n 48 [--action-noise S] [--indexed]
     python docs/data/plans/student-interface/plan_student_study.py dagger --out runs/x --plans-limit 16 [--holdout N]
 
-The commands and results: command.txt beside this file; docs/time_optimal.md "Which interface a plan student can
-learn (session 19)".
+The commands and results: students.md (each run's knobs in its heading), teacher_table.sh and kinematic_table.sh;
+docs/time_optimal.md "Which interface a plan student can learn (session 19)" and "Why a plan student does not carry
+to new scenarios (session 20)".
 """
 from __future__ import annotations
 
@@ -148,6 +149,7 @@ GOAL_EXEC = os.environ.get("GOAL_EXEC", "vec")          # goal: vec (no dampers)
 GOAL_LEAD = int(os.environ["GOAL_LEAD"]) if "GOAL_LEAD" in os.environ else None   # goal: a carrot (steps) not the end
 GOAL_SYNC = os.environ.get("GOAL_SYNC", "1") == "1"    # goal: all joints along one line (1) or each on its own (0)
 HEAVY = [int(j) for j in os.environ.get("HEAVY", "1,2").split(",")]   # hybrid: the joints on their own profiles
+HYBRID_TRACK = int(os.environ["HYBRID_TRACK"]) if "HYBRID_TRACK" in os.environ else None   # hybrid: lead, steps
 HYBRID_TWIST = os.environ.get("HYBRID_TWIST", "1") == "1"   # hybrid: light joints re-solved for hold-avoid's twist
 GOAL_VMAX = 1.0                                         # rad/s a joint: the plans' own rate bound
 
@@ -223,6 +225,10 @@ class AccelFlight:
             elif IFACE == "hybrid":              # heavy joints on their own braking profiles, the rest hold-avoid's
                 qd_ref = np.array(self.loop.rates(m)[0])
                 heavy = goal_rate(np.asarray(actions[i]) * POS_RANGE, inertias[i], sync=False)
+                if HYBRID_TRACK is not None:     # the heavy joints on the plan's own time course instead (an oracle)
+                    p = self.track_plans[i]
+                    k = min(int(self.ro.sims[i].state().step) + HYBRID_TRACK, p.steps - 1)
+                    heavy = p.qd[k] + 2.0 * wrap(p.q[k] - np.asarray(m.joint_pos))
                 if HYBRID_TWIST:       # the light joints make hold-avoid's EE twist given the heavy joints' rates
                     J = self.ro.sims[i].reference_jacobian()
                     light = [j for j in range(6) if j not in HEAVY]
@@ -249,6 +255,8 @@ def run_episodes(scenarios, policy, teacher, scale, noise_on, substep, beta=0.0,
                  handover="rate", record=True, steps=400):
     """policy: torch actor or None (the teacher flies). Labels every reaching state with the teacher's action."""
     fl = AccelFlight(scenarios, noise_on, substep, scale, handover)
+    if hasattr(teacher, "by_target"):       # hybrid with HYBRID_TRACK: each flight's own plan
+        fl.track_plans = [teacher.by_target[_target_key(s.state().target_pos)] for s in fl.ro.sims]
     n = len(scenarios)
     rng = rng or np.random.default_rng(0)
     use_teacher = rng.random(n) < beta
