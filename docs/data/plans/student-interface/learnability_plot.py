@@ -49,7 +49,8 @@ def main(argv=None) -> int:
     ax.axhline(0.01, color="k", lw=1.0, ls=":")
     ax.set_xscale("log")
     ax.set_yscale("log")
-    ticks = sorted({x["fitted_plans"] for f in a.files for x in rows(f)})
+    ns = [x["fitted_plans"] for f in a.files for x in rows(f)]
+    ticks = [t for t in (10, 25, 50, 100, 200, 500, 1000, 2000, 5000) if min(ns) <= t <= 1.1 * max(ns)]
     ax.set_xticks(ticks)
     ax.set_xticklabels([str(t) for t in ticks])
     ax.xaxis.set_minor_formatter(matplotlib.ticker.NullFormatter())
