@@ -651,6 +651,7 @@ class Smoothing:
     rates: float = 0.0          # weight of the mean squared joint rate (each in units of its bound)
     torque_steps: float = 0.0   # weight of the mean squared torque step between intervals (units of the bound)
     time_slack: float = 0.0     # stage 2 enters this fraction later than stage 1 (room for the terms above)
+    free_planes: bool = False   # stage 2's self-collision planes free (optimised), not fixed near stage 1's
 
     def __post_init__(self):
         for name in ("rates", "torque_steps", "time_slack"):
@@ -661,12 +662,12 @@ class Smoothing:
 
     @property
     def active(self) -> bool:
-        return self.rates > 0 or self.torque_steps > 0 or self.time_slack > 0
+        return self.rates > 0 or self.torque_steps > 0 or self.time_slack > 0 or self.free_planes
 
     def tag(self) -> str:
         """The method column's words and the stage-2 cache's suffix; empty when inactive."""
         return (f"smooth rates {self.rates:g}, torque steps {self.torque_steps:g}, time slack {self.time_slack:g}"
-                if self.active else "")
+                + (", free planes" if self.free_planes else "") if self.active else "")
 
 
 OBSTACLE_MODES = ("smooth", "segment", "none")
@@ -982,7 +983,8 @@ def _stage2(model, pb, s1, n1, n2, margin_d, margin_theta_deg, quiet, max_iter, 
         # 0.3-0.5 for 40 iterations)
         s2 = _solve(model, pb, m1n, m2n, h1, h2, (Xn, Un), free_time=False,
                     n_sub=max(2, int(math.ceil(max(m1k, m2k) / 2))), obstacle=obstacle,
-                    self_planes="fixed", self_margin=SELF_MARGIN / 2, smooth=smooth, **common)
+                    self_planes="free" if smooth is not None and smooth.free_planes else "fixed",
+                    self_margin=SELF_MARGIN / 2, smooth=smooth, **common)
         s2.steps = (m1n, m1k, m2n, m2k)
         if log:
             log(f"stage 2 +{extra}: {s2.status}, {s2.iterations} it, {s2.cpu_s:.1f} CPU s, {m1n}x{m1k}+{m2n}x{m2k} steps")
@@ -1370,6 +1372,8 @@ def main(argv=None) -> int:
     ap.add_argument("--time-slack", type=float, default=0.0, metavar="F",
                     help="stage 2 enters the fraction F later than stage 1's optimum (0-1; default 0), room for the "
                     "smoothing terms; stage 1 and its cache are unchanged")
+    ap.add_argument("--free-planes", action="store_true", help="stage 2's self-collision planes optimised too, not "
+                    "fixed near stage 1's trajectory: room to leave stage 1's choice (default: fixed)")
     ap.add_argument("--jobs", type=int, default=1, metavar="N", help="solve N scenarios at a time, one worker process "
                     "each (default 1; a 16-core machine: 16). Rows and plans are the same as one at a time")
     ap.add_argument("--verbose", action="store_true", help="IPOPT's output and each stage's line")
@@ -1401,7 +1405,7 @@ def main(argv=None) -> int:
                             ("--time-slack", a.time_slack, 1.0)):
             if not (math.isfinite(v) and 0.0 <= v <= hi):
                 raise TimeOptimalError(f"{flag}: must be finite and in [0, {hi:g}], got {v}")
-        smooth = Smoothing(a.smooth_rates, a.smooth_torques, a.time_slack)
+        smooth = Smoothing(a.smooth_rates, a.smooth_torques, a.time_slack, a.free_planes)
         files = list(a.scenarios) if a.scenarios else select(a.set, a.every, a.limit)
         from ffm.training import scenarios
         kin = scenarios.Kinematics()

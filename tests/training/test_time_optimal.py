@@ -538,7 +538,10 @@ def test_smoothing_is_off_by_default_validated_and_named_in_the_method_and_the_s
     s1 = Path("x/000.scenario-stage1-abc.npz")
     assert T.stage2_cache(s1) == T.stage2_cache(s1, T.Smoothing()) == Path("x/000.scenario-stage2-abc.npz")
     other = T.stage2_cache(s1, T.Smoothing(rates=0.2))
-    assert T.stage2_cache(s1, sm).parent == s1.parent and len({T.stage2_cache(s1), T.stage2_cache(s1, sm), other}) == 3
+    free = T.Smoothing(rates=0.1, torque_steps=0.2, time_slack=0.1, free_planes=True)
+    assert T.Smoothing(free_planes=True).active and "free planes" in free.tag() and "free planes" not in sm.tag()
+    caches = {T.stage2_cache(s1), T.stage2_cache(s1, sm), other, T.stage2_cache(s1, free)}
+    assert T.stage2_cache(s1, sm).parent == s1.parent and len(caches) == 4
     for kw, field in (({"rates": -1.0}, "rates"), ({"torque_steps": float("nan")}, "torque_steps"),
                       ({"time_slack": 1.5}, "time_slack")):
         with pytest.raises(T.TimeOptimalError, match=f"smoothing {field}:"):
