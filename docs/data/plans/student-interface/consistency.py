@@ -11,7 +11,9 @@ the largest joint-angle difference. For scale, two different draws differ by abo
     python docs/data/plans/student-interface/consistency.py compare --plans runs/consistency/plans train-3 train-7 train-12
 
 (with --smooth-rates 0.1 --smooth-torques 0.1 --time-slack 0.1 into runs/consistency/plans-s10, and
---original-plans runs/plans-smooth/s10: the same for the smoothed plans).
+--original-plans docs/data/plans/train-s10: the same for the smoothed plans; with --time-slack 0.2, and the three
+originals planned the same way into their own folder, consistency-smoothed-slack0.2.md; adding --free-planes and
+planning the originals in the same run, --original-plans the same folder: consistency-smoothed-slack0.2-free-planes.md).
 """
 from __future__ import annotations
 
