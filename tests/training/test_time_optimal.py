@@ -148,7 +148,10 @@ def test_help():
                                          (["--joint-rate-scale", "0"], "--joint-rate-scale"),
                                          (["--joint-rate-scale", "1.5"], "--joint-rate-scale"),
                                          (["--joint-rate-scale", "nan"], "--joint-rate-scale"),
-                                         (["--jobs", "0"], "--jobs")])
+                                         (["--jobs", "0"], "--jobs"),
+                                         (["--smooth-rates", "-1"], "--smooth-rates"),
+                                         (["--smooth-torques", "inf"], "--smooth-torques"),
+                                         (["--time-slack", "2"], "--time-slack")])
 def test_bad_options_are_named(tmp_path, args, field):
     out = tmp_path / "t.csv"
     p = _cli(*args, "--out", out)
@@ -546,16 +549,6 @@ def test_smoothing_is_off_by_default_validated_and_named_in_the_method_and_the_s
                       ({"time_slack": 1.5}, "time_slack")):
         with pytest.raises(T.TimeOptimalError, match=f"smoothing {field}:"):
             T.Smoothing(**kw)
-
-
-@pytest.mark.parametrize("args, field", [(["--smooth-rates", "-1"], "--smooth-rates"),
-                                         (["--smooth-torques", "inf"], "--smooth-torques"),
-                                         (["--time-slack", "2"], "--time-slack")])
-def test_bad_smoothing_options_are_named(tmp_path, args, field):
-    out = tmp_path / "t.csv"
-    p = _cli(*args, "--out", out)
-    assert p.returncode == 2 and p.stderr.strip().splitlines()[-1].startswith(f"error: {field}:"), p.stderr
-    assert not out.exists()
 
 
 def test_smoothing_terms_move_a_fixed_time_solution_toward_less_joint_motion_and_smoother_torque(model):
