@@ -646,7 +646,7 @@ class Solution:
 class Smoothing:
     """Stage 2's regulariser beyond its small torque norm (session 20, plans for a student). The time-optimal plans
     leave the light joints (1, 4, 5, 6: 0.1-40 kg m^2 against the heavy 130-165) free: they swing 3-6 rad back and
-    forth for under 1 rad of net travel, a motion no network can read off the scenario. These terms pick, among the
+    forth for at most 1.5 rad of net travel, differently for starts 5 mrad apart (docs/time_optimal.md, session 20). These terms pick, among the
     trajectories that enter at stage 2's time, the one with the least joint motion and the smoothest torques."""
     rates: float = 0.0          # weight of the mean squared joint rate (each in units of its bound)
     torque_steps: float = 0.0   # weight of the mean squared torque step between intervals (units of the bound)
